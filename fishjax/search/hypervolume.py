@@ -1,0 +1,43 @@
+"""Hypervolume (minimisation; points not strictly better than ``ref`` in every
+objective contribute nothing)."""
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .operators import sanitize
+
+
+def hypervolume_2d(points, ref, mask=None):
+    """Exact 2-D hypervolume, jit/vmap-able: sort by f1, sweep with a running min of f2.
+
+    ``mask`` (bool [N]) excludes rows, e.g. infeasible ones."""
+    f = sanitize(points)
+    ref = jnp.asarray(ref, jnp.float32)
+    ok = jnp.all(f < ref, axis=1)
+    if mask is not None:
+        ok = ok & mask
+    f = jnp.where(ok[:, None], f, ref)
+    order = jnp.lexsort((f[:, 1], f[:, 0]))
+    f0, f1 = f[order, 0], f[order, 1]
+    width = jnp.concatenate([f0[1:], ref[:1]]) - f0
+    height = ref[1] - jax.lax.cummin(f1)
+    return jnp.sum(width * height)
+
+
+def hypervolume(points, ref, mask=None) -> float:
+    """Exact hypervolume for any number of objectives (NumPy; moocore for M > 2)."""
+    f = np.asarray(points, np.float64)
+    ref = np.asarray(ref, np.float64)
+    keep = np.all(f < ref, axis=1) & ~np.isnan(f).any(axis=1)
+    if mask is not None:
+        keep &= np.asarray(mask, bool)
+    f = f[keep]
+    if len(f) == 0:
+        return 0.0
+    if f.shape[1] == 2:
+        return float(hypervolume_2d(f, ref))
+    import moocore
+
+    return float(moocore.hypervolume(f, ref=ref))

@@ -1,0 +1,185 @@
+"""NSGA-II (Deb et al. 2002), hand-written.
+
+Constraint-domination (Deb): a feasible member beats an infeasible one, of two
+infeasible ones the smaller total violation wins, two feasible ones compare by Pareto
+domination. Ranks come from peeling a domination-count matrix in a ``lax.while_loop``
+(O(N^2) per front, stopping as soon as the survivors are ranked); crowding distance is
+normalised by each front's objective range with infinite ends. Parents are picked by
+binary tournament on (rank, -crowding), varied by SBX and bounded polynomial mutation."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from .operators import (
+    check_even,
+    check_float,
+    check_int,
+    first_ask,
+    lex_order,
+    polynomial_mutation,
+    sanitize,
+    sbx,
+    tournament,
+    uniform_population,
+    violation,
+)
+
+
+@struct.dataclass
+class NSGA2Params:
+    # ch. 4 defaults; ch. 5.1.7 uses 0.9 / 0.2 / 20 / 20 (see NSGA2.chapter5_params)
+    crossover_prob: float = 0.9  # per pair
+    mutation_prob: float = 0.33  # per variable (as Deb's pmut_real)
+    eta_c: float = 10.0
+    eta_m: float = 10.0
+    sbx_prob_var: float = 0.5  # per-variable SBX probability inside a crossing pair
+
+
+@struct.dataclass
+class NSGA2State:
+    population: jax.Array  # [P, D]
+    fitness: jax.Array  # [P, M] minimised
+    cv: jax.Array  # [P] total violation
+    rank: jax.Array  # [P] int32, 0 = first front
+    crowding: jax.Array  # [P]
+    generation: jax.Array
+    params: NSGA2Params
+
+
+def constrained_dominance(fitness, cv):
+    """[N, N] bool, entry (i, j) true when i constraint-dominates j."""
+    f, cv = sanitize(fitness), jnp.asarray(cv, jnp.float32)
+    le = jnp.all(f[:, None, :] <= f[None, :, :], axis=-1)
+    lt = jnp.any(f[:, None, :] < f[None, :, :], axis=-1)
+    feas = cv <= 0.0
+    fi, fj = feas[:, None], feas[None, :]
+    return (fi & ~fj) | (~fi & ~fj & (cv[:, None] < cv[None, :])) | (fi & fj & le & lt)
+
+
+def nondominated_rank(fitness, cv=None, n_stop: int | None = None):
+    """Front index of each row (0 = non-dominated). Peeling stops once at least
+    ``n_stop`` rows are ranked; the rest get rank N."""
+    n = fitness.shape[0]
+    cv = jnp.zeros((n,), jnp.float32) if cv is None else cv
+    n_stop = n if n_stop is None else n_stop
+    dom = constrained_dominance(fitness, cv).astype(jnp.float32)
+    count = jnp.sum(dom, axis=0)
+
+    def cond(c):
+        k, _, _, done = c
+        return (done < n_stop) & (k < n)
+
+    def body(c):
+        k, rank, count, done = c
+        front = (count == 0) & (rank == n)
+        rank = jnp.where(front, k, rank)
+        count = count - front.astype(jnp.float32) @ dom
+        return k + 1, rank, count, done + jnp.sum(front)
+
+    init = (jnp.int32(0), jnp.full((n,), n, jnp.int32), count, jnp.int32(0))
+    return jax.lax.while_loop(cond, body, init)[1]
+
+
+def crowding_distance(fitness, rank):
+    """Crowding distance within each front (rows sharing a rank). Per objective, rows
+    are sorted by (value, index); the ends get +inf, the others the gap between their
+    neighbours over the front's range (0 where the range is 0)."""
+    f = sanitize(fitness)
+    n, m = f.shape
+    idx = jnp.arange(n)
+    dist = jnp.zeros((n,), jnp.float32)
+    for j in range(m):
+        col = f[:, j]
+        order = jnp.lexsort((idx, col, rank))
+        v, r = col[order], rank[order]
+        lo = jax.ops.segment_min(col, rank, num_segments=n + 1)[r]
+        hi = jax.ops.segment_max(col, rank, num_segments=n + 1)[r]
+        inner = jnp.concatenate([jnp.array([False]), r[1:] == r[:-1]]) & jnp.concatenate(
+            [r[:-1] == r[1:], jnp.array([False])]
+        )
+        gap = jnp.concatenate([v[2:] - v[:-2]], axis=0)
+        gap = jnp.concatenate([jnp.zeros(1), gap, jnp.zeros(1)])
+        span = hi - lo
+        d = jnp.where(span > 0, gap / jnp.where(span > 0, span, 1.0), 0.0)
+        d = jnp.where(jnp.isnan(d), 0.0, d)
+        d = jnp.where(inner, d, jnp.inf)
+        dist = dist.at[order].add(d)
+    return dist
+
+
+def rank_and_crowd(fitness, cv, n_stop):
+    rank = nondominated_rank(fitness, cv, n_stop)
+    return rank, crowding_distance(fitness, rank)
+
+
+@dataclass(frozen=True)
+class NSGA2:
+    population_size: int
+    num_dims: int
+    num_objectives: int = 2
+
+    def __post_init__(self):
+        check_even("population_size", check_int("population_size", self.population_size, 4))
+        check_int("num_dims", self.num_dims, 1)
+        check_int("num_objectives", self.num_objectives, 1)
+
+    def default_params(self, crossover_prob=0.9, mutation_prob=0.33, eta_c=10.0, eta_m=10.0, sbx_prob_var=0.5):
+        return NSGA2Params(
+            crossover_prob=check_float("crossover_prob", crossover_prob, 0.0, 1.0),
+            mutation_prob=check_float("mutation_prob", mutation_prob, 0.0, 1.0),
+            eta_c=check_float("eta_c", eta_c, 0.0, 1e4),
+            eta_m=check_float("eta_m", eta_m, 0.0, 1e4),
+            sbx_prob_var=check_float("sbx_prob_var", sbx_prob_var, 0.0, 1.0),
+        )
+
+    def chapter5_params(self):
+        """Dissertation ch. 5.1.7: 0.9 / 0.2 / 20 / 20."""
+        return self.default_params(0.9, 0.2, 20.0, 20.0)
+
+    def init(self, key, params: NSGA2Params | None = None) -> NSGA2State:
+        p, m = self.population_size, self.num_objectives
+        return NSGA2State(
+            population=uniform_population(key, p, self.num_dims),
+            fitness=jnp.full((p, m), jnp.inf, jnp.float32),
+            cv=jnp.zeros((p,), jnp.float32),
+            rank=jnp.zeros((p,), jnp.int32),
+            crowding=jnp.zeros((p,), jnp.float32),
+            generation=jnp.asarray(0, jnp.int32),
+            params=params or self.default_params(),
+        )
+
+    def ask(self, key, state: NSGA2State):
+        p = self.population_size
+        k_t, k_x, k_m = jax.random.split(key, 3)
+        cand = jax.random.randint(k_t, (p, 2), 0, p)
+        par = tournament(None, (state.rank, -state.crowding), cand)
+        a, b = state.population[par[: p // 2]], state.population[par[p // 2 :]]
+        prm = state.params
+        c1, c2 = sbx(k_x, a, b, prm.crossover_prob, prm.eta_c, prm.sbx_prob_var)
+        kids = polynomial_mutation(k_m, jnp.concatenate([c1, c2]), prm.mutation_prob, prm.eta_m)
+        return first_ask(state, kids), state
+
+    def tell(self, state: NSGA2State, genomes, fitness, constraints=None) -> NSGA2State:
+        p = self.population_size
+        x = jnp.asarray(genomes, jnp.float32)
+        f = sanitize(fitness).reshape(p, self.num_objectives)
+        cv = violation(constraints, p)
+
+        def first(_):
+            rank, crowd = rank_and_crowd(f, cv, p)
+            return x, f, cv, rank, crowd
+
+        def merge(_):
+            xx = jnp.concatenate([state.population, x])
+            ff = jnp.concatenate([state.fitness, f])
+            cc = jnp.concatenate([state.cv, cv])
+            rank, crowd = rank_and_crowd(ff, cc, p)
+            keep = lex_order(rank, -crowd)[:p]
+            return xx[keep], ff[keep], cc[keep], rank[keep], crowd[keep]
+
+        x, f, cv, rank, crowd = jax.lax.cond(state.generation == 0, first, merge, None)
+        return state.replace(population=x, fitness=f, cv=cv, rank=rank, crowding=crowd, generation=state.generation + 1)

@@ -1,0 +1,187 @@
+"""Shared building blocks: validation, fitness sanitising, Deb's feasibility rule,
+tournament selection and the variation operators (all genomes live in [0, 1])."""
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+
+# ----------------------------------------------------------------- validation
+
+
+def check_int(name: str, value, low: int, high: int | None = None) -> int:
+    """Return ``value`` as int or raise ValueError naming ``name`` and its range."""
+    rng = f"[{low}, {'inf' if high is None else high}]"
+    if isinstance(value, bool) or not isinstance(value, (int,)) and not (
+        hasattr(value, "__index__")
+    ):
+        raise ValueError(f"{name} must be an integer in {rng}, got {value!r}")
+    value = int(value)
+    if value < low or (high is not None and value > high):
+        raise ValueError(f"{name} must be an integer in {rng}, got {value}")
+    return value
+
+
+def check_float(name: str, value, low: float, high: float, *, low_open=False) -> float:
+    """Return ``value`` as float or raise ValueError naming ``name`` and its range."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number in [{low}, {high}], got {value!r}") from None
+    bad = not math.isfinite(v) or v > high or (v <= low if low_open else v < low)
+    if bad:
+        lb = "(" if low_open else "["
+        raise ValueError(f"{name} must be a number in {lb}{low}, {high}], got {value!r}")
+    return v
+
+
+def check_even(name: str, value: int) -> int:
+    if value % 2:
+        raise ValueError(f"{name} must be even (offspring are made in pairs), got {value}")
+    return value
+
+
+# ------------------------------------------------------------ fitness helpers
+
+
+def sanitize(fitness: jax.Array) -> jax.Array:
+    """float32 copy with NaN (and -inf is kept) replaced by +inf: NaN is the worst."""
+    f = jnp.asarray(fitness, jnp.float32)
+    return jnp.where(jnp.isnan(f), jnp.inf, f)
+
+
+def violation(constraints, n: int) -> jax.Array:
+    """Total constraint violation ``sum(max(0, g))`` per row, ``g <= 0`` feasible.
+
+    ``None`` or zero columns -> zeros; NaN constraints -> +inf (infeasible)."""
+    if constraints is None:
+        return jnp.zeros((n,), jnp.float32)
+    g = jnp.asarray(constraints, jnp.float32).reshape(n, -1)
+    if g.shape[1] == 0:
+        return jnp.zeros((n,), jnp.float32)
+    g = jnp.where(jnp.isnan(g), jnp.inf, g)
+    return jnp.sum(jnp.maximum(g, 0.0), axis=1)
+
+
+def as_single_objective(fitness, n: int) -> jax.Array:
+    f = sanitize(fitness)
+    if f.ndim == 2:
+        if f.shape[1] != 1:
+            raise ValueError(
+                f"single-objective algorithm got fitness of shape {f.shape}; expected [{n}] or [{n}, 1]"
+            )
+        f = f[:, 0]
+    return f
+
+
+def lex_less(f_a, cv_a, f_b, cv_b):
+    """Deb's rule for one objective: a strictly better than b (smaller violation first,
+    then smaller fitness)."""
+    return (cv_a < cv_b) | ((cv_a == cv_b) & (f_a < f_b))
+
+
+def lex_argmin(f, cv):
+    """Index of the best member by Deb's rule (first on ties)."""
+    order = jnp.lexsort((jnp.arange(f.shape[0]), f, cv))
+    return order[0]
+
+
+def lex_order(*keys):
+    """Stable ascending order by ``keys`` (first key primary); ties by index."""
+    n = keys[0].shape[0]
+    return jnp.lexsort((jnp.arange(n),) + tuple(reversed(keys)))
+
+
+# ------------------------------------------------------------------ selection
+
+
+def tournament(key, scores: tuple, candidates: jax.Array) -> jax.Array:
+    """Winner of each row of ``candidates`` [N, k] (indices), ``scores`` a tuple of
+    arrays compared lexicographically, lower better. Ties go to the earlier column.
+    (``key`` is unused and kept for a uniform operator signature.)"""
+    del key
+    win = candidates[:, 0]
+    for j in range(1, candidates.shape[1]):
+        c = candidates[:, j]
+        better = jnp.zeros(win.shape, bool)
+        tie = jnp.ones(win.shape, bool)
+        for s in scores:
+            better = better | (tie & (s[c] < s[win]))
+            tie = tie & (s[c] == s[win])
+        win = jnp.where(better, c, win)
+    return win
+
+
+# ------------------------------------------------------------------ variation
+
+
+def uniform_population(key, n: int, d: int) -> jax.Array:
+    return jax.random.uniform(key, (n, d), jnp.float32)
+
+
+def gaussian_mutation(key, x, rate, sigma):
+    """Each gene with probability ``rate`` gets ``N(0, sigma^2)`` added; clipped to [0, 1]."""
+    k1, k2 = jax.random.split(key)
+    hit = jax.random.uniform(k1, x.shape) < rate
+    step = sigma * jax.random.normal(k2, x.shape, x.dtype)
+    return jnp.clip(jnp.where(hit, x + step, x), 0.0, 1.0)
+
+
+def single_point_crossover(key, a, b, rate):
+    """Rows of ``a`` [N, D] take genes ``cut:`` from ``b`` with probability ``rate``;
+    the cut is uniform in 1..D-1 (no-op for D = 1)."""
+    n, d = a.shape
+    k1, k2 = jax.random.split(key)
+    do = jax.random.uniform(k1, (n, 1)) < rate
+    cut = jax.random.randint(k2, (n, 1), 1, max(d, 2))
+    take_b = (jnp.arange(d)[None, :] >= cut) & do
+    return jnp.where(take_b, b, a)
+
+
+def sbx(key, a, b, prob, eta, prob_var=0.5):
+    """Deb's bounded simulated binary crossover on [0, 1]; returns two children.
+
+    Pairs cross with probability ``prob``, each variable with ``prob_var``; the two
+    children are swapped per variable with probability 1/2 (as in Deb's code)."""
+    n, d = a.shape
+    kp, kv, ku, ks = jax.random.split(key, 4)
+    do = (jax.random.uniform(kp, (n, 1)) < prob) & (jax.random.uniform(kv, (n, d)) < prob_var)
+    y1, y2 = jnp.minimum(a, b), jnp.maximum(a, b)
+    diff = y2 - y1
+    do = do & (diff > 1e-14)
+    safe = jnp.where(do, diff, 1.0)
+    u = jax.random.uniform(ku, (n, d))
+    e1 = 1.0 / (eta + 1.0)
+
+    def betaq(beta):
+        alpha = 2.0 - jnp.power(beta, -(eta + 1.0))
+        return jnp.where(
+            u <= 1.0 / alpha,
+            jnp.power(u * alpha, e1),
+            jnp.power(1.0 / jnp.maximum(2.0 - u * alpha, 1e-30), e1),
+        )
+
+    c1 = 0.5 * (y1 + y2 - betaq(1.0 + 2.0 * y1 / safe) * diff)
+    c2 = 0.5 * (y1 + y2 + betaq(1.0 + 2.0 * (1.0 - y2) / safe) * diff)
+    c1, c2 = jnp.clip(c1, 0.0, 1.0), jnp.clip(c2, 0.0, 1.0)
+    swap = jax.random.uniform(ks, (n, d)) < 0.5
+    c1, c2 = jnp.where(swap, c2, c1), jnp.where(swap, c1, c2)
+    return jnp.where(do, c1, a), jnp.where(do, c2, b)
+
+
+def polynomial_mutation(key, x, prob, eta):
+    """Deb's bounded polynomial mutation on [0, 1], each variable with probability ``prob``."""
+    k1, k2 = jax.random.split(key)
+    hit = jax.random.uniform(k1, x.shape) < prob
+    u = jax.random.uniform(k2, x.shape)
+    p = 1.0 / (eta + 1.0)
+    lo = 2.0 * u + (1.0 - 2.0 * u) * jnp.power(1.0 - x, eta + 1.0)
+    hi = 2.0 * (1.0 - u) + 2.0 * (u - 0.5) * jnp.power(x, eta + 1.0)
+    dq = jnp.where(u < 0.5, jnp.power(lo, p) - 1.0, 1.0 - jnp.power(hi, p))
+    return jnp.where(hit, jnp.clip(x + dq, 0.0, 1.0), x)
+
+
+def first_ask(state, offspring):
+    """Generation 0 asks for the initial population itself (so it gets evaluated)."""
+    return jnp.where(state.generation == 0, state.population, offspring)

@@ -1,0 +1,135 @@
+"""Problem interface and standard test problems.
+
+Conventions
+-----------
+* Genomes are ``[P, D]`` arrays in [0, 1]; a problem decodes them linearly to
+  ``[lower, upper]`` before calling its function.
+* ``fn(x)`` takes the decoded batch ``[P, D]`` and returns objectives ``[P, M]`` (or
+  ``[P]``), optionally with constraints ``[P, C]`` as a tuple ``(objectives, constraints)``.
+* Constraints: ``g <= 0`` is feasible; the violation is ``sum(max(0, g))``.
+* ``maximize`` (bool or one bool per objective) states the sense of each objective.
+  Algorithms always minimise: :meth:`Problem.fitness` negates maximised objectives and
+  maps NaN to +inf (the worst value).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import jax.numpy as jnp
+
+from .operators import check_int, sanitize
+
+
+@dataclass(frozen=True, eq=False)
+class Problem:
+    """A batch objective over genomes in [0, 1] (see module docstring)."""
+
+    name: str
+    num_dims: int
+    fn: Callable
+    num_objectives: int = 1
+    num_constraints: int = 0
+    lower: float | tuple = 0.0
+    upper: float | tuple = 1.0
+    maximize: bool | tuple = False
+    info: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        check_int("num_dims", self.num_dims, 1)
+        check_int("num_objectives", self.num_objectives, 1)
+        check_int("num_constraints", self.num_constraints, 0)
+        lo = jnp.broadcast_to(jnp.asarray(self.lower, jnp.float32), (self.num_dims,))
+        hi = jnp.broadcast_to(jnp.asarray(self.upper, jnp.float32), (self.num_dims,))
+        if not bool(jnp.all(hi > lo)):
+            raise ValueError(f"upper must exceed lower for every variable of {self.name}")
+        mx = self.maximize
+        mx = (bool(mx),) * self.num_objectives if isinstance(mx, (bool, int)) else tuple(map(bool, mx))
+        if len(mx) != self.num_objectives:
+            raise ValueError(f"maximize needs {self.num_objectives} entries, got {len(mx)}")
+        object.__setattr__(self, "_lo", lo)
+        object.__setattr__(self, "_hi", hi)
+        object.__setattr__(self, "_sign", jnp.asarray([-1.0 if m else 1.0 for m in mx], jnp.float32))
+        object.__setattr__(self, "maximize_flags", mx)
+
+    def decode(self, genomes):
+        """[P, D] genes in [0, 1] -> physical values in [lower, upper]."""
+        return self._lo + jnp.asarray(genomes, jnp.float32) * (self._hi - self._lo)
+
+    def evaluate(self, genomes):
+        """Objectives ``[P, M]`` (problem's own sense) and constraints ``[P, C]``."""
+        genomes = jnp.asarray(genomes, jnp.float32)
+        if genomes.ndim != 2 or genomes.shape[1] != self.num_dims:
+            raise ValueError(f"{self.name}: genomes must be [P, {self.num_dims}], got {genomes.shape}")
+        out = self.fn(self.decode(genomes))
+        f, g = out if isinstance(out, tuple) else (out, None)
+        p = genomes.shape[0]
+        f = jnp.asarray(f, jnp.float32).reshape(p, self.num_objectives)
+        g = jnp.zeros((p, 0), jnp.float32) if g is None else jnp.asarray(g, jnp.float32).reshape(p, self.num_constraints)
+        return f, g
+
+    def to_minimization(self, objectives):
+        """Problem-sense objectives -> minimisation form (maximised ones negated)."""
+        return objectives * self._sign
+
+    def from_minimization(self, fitness):
+        return fitness * self._sign
+
+    def fitness(self, genomes):
+        """Minimisation-form fitness ``[P, M]`` (NaN -> +inf) and constraints ``[P, C]``."""
+        f, g = self.evaluate(genomes)
+        return sanitize(self.to_minimization(f)), g
+
+
+# ----------------------------------------------------------- standard problems
+
+
+def sphere(num_dims: int = 10, bound: float = 5.12) -> Problem:
+    return Problem("sphere", num_dims, lambda x: jnp.sum(x**2, axis=1), lower=-bound, upper=bound)
+
+
+def rosenbrock(num_dims: int = 10, lower: float = -2.048, upper: float = 2.048) -> Problem:
+    def fn(x):
+        return jnp.sum(100.0 * (x[:, 1:] - x[:, :-1] ** 2) ** 2 + (1.0 - x[:, :-1]) ** 2, axis=1)
+
+    return Problem("rosenbrock", num_dims, fn, lower=lower, upper=upper)
+
+
+def _zdt(x, h):
+    f1 = x[:, 0]
+    g = 1.0 + 9.0 * jnp.mean(x[:, 1:], axis=1)
+    return jnp.stack([f1, g * h(f1 / g)], axis=1)
+
+
+def zdt1(num_dims: int = 30) -> Problem:
+    check_int("num_dims", num_dims, 2)
+    return Problem("zdt1", num_dims, lambda x: _zdt(x, lambda r: 1.0 - jnp.sqrt(r)), num_objectives=2)
+
+
+def zdt2(num_dims: int = 30) -> Problem:
+    check_int("num_dims", num_dims, 2)
+    return Problem("zdt2", num_dims, lambda x: _zdt(x, lambda r: 1.0 - r**2), num_objectives=2)
+
+
+def bnh() -> Problem:
+    """Binh & Korn: 2 variables, 2 objectives, 2 constraints (front analytic in pymoo)."""
+
+    def fn(x):
+        x1, x2 = x[:, 0], x[:, 1]
+        f = jnp.stack([4 * x1**2 + 4 * x2**2, (x1 - 5) ** 2 + (x2 - 5) ** 2], axis=1)
+        g = jnp.stack([(x1 - 5) ** 2 + x2**2 - 25.0, 7.7 - (x1 - 8) ** 2 - (x2 + 3) ** 2], axis=1)
+        return f, g
+
+    return Problem("bnh", 2, fn, num_objectives=2, num_constraints=2, lower=(0.0, 0.0), upper=(5.0, 3.0))
+
+
+def srn() -> Problem:
+    """Srinivas & Deb: 2 variables in [-20, 20], 2 objectives, 2 constraints."""
+
+    def fn(x):
+        x1, x2 = x[:, 0], x[:, 1]
+        f = jnp.stack([2 + (x1 - 2) ** 2 + (x2 - 1) ** 2, 9 * x1 - (x2 - 1) ** 2], axis=1)
+        g = jnp.stack([x1**2 + x2**2 - 225.0, x1 - 3 * x2 + 10.0], axis=1)
+        return f, g
+
+    return Problem("srn", 2, fn, num_objectives=2, num_constraints=2, lower=-20.0, upper=20.0)
