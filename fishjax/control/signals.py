@@ -1,0 +1,61 @@
+"""Open-loop fin commands: sinusoid (eq. 3.4) and Matsuoka neural oscillator (model-notes §4).
+
+A controller is a pytree with ``init_state()``, ``state_derivative(t, state)`` and
+``command(t, state)`` (base-hinge angle, rad). Its state is integrated with the fish by the
+same fixed-step scheme, so an oscillator with dynamics is just more ODE state.
+"""
+from __future__ import annotations
+
+import jax.numpy as jnp
+from flax import struct
+
+
+@struct.dataclass
+class Sinusoid:
+    """theta(t) = amplitude sin(2 pi frequency t) + bias (eq. 3.4). rad, Hz, rad."""
+
+    amplitude: float
+    frequency: float
+    bias: float = 0.0
+
+    def init_state(self):
+        return jnp.zeros((0,))
+
+    def state_derivative(self, t, state):
+        return state
+
+    def command(self, t, state):
+        return self.amplitude * jnp.sin(2 * jnp.pi * self.frequency * t) + self.bias
+
+
+@struct.dataclass
+class Matsuoka:
+    """Two mutually inhibiting neurons (Matsuoka 1985; chapter 3.1.2).
+
+    tau x1' = c - x1 - a y2 - b v1,  T v1' = y1 - v1,  y = max(0, x), and symmetrically
+    for neuron 2; the command is ``gain * (y1 - y2)`` rad. It oscillates for
+    1 + tau/T < a < 1 + b. Time constants in s. The state starts at x1 = 0.1 so the
+    symmetric equilibrium is left (chapter 3: the MNO has a start-up transient).
+    """
+
+    a: float  # mutual inhibition, -
+    b: float  # adaptation, -
+    c: float  # tonic input, -
+    tau: float  # rising time constant, s
+    T: float  # adaptation time constant, s
+    gain: float = 1.0  # rad per unit output
+
+    def init_state(self):
+        return jnp.array([0.1, 0.0, 0.0, 0.0])
+
+    def state_derivative(self, t, state):
+        x1, x2, v1, v2 = state[..., 0], state[..., 1], state[..., 2], state[..., 3]
+        y1, y2 = jnp.maximum(x1, 0.0), jnp.maximum(x2, 0.0)
+        dx1 = (self.c - x1 - self.a * y2 - self.b * v1) / self.tau
+        dx2 = (self.c - x2 - self.a * y1 - self.b * v2) / self.tau
+        dv1 = (y1 - v1) / self.T
+        dv2 = (y2 - v2) / self.T
+        return jnp.stack([dx1, dx2, dv1, dv2], axis=-1)
+
+    def command(self, t, state):
+        return self.gain * (jnp.maximum(state[..., 0], 0.0) - jnp.maximum(state[..., 1], 0.0))

@@ -1,0 +1,152 @@
+"""Building fins from dimensions and material: eq. 3.3, the beam discretisation, damping.
+
+Stiffness. Eq. 3.3 gives the fin's spring coefficient ``s = E d h^3 / (12 L)`` (N m/rad)
+from Young's modulus E (Pa), height d, thickness h and length L (m). A chain of N rigid
+segments has N-1 passive joints; giving each ``K = (N-1) s`` makes the chain's rotational
+compliance under a tip moment equal the beam's, ``L / (E I)``, for every N, so 3, 5 and 10
+segments describe the same fin (``s`` itself is the chapter-3 gene).
+
+Bending thickness. The dissertation's own (E, s) pairs (1.9 GPa -> 1.35e-3 N m for the
+8 x 2.5 cm fin, section 3.2.3; 7.55 GPa, 14 x 1.43 cm -> 1.73e-3 N m) satisfy eq. 3.3 only
+with h = 0.30 mm, not the fin's 1 mm (a factor 37 in stiffness). We keep the real 1 mm for
+the fin's mass and use ``bending_thickness = 0.30 mm`` in eq. 3.3, so moduli mean what they
+mean in the dissertation. See docs/model.md.
+
+Damping. Each passive joint gets ``c = 2 zeta sqrt(K I)``, with I the inertia (fin material
+plus Lighthill added mass) of the fin beyond the joint about it: a fixed damping ratio
+(default 0.2), so stiff and soft fins ring down alike; ``damping`` overrides it (N m s/rad).
+"""
+from __future__ import annotations
+
+import math
+
+import jax.numpy as jnp
+import numpy as np
+
+from .model import Fin
+
+BENDING_THICKNESS = 0.30e-3  # m, fitted to the dissertation's (E, s) pairs; see above
+FIN_DENSITY = 1170.0  # kg/m^3, 3D-printed photopolymer / ABS (VeroWhite data sheet 1.17-1.18)
+DAMPING_RATIO = 0.2  # - (ours)
+WATER_DENSITY = 1000.0  # kg/m^3
+
+
+def spring_coefficient(modulus, length, depth, bending_thickness=BENDING_THICKNESS):
+    """Eq. 3.3: s = E d h^3 / (12 L), N m/rad (E in Pa, lengths in m)."""
+    return modulus * depth * bending_thickness**3 / (12.0 * length)
+
+
+def _check(name, value, low=0.0, low_open=True, high=math.inf):
+    """Reject concrete bad input with the parameter name and its valid range."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except Exception:  # traced values are checked by the simulator's feasible flag instead
+        return
+    bad = ~np.isfinite(arr) | (arr <= low if low_open else arr < low) | (arr > high)
+    if np.any(bad):
+        bracket = "(" if low_open else "["
+        raise ValueError(f"{name} must be finite and in {bracket}{low}, {high}], got {value!r}")
+
+
+def segment_fin(
+    segment_length,
+    segment_depth,
+    joint_stiffness,
+    *,
+    thickness=1e-3,
+    density=FIN_DENSITY,
+    damping=None,
+    damping_ratio=DAMPING_RATIO,
+    min_aspect=3.0,
+    water_density=WATER_DENSITY,
+):
+    """A fin from per-segment lengths and depths (m) and per-joint stiffness (N m/rad).
+
+    The general (irregular, section 3.4) constructor; ``rectangular_fin`` builds on it.
+    Concrete inputs are validated here; traced inputs are left to the feasible flag.
+    ``min_aspect``: the model holds for length >= 3 x height (Lighthill's slender-body
+    theory, section 3.4); pass 0 to skip the check.
+    """
+    seg_l, seg_d = jnp.asarray(segment_length), jnp.asarray(segment_depth)
+    if seg_l.ndim < 1 or seg_l.shape[-1] < 1:
+        raise ValueError(f"segment count must be >= 1, got segment_length of shape {seg_l.shape}")
+    n = seg_l.shape[-1]
+    K = jnp.asarray(joint_stiffness)
+    if seg_d.shape[-1:] != (n,):
+        raise ValueError(f"segment_depth must have {n} entries (one per segment), got shape {seg_d.shape}")
+    if K.shape[-1:] != (n - 1,) and not (n == 1 and K.size == 0):
+        raise ValueError(f"joint_stiffness must have {n - 1} entries (one per joint), got shape {K.shape}")
+    _check("segment_length (m)", segment_length, 0.0)
+    _check("segment_depth (m)", segment_depth, 0.0)
+    _check("joint_stiffness (N m/rad)", joint_stiffness, 0.0, low_open=False)
+    _check("thickness (m)", thickness, 0.0)
+    _check("density (kg/m^3)", density, 0.0, low_open=False)
+    if min_aspect:
+        try:
+            total = np.sum(np.asarray(segment_length, float), axis=-1)
+            height = np.max(np.asarray(segment_depth, float), axis=-1)
+        except Exception:
+            total = height = None
+        if total is not None and np.any(total < min_aspect * height):
+            raise ValueError(
+                f"fin length {total} m must be >= {min_aspect} x height {height} m "
+                "(elongated-body model, section 3.4); pass min_aspect=0 to allow it"
+            )
+    line_mass = 0.25 * jnp.pi * water_density * seg_d**2 + density * seg_d * thickness
+    # inertia about joint k of the segments beyond it (each a uniform rod, parallel axis)
+    ends = jnp.cumsum(seg_l, axis=-1)
+    starts = ends - seg_l
+    joint_pos = ends[..., :-1]
+    rel0 = starts[..., None, :] - joint_pos[..., :, None]  # (joints, segments)
+    rel1 = ends[..., None, :] - joint_pos[..., :, None]
+    beyond = rel0 >= -1e-12
+    inertia = (line_mass[..., None, :] * beyond * (rel1**3 - rel0**3) / 3.0).sum(-1)
+    if damping is None:
+        c = 2.0 * damping_ratio * jnp.sqrt(K * inertia)
+    else:
+        _check("damping (N m s/rad)", damping, 0.0, low_open=False)
+        c = jnp.broadcast_to(jnp.asarray(damping, K.dtype), K.shape)
+    dtype = jnp.result_type(seg_l, float)
+    return Fin(
+        segment_length=seg_l.astype(dtype),
+        segment_depth=jnp.broadcast_to(seg_d, seg_l.shape).astype(dtype),
+        thickness=jnp.asarray(thickness, dtype),
+        density=jnp.asarray(density, dtype),
+        joint_stiffness=K.astype(dtype),
+        joint_damping=c.astype(dtype),
+    )
+
+
+def rectangular_fin(
+    length,
+    depth,
+    n_segments: int = 5,
+    *,
+    modulus=None,
+    stiffness=None,
+    bending_thickness=BENDING_THICKNESS,
+    **kwargs,
+):
+    """Uniform fin of ``length`` x ``depth`` m in ``n_segments`` equal segments.
+
+    Flexibility from Young's ``modulus`` (Pa, via eq. 3.3) or directly from the spring
+    coefficient ``stiffness`` s (N m/rad, the chapter-3 gene); joints get (N-1) s each.
+    Other keywords go to ``segment_fin``.
+    """
+    if not isinstance(n_segments, (int, np.integer)) or n_segments < 1:
+        raise ValueError(f"n_segments must be an integer >= 1, got {n_segments!r}")
+    if (modulus is None) == (stiffness is None):
+        raise ValueError("give exactly one of modulus (Pa) or stiffness (N m/rad)")
+    _check("length (m)", length, 0.0)
+    _check("depth (m)", depth, 0.0)
+    if modulus is not None:
+        _check("modulus (Pa)", modulus, 0.0, low_open=False)
+        stiffness = spring_coefficient(modulus, length, depth, bending_thickness)
+    else:
+        _check("stiffness (N m/rad)", stiffness, 0.0, low_open=False)
+    length, depth, stiffness = (jnp.asarray(a, float) for a in (length, depth, stiffness))
+    ones = jnp.ones(n_segments)
+    seg_l = (length / n_segments)[..., None] * ones
+    seg_d = depth[..., None] * ones
+    K = ((n_segments - 1) * stiffness)[..., None] * jnp.ones(n_segments - 1)
+    return segment_fin(seg_l, seg_d, K, **kwargs)

@@ -1,0 +1,152 @@
+"""Fixed-step integration of fish + controller inside ``lax.scan``, with running metrics.
+
+The scan carries the state and a handful of running integrals over the evaluation window
+(so memory does not grow with the horizon) and records a decimated trajectory for plots and
+turning-radius fits. One call simulates one robot; ``fishjax.evaluate`` vmaps it.
+"""
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+
+from .model import Fish, dynamics
+
+DEFAULT_DT = 1e-3  # s; chosen by the convergence study in docs/model.md
+MAX_SPEED = 5.0  # m/s; a body speed above this is divergence, not swimming
+MAX_RATE = 2e3  # rad/s; a joint rate above this is divergence
+
+
+def _steps(duration: float, dt: float, record_dt: float):
+    for name, value in (("duration", duration), ("dt", dt), ("record_dt", record_dt)):
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be a positive finite number of seconds, got {value!r}")
+    per_record = round(record_dt / dt)
+    n_records = round(duration / record_dt)
+    if per_record < 1 or abs(per_record * dt - record_dt) > 1e-9 * record_dt:
+        raise ValueError(f"record_dt={record_dt} s must be a whole multiple of dt={dt} s")
+    if n_records < 1 or abs(n_records * record_dt - duration) > 1e-9 * duration:
+        raise ValueError(f"duration={duration} s must be a whole multiple of record_dt={record_dt} s")
+    return n_records, per_record
+
+
+def simulate(
+    fish: Fish,
+    controller,
+    duration: float = 10.0,
+    *,
+    dt: float = DEFAULT_DT,
+    window_start: float | None = None,
+    record_dt: float = 0.05,
+    initial_speed=0.0,
+    anchored: bool = False,
+    integrator: str = "rk4",
+):
+    """Simulate one robot for ``duration`` s from rest at the origin, heading +x.
+
+    ``window_start`` (s, default ``duration / 2``) opens the evaluation window over which
+    the running metrics are accumulated; ``initial_speed`` (m/s) is an initial surge speed.
+    Returns a dict of raw window integrals, the start/end poses of the window, a trajectory
+    sampled every ``record_dt`` s and a ``diverged`` flag; ``fishjax.metrics.summarize``
+    turns it into speeds, powers, radii.
+    """
+    n_records, per_record = _steps(duration, dt, record_dt)
+    if window_start is None:
+        window_start = 0.5 * duration
+    if not 0.0 <= window_start < duration:
+        raise ValueError(f"window_start must lie in [0, duration={duration}) s, got {window_start}")
+    if integrator not in ("rk4", "euler"):
+        raise ValueError(f"integrator must be 'rk4' or 'euler', got {integrator!r}")
+    start_step = round(window_start / dt)
+    N = fish.n_segments
+    dtype = jnp.result_type(fish.fin.segment_length)
+    q0 = jnp.zeros(3 + N, dtype)
+    qd0 = jnp.zeros(3 + N, dtype).at[0].set(initial_speed)
+
+    def rhs(t, y):
+        q, qd, c = y
+        qdd, aux = dynamics(fish, q, qd, controller.command(t, c), jnp, anchored)
+        return (qd, qdd, controller.state_derivative(t, c)), aux
+
+    def step(t, y):
+        k1, aux = rhs(t, y)
+        if integrator == "euler":  # semi-implicit Euler: velocities first, then positions
+            qd = y[1] + dt * k1[1]
+            return (y[0] + dt * qd, qd, y[2] + dt * k1[2]), aux
+        add = lambda a, b, h: jax.tree.map(lambda u, v: u + h * v, a, b)
+        k2, _ = rhs(t + dt / 2, add(y, k1, dt / 2))
+        k3, _ = rhs(t + dt / 2, add(y, k2, dt / 2))
+        k4, _ = rhs(t + dt, add(y, k3, dt))
+        incr = jax.tree.map(lambda a, b, c, d: (a + 2 * b + 2 * c + d) / 6, k1, k2, k3, k4)
+        return add(y, incr, dt), aux
+
+    zero = jnp.zeros((), dtype)
+    sums0 = dict(
+        path_length=zero,
+        water_work=zero,
+        actuator_work=zero,
+        actuator_abs_work=zero,
+        force_velocity=jnp.zeros((2, 2), dtype),  # integral of F_fin V^T, N m
+        fin_impulse=jnp.zeros(2, dtype),  # integral of the fin force, N s
+        max_speed=zero,
+        max_rate=zero,
+    )
+    pose0 = jnp.zeros(3, dtype)
+
+    def one_step(carry, k):
+        y, sums, pose_start = carry
+        t = k * dt
+        y_next, aux = step(t, y)
+        q, qd, c = y
+        in_window = (k >= start_step).astype(dtype)
+        speed = jnp.sqrt(qd[0] ** 2 + qd[1] ** 2)
+        F = aux["fin_force"]
+        w = in_window * dt
+        sums = dict(
+            path_length=sums["path_length"] + w * speed,
+            water_work=sums["water_work"] + w * aux["water_power"],
+            actuator_work=sums["actuator_work"] + w * aux["actuator_power"],
+            actuator_abs_work=sums["actuator_abs_work"] + w * jnp.abs(aux["actuator_power"]),
+            force_velocity=sums["force_velocity"] + w * F[:, None] * qd[None, :2],
+            fin_impulse=sums["fin_impulse"] + w * F,
+            max_speed=jnp.maximum(sums["max_speed"], speed),
+            max_rate=jnp.maximum(sums["max_rate"], jnp.max(jnp.abs(qd[3:]))),
+        )
+        pose_start = jnp.where(k == start_step, q[:3], pose_start)
+        return (y_next, sums, pose_start), None
+
+    def one_record(carry, j):
+        y = carry[0]
+        q, qd, c = y
+        t = j * per_record * dt
+        sample = dict(
+            t=t,
+            x=q[0],
+            y=q[1],
+            psi=q[2],
+            hinge=q[3],
+            command=controller.command(t, c),
+            tip=q[3:].sum(),
+        )
+        ks = j * per_record + jnp.arange(per_record)
+        carry, _ = jax.lax.scan(one_step, carry, ks)
+        return carry, sample
+
+    y0 = (q0, qd0, controller.init_state().astype(dtype))
+    (y_end, sums, pose_start), record = jax.lax.scan(
+        one_record, (y0, sums0, pose0), jnp.arange(n_records)
+    )
+    q_end = y_end[0]
+    finite = jnp.all(jnp.isfinite(q_end)) & jnp.all(jnp.isfinite(y_end[1]))
+    for value in sums.values():
+        finite &= jnp.all(jnp.isfinite(value))
+    diverged = ~finite | (sums["max_speed"] > MAX_SPEED) | (sums["max_rate"] > MAX_RATE)
+    return dict(
+        sums=sums,
+        pose_start=pose_start,
+        pose_end=q_end[:3],
+        window=jnp.asarray(duration - start_step * dt, dtype),
+        record=record,
+        diverged=diverged,
+    )
