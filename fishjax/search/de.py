@@ -45,7 +45,7 @@ def sample_distinct(key, population_size: int, k: int) -> jax.Array:
 class DE:
     population_size: int
     num_dims: int
-    bound_handling: str = "clip"
+    bound_handling: str = "random"
 
     def __post_init__(self):
         check_int("population_size", self.population_size, 5)  # i + 4 distinct others
