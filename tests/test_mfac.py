@@ -155,6 +155,12 @@ def test_masked_equals_small_build(beta):
     big = mfac.mfac_init(jax.random.key(3), params, max_inputs=8, max_hidden=8, scale=0.5)
     small = big.replace(w=big.w[:3, :2], b=big.b[:2], h=big.h[:2], delay=big.delay[:3])
     assert not np.any(np.asarray(big.w)[3:]) and not np.any(np.asarray(big.w)[:, 2:])
+    # put garbage in the inactive part: it must neither contribute nor be updated
+    mi, mh = np.arange(8) < 3, np.arange(8) < 2
+    act = mi[:, None] & mh[None, :]
+    junk = lambda k, s: jax.random.normal(jax.random.key(k), s)
+    big = big.replace(w=jnp.where(act, big.w, junk(10, (8, 8))), b=jnp.where(mh, big.b, junk(11, (8,))),
+                      h=jnp.where(mh, big.h, junk(12, (8,))))
     # closed loop under a time-varying reference: any deviation would compound
     def run(st):
         def body(carry, t):
@@ -170,8 +176,9 @@ def test_masked_equals_small_build(beta):
     np.testing.assert_array_equal(np.asarray(ub), np.asarray(us))
     np.testing.assert_array_equal(np.asarray(sb.w)[:3, :2], np.asarray(ss.w))
     np.testing.assert_array_equal(np.asarray(sb.h)[:2], np.asarray(ss.h))
-    assert not np.any(np.asarray(sb.w)[3:]) and not np.any(np.asarray(sb.w)[:, 2:])
-    assert not np.any(np.asarray(sb.h)[2:])
+    np.testing.assert_array_equal(np.asarray(sb.w)[~act], np.asarray(big.w)[~act])
+    np.testing.assert_array_equal(np.asarray(sb.h)[2:], np.asarray(big.h)[2:])
+    assert not np.any(np.asarray(sb.delay)[3:])
     assert np.ptp(np.asarray(ub)) > 0.1
 
 
