@@ -78,7 +78,7 @@ def test_base_scenario():
 
 def test_sample_four_segment():
     keys = jax.random.split(jax.random.key(0), 500)
-    ps = jax.vmap(ref.sample_four_segment)(keys)
+    ps = jax.jit(jax.vmap(ref.sample_four_segment))(keys)
     t1, t2, t3 = (np.asarray(x) for x in (ps.t1, ps.t2, ps.t3))
     assert np.all((5.0 <= t1) & (t1 < t2) & (t2 < t3) & (t3 <= 25.0))
     assert np.all((0.0 <= np.asarray(ps.s1)) & (np.asarray(ps.s1) <= 0.2))
