@@ -138,6 +138,7 @@ def test_zero_initial_weights_symmetry():
     assert not np.any(np.asarray(s1.w))          # w does not move at the first sample
     assert np.all(np.asarray(s1.h[:4]) > 0)      # h does (Delta h = eta K_c e q)
     st, es, _ = closed_loop_jit(params, state, 0.10, 0.01, 2000)
+    assert abs(float(es[-1])) < 0.05 * abs(float(es[0]))  # it still tracks
     w, h = np.asarray(st.w), np.asarray(st.h)
     assert np.ptp(w[:3, :4]) > 0 or np.any(w)    # w moved after the first sample
     np.testing.assert_array_equal(w[:3, :4], np.repeat(w[:3, :1], 4, axis=1))
@@ -241,6 +242,12 @@ def test_typical_values():
 def test_bad_parameters_raise(kw, name):
     with pytest.raises(ValueError, match=name):
         MFACParams.create(**kw)
+
+
+def test_init_rejects_too_small_buffer():
+    with pytest.raises(ValueError, match="n_hidden"):
+        mfac.mfac_init(jax.random.key(0), MFACParams.create(n_inputs=2, n_hidden=5),
+                       max_inputs=4, max_hidden=4)
 
 
 def test_decode_ch6_ranges():

@@ -163,6 +163,10 @@ def mfac_init(key, params: MFACParams, max_inputs: int = 8, max_hidden: int = 8,
     """Initial state: w, b, h ~ U(-scale, scale) on the active block, zero elsewhere;
     output bias 0; empty delay line; u = f_min.  ``scale=0`` gives all-zero weights
     (which makes the hidden units identical forever, see docs/control.md)."""
+    for name, size in (("n_inputs", max_inputs), ("n_hidden", max_hidden)):
+        n = getattr(params, name)
+        if not isinstance(n, jax.core.Tracer) and int(jnp.max(n)) > size:
+            raise ValueError(f"{name} must be <= the buffer size {size}, got {int(jnp.max(n))}")
     dtype = jnp.result_type(float)
     kw, kb, kh = jax.random.split(key, 3)
     mi, mh = _masks(params, max_inputs, max_hidden, dtype)
