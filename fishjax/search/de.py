@@ -18,7 +18,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from .base import SOState, greedy_tell, so_init
-from .operators import check_float, check_int, first_ask, lex_argmin
+from .operators import check_float, check_int, first_ask, lex_argmin, randint_from, uniforms
 
 BOUND_HANDLING = ("clip", "midpoint", "random")
 
@@ -29,12 +29,14 @@ class DEParams:
     crossover_rate: float = 0.7  # CR, ch. 6.1
 
 
-def sample_distinct(key, population_size: int, k: int) -> jax.Array:
-    """[P, k] indices; row i holds k pairwise-distinct indices, none equal to i."""
+def sample_distinct(key, population_size: int, k: int, u=None) -> jax.Array:
+    """[P, k] indices; row i holds k pairwise-distinct indices, none equal to i.
+    (``u`` [P, k] uniforms may be given instead of drawing them from ``key``.)"""
     p = population_size
+    u = uniforms(key, (p, k))[0] if u is None else u
     chosen = jnp.arange(p)[:, None]
-    for j, kj in enumerate(jax.random.split(key, k)):
-        r = jax.random.randint(kj, (p,), 0, p - 1 - j)
+    for j in range(k):
+        r = randint_from(u[:, j], 0, p - 1 - j)
         for t in range(j + 1):  # walk past the sorted excluded values -> r-th free index
             r = r + (r >= jnp.sort(chosen, axis=1)[:, t])
         chosen = jnp.concatenate([chosen, r[:, None]], axis=1)
@@ -64,13 +66,13 @@ class DE:
 
     def ask(self, key, state: SOState):
         p, d = self.population_size, self.num_dims
-        k_r, k_cr, k_j, k_b = jax.random.split(key, 4)
+        u_r, u_cr, u_j, u_b = uniforms(key, (p, 4), (p, d), (p, 1), (p, d))
         x = state.population
-        r = sample_distinct(k_r, p, 4)
+        r = sample_distinct(None, p, 4, u_r)
         best = x[lex_argmin(state.fitness, state.cv)]
         v = best + state.params.differential_weight * (x[r[:, 0]] - x[r[:, 1]] + x[r[:, 2]] - x[r[:, 3]])
-        j_rand = jax.random.randint(k_j, (p, 1), 0, d)
-        cross = (jax.random.uniform(k_cr, (p, d)) < state.params.crossover_rate) | (jnp.arange(d) == j_rand)
+        j_rand = randint_from(u_j, 0, d)
+        cross = (u_cr < state.params.crossover_rate) | (jnp.arange(d) == j_rand)
         u = jnp.where(cross, v, x)
         out = (u < 0.0) | (u > 1.0)
         if self.bound_handling == "clip":
@@ -78,7 +80,7 @@ class DE:
         elif self.bound_handling == "midpoint":
             u = jnp.where(u < 0.0, 0.5 * x, jnp.where(u > 1.0, 0.5 * (x + 1.0), u))
         else:
-            u = jnp.where(out, jax.random.uniform(k_b, (p, d)), u)
+            u = jnp.where(out, u_b, u)
         return first_ask(state, u), state
 
     def tell(self, state: SOState, genomes, fitness, constraints=None) -> SOState:

@@ -10,6 +10,7 @@ resumed from a checkpoint is bit-identical to an uninterrupted one.
 Recorded metrics are in the problem's own sense (maximised objectives stay maximised)."""
 from __future__ import annotations
 
+import functools
 import os
 from dataclasses import dataclass
 from typing import Any, Sequence
@@ -94,6 +95,18 @@ def make_step(algo, problem: Problem, hv_ref=None):
         return state, metrics, (genomes, obj, con)
 
     return step
+
+
+@functools.lru_cache(maxsize=32)
+def _compiled_step(algo, problem, hv_ref):
+    """Jitted replicate-batched step, cached so repeated runs reuse the compilation."""
+    step = jax.vmap(make_step(algo, problem, hv_ref))
+
+    @jax.jit
+    def vstep(states, run_keys, g):
+        return step(states, jax.vmap(jax.random.fold_in, in_axes=(0, None))(run_keys, g))
+
+    return vstep
 
 
 def _history_mask(history, g_total):
@@ -216,11 +229,7 @@ def run(
                     if g in slot:
                         hist[k[5:]][slot[g]] = v[i]
 
-    step = jax.vmap(make_step(algo, problem, hv_ref))
-
-    @jax.jit
-    def vstep(states, g):
-        return step(states, jax.vmap(jax.random.fold_in, in_axes=(0, None))(run_keys, g))
+    vstep = _compiled_step(algo, problem, None if hv_ref is None else tuple(map(float, hv_ref)))
 
     def checkpoint(g_done):
         done = hgens[hgens < g_done]
@@ -232,7 +241,7 @@ def run(
 
     bar = tqdm(range(g0, g_total), total=g_total, initial=g0, disable=not progress, desc=f"{type(algo).__name__}/{problem.name}")
     for g in bar:
-        states, met, batch = vstep(states, jnp.int32(g))
+        states, met, batch = vstep(states, run_keys, jnp.int32(g))
         for k, v in met.items():
             recs[k][g] = np.asarray(v)
         if hmask[g]:

@@ -20,6 +20,8 @@ from .operators import (
     first_ask,
     gaussian_mutation,
     lex_order,
+    randint_from,
+    uniforms,
     single_point_crossover,
     tournament,
 )
@@ -64,7 +66,7 @@ class GA:
     def ask(self, key, state: SOState):
         p, k, r = self.population_size, self.tournament_size, self.radius
         k_sel, k_x, k_m = jax.random.split(key, 3)
-        offsets = jax.random.randint(k_sel, (2 * p, k), -r, r + 1)
+        offsets = randint_from(uniforms(k_sel, (2 * p, k))[0], -r, r + 1)
         home = jnp.tile(jnp.arange(p), 2)[:, None]
         winners = tournament(None, (state.cv, state.fitness), (home + offsets) % p)
         a, b = state.population[winners[:p]], state.population[winners[p:]]

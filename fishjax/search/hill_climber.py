@@ -12,7 +12,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from .base import SOState, greedy_tell, so_init
-from .operators import check_float, check_int, first_ask
+from .operators import check_float, check_int, first_ask, normal_from, uniforms
 
 
 @struct.dataclass
@@ -37,7 +37,7 @@ class HillClimber:
         return so_init(key, self.population_size, self.num_dims, params or self.default_params())
 
     def ask(self, key, state: SOState):
-        step = state.params.sigma * jax.random.normal(key, state.population.shape)
+        step = state.params.sigma * normal_from(uniforms(key, state.population.shape)[0])
         return first_ask(state, jnp.clip(state.population + step, 0.0, 1.0)), state
 
     def tell(self, state: SOState, genomes, fitness, constraints=None) -> SOState:

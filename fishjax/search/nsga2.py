@@ -21,6 +21,8 @@ from .operators import (
     first_ask,
     lex_order,
     polynomial_mutation,
+    randint_from,
+    uniforms,
     sanitize,
     sbx,
     tournament,
@@ -155,7 +157,7 @@ class NSGA2:
     def ask(self, key, state: NSGA2State):
         p = self.population_size
         k_t, k_x, k_m = jax.random.split(key, 3)
-        cand = jax.random.randint(k_t, (p, 2), 0, p)
+        cand = randint_from(uniforms(k_t, (p, 2))[0], 0, p)
         par = tournament(None, (state.rank, -state.crowding), cand)
         a, b = state.population[par[: p // 2]], state.population[par[p // 2 :]]
         prm = state.params

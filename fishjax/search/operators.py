@@ -116,15 +116,37 @@ def tournament(key, scores: tuple, candidates: jax.Array) -> jax.Array:
 # ------------------------------------------------------------------ variation
 
 
+def uniforms(key, *shapes):
+    """Uniform [0, 1) arrays of the given shapes from ONE threefry call (on this CPU
+    every separate ``jax.random`` call adds about a second of XLA compile time)."""
+    sizes = [math.prod(s) for s in shapes]
+    flat = jax.random.uniform(key, (sum(sizes),), jnp.float32)
+    out, start = [], 0
+    for s, n in zip(shapes, sizes):
+        out.append(flat[start : start + n].reshape(s))
+        start += n
+    return out
+
+
+def randint_from(u, low, high):
+    """Integers uniform in [low, high) from uniforms ``u`` in [0, 1)."""
+    return jnp.clip(low + jnp.floor(u * (high - low)).astype(jnp.int32), low, high - 1)
+
+
+def normal_from(u):
+    """Standard normals from uniforms by the inverse CDF."""
+    return jax.scipy.special.ndtri(jnp.clip(u, 1e-7, 1.0 - 1e-7))
+
+
 def uniform_population(key, n: int, d: int) -> jax.Array:
     return jax.random.uniform(key, (n, d), jnp.float32)
 
 
 def gaussian_mutation(key, x, rate, sigma):
     """Each gene with probability ``rate`` gets ``N(0, sigma^2)`` added; clipped to [0, 1]."""
-    k1, k2 = jax.random.split(key)
-    hit = jax.random.uniform(k1, x.shape) < rate
-    step = sigma * jax.random.normal(k2, x.shape, x.dtype)
+    u1, u2 = uniforms(key, x.shape, x.shape)
+    hit = u1 < rate
+    step = sigma * normal_from(u2)
     return jnp.clip(jnp.where(hit, x + step, x), 0.0, 1.0)
 
 
@@ -132,9 +154,9 @@ def single_point_crossover(key, a, b, rate):
     """Rows of ``a`` [N, D] take genes ``cut:`` from ``b`` with probability ``rate``;
     the cut is uniform in 1..D-1 (no-op for D = 1)."""
     n, d = a.shape
-    k1, k2 = jax.random.split(key)
-    do = jax.random.uniform(k1, (n, 1)) < rate
-    cut = jax.random.randint(k2, (n, 1), 1, max(d, 2))
+    u1, u2 = uniforms(key, (n, 1), (n, 1))
+    do = u1 < rate
+    cut = randint_from(u2, 1, max(d, 2))
     take_b = (jnp.arange(d)[None, :] >= cut) & do
     return jnp.where(take_b, b, a)
 
@@ -145,13 +167,12 @@ def sbx(key, a, b, prob, eta, prob_var=0.5):
     Pairs cross with probability ``prob``, each variable with ``prob_var``; the two
     children are swapped per variable with probability 1/2 (as in Deb's code)."""
     n, d = a.shape
-    kp, kv, ku, ks = jax.random.split(key, 4)
-    do = (jax.random.uniform(kp, (n, 1)) < prob) & (jax.random.uniform(kv, (n, d)) < prob_var)
+    up, uv, u, us = uniforms(key, (n, 1), (n, d), (n, d), (n, d))
+    do = (up < prob) & (uv < prob_var)
     y1, y2 = jnp.minimum(a, b), jnp.maximum(a, b)
     diff = y2 - y1
     do = do & (diff > 1e-14)
     safe = jnp.where(do, diff, 1.0)
-    u = jax.random.uniform(ku, (n, d))
     e1 = 1.0 / (eta + 1.0)
 
     def betaq(beta):
@@ -165,16 +186,15 @@ def sbx(key, a, b, prob, eta, prob_var=0.5):
     c1 = 0.5 * (y1 + y2 - betaq(1.0 + 2.0 * y1 / safe) * diff)
     c2 = 0.5 * (y1 + y2 + betaq(1.0 + 2.0 * (1.0 - y2) / safe) * diff)
     c1, c2 = jnp.clip(c1, 0.0, 1.0), jnp.clip(c2, 0.0, 1.0)
-    swap = jax.random.uniform(ks, (n, d)) < 0.5
+    swap = us < 0.5
     c1, c2 = jnp.where(swap, c2, c1), jnp.where(swap, c1, c2)
     return jnp.where(do, c1, a), jnp.where(do, c2, b)
 
 
 def polynomial_mutation(key, x, prob, eta):
     """Deb's bounded polynomial mutation on [0, 1], each variable with probability ``prob``."""
-    k1, k2 = jax.random.split(key)
-    hit = jax.random.uniform(k1, x.shape) < prob
-    u = jax.random.uniform(k2, x.shape)
+    uh, u = uniforms(key, x.shape, x.shape)
+    hit = uh < prob
     p = 1.0 / (eta + 1.0)
     lo = 2.0 * u + (1.0 - 2.0 * u) * jnp.power(1.0 - x, eta + 1.0)
     hi = 2.0 * (1.0 - u) + 2.0 * (u - 0.5) * jnp.power(x, eta + 1.0)
