@@ -73,12 +73,13 @@ PROBLEMS = {
 
 @pytest.mark.parametrize("name", ["sphere", "rosenbrock"])
 def test_de_vs_scipy_best2bin(name):
-    """Same budget (pop 50 x 200 generations = 10,000 evaluations), 9 seeds each."""
+    """Same budget (pop 50 x 200 generations = 10,000 evaluations); 25 seeds of ours (one
+    vmapped call), 9 of scipy."""
     from scipy.stats import mannwhitneyu
 
     fn, bound = PROBLEMS[name]
     problem = fs.sphere(10, bound) if name == "sphere" else fs.rosenbrock(10, -bound, bound)
-    res = fs.run_scan(fs.DE(50, 10), problem, jax.random.PRNGKey(11), 200, 9)
+    res = fs.run_scan(fs.DE(50, 10), problem, jax.random.PRNGKey(11), 200, 25)
     ours = res.best[-1, :, 0]
     ref = np.asarray(_scipy_best(fn, bound, range(9), 199))
     print(f"{name}: ours median {np.median(ours):.4g}, scipy median {np.median(ref):.4g}")
