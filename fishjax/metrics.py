@@ -17,14 +17,15 @@ import jax.numpy as jnp
 
 
 def _circle_radius(x, y, weight):
-    """Kasa algebraic circle fit: radius of the circle best through the weighted points."""
-    sw = weight.sum()
-    mx, my = (weight * x).sum() / sw, (weight * y).sum() / sw
+    """Kasa algebraic circle fit: radius of the circle best through the weighted points.
+
+    Points along axis 0 (any trailing batch axes)."""
+    sw = weight.sum(0)
+    mx, my = (weight * x).sum(0) / sw, (weight * y).sum(0) / sw
     u, v = x - mx, y - my
-    suu, svv, suv = (weight * u * u).sum(), (weight * v * v).sum(), (weight * u * v).sum()
-    suuu, svvv = (weight * u**3).sum(), (weight * v**3).sum()
-    suvv, svuu = (weight * u * v * v).sum(), (weight * v * u * u).sum()
-    b1, b2 = 0.5 * (suuu + suvv), 0.5 * (svvv + svuu)
+    S = lambda f: (weight * f).sum(0)
+    suu, svv, suv = S(u * u), S(v * v), S(u * v)
+    b1, b2 = 0.5 * (S(u**3) + S(u * v * v)), 0.5 * (S(v**3) + S(v * u * u))
     det = suu * svv - suv * suv
     uc = (b1 * svv - b2 * suv) / det
     vc = (b2 * suu - b1 * suv) / det
@@ -32,17 +33,20 @@ def _circle_radius(x, y, weight):
 
 
 def summarize(result):
-    """Metrics dict from the output of ``physics.simulate`` (works on batches via vmap)."""
+    """Metrics dict from the output of ``physics.simulate`` (components first, batch last)."""
     sums, T = result["sums"], result["window"]
     start, end = result["pose_start"], result["pose_end"]
     disp = end[:2] - start[:2]
-    dist = jnp.sqrt((disp**2).sum())
+    dist = jnp.sqrt((disp**2).sum(0))
     d = disp / jnp.maximum(dist, 1e-12)
     rec = result["record"]
-    in_window = (rec["t"] >= rec["t"][-1] + (rec["t"][1] - rec["t"][0]) - T - 1e-9).astype(rec["x"].dtype)
+    t = rec["t"]
+    duration = t[-1] + (t[1] - t[0]) if t.shape[0] > 1 else t[-1]
+    in_window = (t >= duration - T.max() - 1e-9).astype(rec["x"].dtype)
+    in_window = in_window.reshape((-1,) + (1,) * (rec["x"].ndim - 1))
     water = sums["water_work"] / T
-    effective = d @ sums["force_velocity"] @ d / T
-    e_psi = jnp.stack([jnp.cos(start[2]), jnp.sin(start[2])])
+    effective = (d[:, None] * sums["force_velocity"] * d[None, :]).sum((0, 1)) / T
+    thrust = sums["fin_impulse"][0] * jnp.cos(start[2]) + sums["fin_impulse"][1] * jnp.sin(start[2])
     out = dict(
         speed=dist / T,
         path_speed=sums["path_length"] / T,
@@ -54,7 +58,7 @@ def summarize(result):
         efficiency=effective / water,
         actuator_power=sums["actuator_work"] / T,
         actuator_abs_power=sums["actuator_abs_work"] / T,
-        thrust=sums["fin_impulse"] @ e_psi / T,
+        thrust=thrust / T,
     )
     bad = result["diverged"]
     out = {k: jnp.where(bad, jnp.nan, v) for k, v in out.items()}

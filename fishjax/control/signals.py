@@ -1,7 +1,8 @@
 """Open-loop fin commands: sinusoid (eq. 3.4) and Matsuoka neural oscillator (model-notes §4).
 
 A controller is a pytree with ``init_state()``, ``state_derivative(t, state)`` and
-``command(t, state)`` (base-hinge angle, rad). Its state is integrated with the fish by the
+``command(t, state)`` (base-hinge angle, rad). States are laid out components first,
+batch last (shape (k, *batch)), like the fish state. Its state is integrated with the fish by the
 same fixed-step scheme, so an oscillator with dynamics is just more ODE state.
 """
 from __future__ import annotations
@@ -49,13 +50,13 @@ class Matsuoka:
         return jnp.array([0.1, 0.0, 0.0, 0.0])
 
     def state_derivative(self, t, state):
-        x1, x2, v1, v2 = state[..., 0], state[..., 1], state[..., 2], state[..., 3]
+        x1, x2, v1, v2 = state[0], state[1], state[2], state[3]
         y1, y2 = jnp.maximum(x1, 0.0), jnp.maximum(x2, 0.0)
         dx1 = (self.c - x1 - self.a * y2 - self.b * v1) / self.tau
         dx2 = (self.c - x2 - self.a * y1 - self.b * v2) / self.tau
         dv1 = (y1 - v1) / self.T
         dv2 = (y2 - v2) / self.T
-        return jnp.stack([dx1, dx2, dv1, dv2], axis=-1)
+        return jnp.stack([dx1, dx2, dv1, dv2])
 
     def command(self, t, state):
-        return self.gain * (jnp.maximum(state[..., 0], 0.0) - jnp.maximum(state[..., 1], 0.0))
+        return self.gain * (jnp.maximum(state[0], 0.0) - jnp.maximum(state[1], 0.0))

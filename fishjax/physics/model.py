@@ -49,12 +49,12 @@ class Fin:
     length N-1 (joint k joins segment k to segment k+1).
     """
 
-    segment_length: np.ndarray  # l_i, m, shape (N,)
-    segment_depth: np.ndarray  # d_i (fin height), m, shape (N,)
+    segment_length: np.ndarray = struct.field(metadata={"rank": 1})  # l_i, m, shape (N,)
+    segment_depth: np.ndarray = struct.field(metadata={"rank": 1})  # d_i (fin height), m, (N,)
     thickness: float  # h, m (material mass only)
     density: float  # fin material density, kg/m^3 (0 = massless fin)
-    joint_stiffness: np.ndarray  # K_k, N m/rad, shape (N-1,)
-    joint_damping: np.ndarray  # c_k, N m s/rad, shape (N-1,)
+    joint_stiffness: np.ndarray = struct.field(metadata={"rank": 1})  # K_k, N m/rad, (N-1,)
+    joint_damping: np.ndarray = struct.field(metadata={"rank": 1})  # c_k, N m s/rad, (N-1,)
 
 
 @struct.dataclass
@@ -83,53 +83,54 @@ class Fish:
 
     @property
     def n_segments(self) -> int:
-        return self.fin.segment_length.shape[-1]
+        return self.fin.segment_length.shape[0]
 
 
 # ------------------------------------------------------------------------------- the ODE
+#
+# Layout: components first, batch last. A state q has shape (3 + N, *batch), a segment
+# array (N, *batch), a Jacobian row block (N, 3 + N, *batch). With the batch axis minor,
+# every elementwise operation is a contiguous vector operation over the batch, which is
+# what XLA (and NumPy) vectorise well; vmap would put the batch axis first.
+
+_GAUSS = (0.5 - 0.5 / np.sqrt(3.0), 0.5 + 0.5 / np.sqrt(3.0))  # 2-point Gauss nodes on [0, 1]
 
 
-def _rot90(v, xp):
-    """Rotate 2-vectors (..., 2) by +90 degrees."""
-    return xp.stack([-v[..., 1], v[..., 0]], axis=-1)
+def cholesky_solve(M, rhs, xp):
+    """Solve ``M x = b`` for each b in ``rhs``; M (n, n, *batch) is small and SPD.
 
-
-def _dot(a, b):
-    return (a * b).sum(-1)
-
-
-def cholesky_solve(M, B, xp):
-    """Solve M X = B for small SPD M (..., n, n) and B (..., n, m).
-
-    Unrolled over the static size n so it vectorises over any batch axes (a batched LAPACK
-    call per 8 x 8 matrix would dominate the step).
+    Unrolled over the static size n so it vectorises over the batch (a batched LAPACK
+    call per 8 x 8 matrix would dominate the step). Returns a list of (n, *batch) arrays.
     """
-    n = M.shape[-1]
+    n = M.shape[0]
     L = [[None] * n for _ in range(n)]
     for j in range(n):
-        s = M[..., j, j]
+        acc = M[j, j]
         for k in range(j):
-            s = s - L[j][k] * L[j][k]
-        L[j][j] = xp.sqrt(s)
+            acc = acc - L[j][k] * L[j][k]
+        L[j][j] = xp.sqrt(acc)
         inv = 1.0 / L[j][j]
         for i in range(j + 1, n):
-            s = M[..., i, j]
+            acc = M[i, j]
             for k in range(j):
-                s = s - L[i][k] * L[j][k]
-            L[i][j] = s * inv
-    z = [None] * n
-    for i in range(n):
-        s = B[..., i, :]
-        for k in range(i):
-            s = s - L[i][k][..., None] * z[k]
-        z[i] = s / L[i][i][..., None]
-    x = [None] * n
-    for i in reversed(range(n)):
-        s = z[i]
-        for k in range(i + 1, n):
-            s = s - L[k][i][..., None] * x[k]
-        x[i] = s / L[i][i][..., None]
-    return xp.stack(x, axis=-2)
+                acc = acc - L[i][k] * L[j][k]
+            L[i][j] = acc * inv
+    out = []
+    for b in rhs:
+        z = [None] * n
+        for i in range(n):
+            acc = b[i]
+            for k in range(i):
+                acc = acc - L[i][k] * z[k]
+            z[i] = acc / L[i][i]
+        x = [None] * n
+        for i in reversed(range(n)):
+            acc = z[i]
+            for k in range(i + 1, n):
+                acc = acc - L[k][i] * x[k]
+            x[i] = acc / L[i][i]
+        out.append(xp.stack(x))
+    return out
 
 
 def servo_torque(servo: Servo, command, phi0, dphi0, hinge_inertia, xp):
@@ -147,138 +148,140 @@ def servo_torque(servo: Servo, command, phi0, dphi0, hinge_inertia, xp):
 def dynamics(fish: Fish, q, qd, command, xp=np, anchored: bool = False):
     """Accelerations ``q''`` and diagnostics for state ``(q, q')`` and base command (rad).
 
-    Any leading batch axes are allowed. Returns ``(qdd, aux)`` where ``aux`` holds the fin's
-    total hydrodynamic force on the robot (world frame, N), the power the fin delivers to
-    the water (W), the actuator torque (N m) and power (W). ``anchored=True`` fixes the body
+    ``q, qd``: (3 + N, *batch); fish leaves (core..., *batch) or unbatched; command (*batch).
+    Returns ``(qdd, aux)``; ``aux`` holds the fin's total hydrodynamic force on the robot
+    (``fin_force``, world frame, (2, *batch), N), the power the fin delivers to the water
+    (W), the actuator torque (N m) and power (W). ``anchored=True`` holds the body fixed
     (the "mathematical model" of section 3.2.1).
     """
     body, fin = fish.body, fish.fin
-    N = fin.segment_length.shape[-1]
+    l, depth = fin.segment_length, fin.segment_depth
+    N = l.shape[0]
     n = 3 + N
+    extra = (1,) * (q.ndim - 1)  # broadcast constants over the batch axes
     rho = body.water_density
-    length, depth = fin.segment_length, fin.segment_depth
-    X, psi, phi = q[..., 0:2], q[..., 2], q[..., 3:]
-    Xd, r, dphi = qd[..., 0:2], qd[..., 2], qd[..., 3:]
+    x, y, psi, phi = q[0], q[1], q[2], q[3:]
+    xd, yd, r, dphi = qd[0], qd[1], qd[2], qd[3:]
 
-    # --- kinematics of the segment chain
-    theta = psi[..., None] + xp.cumsum(phi, axis=-1)  # absolute segment angles
-    t = -xp.stack([xp.cos(theta), xp.sin(theta)], axis=-1)  # tangents, base -> tip
-    nrm = _rot90(t, xp)  # normals, d t / d theta
-    omega = r[..., None] + xp.cumsum(dphi, axis=-1)  # segment angular rates
-    e_psi = xp.stack([xp.cos(psi), xp.sin(psi)], axis=-1)
-    hinge = X - xp.asarray(body.hinge_offset)[..., None] * e_psi
-    steps = length[..., None] * t  # (..., N, 2)
-    joints = xp.concatenate([hinge[..., None, :], hinge[..., None, :] + xp.cumsum(steps, axis=-2)], axis=-2)
-    base = joints[..., :N, :]  # segment base points (..., N, 2)
+    # --- kinematics of the segment chain (tangent t points base -> tip, n = rot90(t))
+    theta = psi + xp.cumsum(phi, axis=0)
+    tx, ty = -xp.cos(theta), -xp.sin(theta)
+    nx, ny = -ty, tx
+    omega = r + xp.cumsum(dphi, axis=0)
+    cp, sp = xp.cos(psi), xp.sin(psi)
+    a = body.hinge_offset
+    stepx, stepy = l * tx, l * ty
+    px = x - a * cp + xp.cumsum(stepx, axis=0) - stepx  # segment base points
+    py = y - a * sp + xp.cumsum(stepy, axis=0) - stepy
+    rx, ry = px - x, py - y
+    lower = np.tril(np.ones((N, N)), -1).reshape((N, N) + extra)  # [i, k] = 1 if k < i
+    upto = np.tril(np.ones((N, N))).reshape((N, N) + extra)  # [i, k] = 1 if k <= i
+    dpx = -(py[:, None] - py[None, :]) * lower  # d p_i / d phi_k, (N, N, *batch)
+    dpy = (px[:, None] - px[None, :]) * lower
+    Vx = xd - ry * r + (dpx * dphi[None]).sum(1)
+    Vy = yd + rx * r + (dpy * dphi[None]).sum(1)
+    # convective accelerations of the base points: a r^2 e_psi at the hinge, -l w^2 t per link
+    cx, cy = -l * omega**2 * tx, -l * omega**2 * ty
+    Ax = a * r * r * cp + xp.cumsum(cx, axis=0) - cx
+    Ay = a * r * r * sp + xp.cumsum(cy, axis=0) - cy
 
-    # Jacobians of segment base points (..., N, 2, n) and angles (N, n)
-    eye2 = np.broadcast_to(np.eye(2), base.shape[:-1] + (2, 2))
-    d_psi = _rot90(base - X[..., None, :], xp)[..., None]  # (..., N, 2, 1)
-    lower = np.tril(np.ones((N, N)), -1)  # [i, k] = 1 if k < i
-    d_phi = _rot90(base[..., :, None, :] - base[..., None, :, :], xp) * lower[..., None]  # (..., N, N, 2)
-    JP = xp.concatenate([eye2, d_psi, xp.swapaxes(d_phi, -1, -2)], axis=-1)
-    Jth = np.concatenate([np.zeros((N, 2)), np.ones((N, 1)), np.tril(np.ones((N, N)))], axis=-1)
-    G = xp.concatenate([JP, xp.broadcast_to(Jth[:, None, :], JP.shape[:-2] + (1, n))], axis=-2)  # (..., N, 3, n)
+    # --- Jacobian rows: normal (n . dp/dq at the base, plus s dtheta/dq) and tangential
+    ones, zeros = xp.ones_like(nx), xp.zeros_like(nx)
 
-    V = (JP * qd[..., None, None, :]).sum(-1)  # base point velocities (..., N, 2)
-    # convective accelerations of the base points: hinge a r^2 e_psi, then -l w^2 t per link
-    a_hinge = (body.hinge_offset * r * r)[..., None] * e_psi
-    centripetal = -(length * omega * omega)[..., None] * t
-    A_conv = a_hinge[..., None, :] + xp.cumsum(centripetal, axis=-2) - centripetal
+    def rows(ux, uy):  # u . dp_i/dq for unit vectors u_i, (N, n, *batch)
+        head = xp.stack([ux, uy, uy * rx - ux * ry], axis=1)
+        return xp.concatenate([head, ux[:, None] * dpx + uy[:, None] * dpy], axis=1)
 
-    # --- per-segment inertia K (..., N, 3, 3) in (base point, angle) coordinates
-    m_added = 0.25 * np.pi * rho * depth * depth  # Lighthill added mass per length, kg/m
-    mu = fin.density * depth * fin.thickness  # material mass per length, kg/m
-    l1, l2, l3 = length, 0.5 * length**2, length**3 / 3.0
+    h_n = rows(nx, ny)
+    h_t = rows(tx, ty)
+    e_theta = np.concatenate([np.zeros((N, 2)), np.ones((N, 1)), np.tril(np.ones((N, N)))], 1)
+    e_theta = e_theta.reshape((N, n) + extra)
 
-    def segment_inertia(line_mass, nn):
-        a = (line_mass * l1)[..., None, None] * nn
-        b = (line_mass * l2)[..., None] * nrm
-        c = (line_mass * l3)[..., None, None]
-        top = xp.concatenate([a, b[..., :, None]], axis=-1)
-        bottom = xp.concatenate([b, c[..., 0]], axis=-1)[..., None, :]
-        return xp.concatenate([top, bottom], axis=-2)
-
-    K_water = segment_inertia(m_added, nrm[..., :, None] * nrm[..., None, :])
-    K_solid = segment_inertia(mu, eye2)
-
-    # --- velocity-dependent wrenches (force, moment about base) per segment, (..., N, 3)
-    vt, vn = _dot(V, t), _dot(V, nrm)
-    a0 = _dot(A_conv, nrm) - omega * vt
-    F_water = -m_added[..., None] * (
-        (a0 * l1)[..., None] * nrm - (omega * (vn * l1 + omega * l2))[..., None] * t
-    )
-    M_water = -m_added * a0 * l2
-    F_solid = -mu[..., None] * (l1[..., None] * A_conv - (omega * omega * l2)[..., None] * t)
-    M_solid = -mu * l2 * _dot(A_conv, nrm)
-    # tip force of eq. 3.2 at the end of the last segment (m_hat = t, the posterior tangent)
-    v_perp = vn[..., -1] + length[..., -1] * omega[..., -1]
-    v_par = vt[..., -1]
-    m_tip = m_added[..., -1]
-    f_tip = (-0.5 * m_tip * v_perp**2)[..., None] * t[..., -1, :] + (m_tip * v_perp * v_par)[..., None] * nrm[..., -1, :]
-    tip_wrench = xp.concatenate([f_tip, (length[..., -1] * m_tip * v_perp * v_par)[..., None]], axis=-1)
-    last = np.arange(N) == N - 1
-    W_water = xp.concatenate([F_water, M_water[..., None]], axis=-1) + last[:, None] * tip_wrench[..., None, :]
-    W_solid = xp.concatenate([F_solid, M_solid[..., None]], axis=-1)
-
-    # --- assemble M q'' = Q
-    K = K_water + K_solid
-    KG = (K[..., :, :, :, None] * G[..., :, None, :, :]).sum(-2)  # (..., N, 3, n)
-    M_fin = (G[..., :, :, :, None] * KG[..., :, :, None, :]).sum((-4, -3))
-    Q_fin = (G * (W_water + W_solid)[..., None]).sum((-3, -2))
-
-    # body: Kirchhoff equations written in world coordinates (model-notes §1)
-    c, s = xp.cos(psi), xp.sin(psi)
-    u = c * Xd[..., 0] + s * Xd[..., 1]
-    v = -s * Xd[..., 0] + c * Xd[..., 1]
+    # --- mass matrix: body (Kirchhoff, world frame) + fin material + Lighthill added mass
+    m_w = 0.25 * np.pi * rho * depth**2  # Lighthill added mass per length, kg/m
+    mu = fin.density * fin.thickness * depth  # material mass per length, kg/m
+    l2, l3 = 0.5 * l * l, l**3 / 3.0
     m1, m2, J3 = body.surge_mass, body.sway_mass, body.yaw_inertia
+    # normal motion carries m_w + mu, tangential motion mu; the normal integral over the
+    # segment is exact with 2 Gauss points (its integrand is quadratic in arc length s)
+    h_gauss = xp.concatenate([h_n + (g * l)[:, None] * e_theta for g in _GAUSS], axis=0)
+    coef = xp.concatenate([0.5 * (m_w + mu) * l] * 2 + [mu * l * ones], axis=0)
+    h_all = xp.concatenate([h_gauss, h_t], axis=0)
+    M = (coef[:, None, None] * h_all[:, :, None] * h_all[:, None, :]).sum(0)
+    zero = xp.zeros_like(cp)
+    m_body = xp.stack(
+        [
+            xp.stack([m1 * cp * cp + m2 * sp * sp, (m1 - m2) * cp * sp, zero]),
+            xp.stack([(m1 - m2) * cp * sp, m1 * sp * sp + m2 * cp * cp, zero]),
+            xp.stack([zero, zero, J3 + zero]),
+        ]
+    )
+    pad_batch = [(0, 0)] * (q.ndim - 1)
+    M = M + xp.pad(m_body, [(0, N), (0, N)] + pad_batch)
+
+    # --- velocity-dependent wrenches per segment (force at the base point, moment about it)
+    vt, vn = Vx * tx + Vy * ty, Vx * nx + Vy * ny
+    An = Ax * nx + Ay * ny
+    a0 = An - omega * vt
+    lateral = omega * (vn * l + omega * l2)
+    Fx = -m_w * (a0 * l * nx - lateral * tx) - mu * (l * Ax - omega**2 * l2 * tx)
+    Fy = -m_w * (a0 * l * ny - lateral * ty) - mu * (l * Ay - omega**2 * l2 * ty)
+    Mo = -m_w * a0 * l2 - mu * l2 * An
+    # tip force of eq. 3.2 at the end of the last segment (m_hat = t, the posterior tangent)
+    v_perp = vn[-1] + l[-1] * omega[-1]
+    v_par = vt[-1]
+    m_tip = m_w[-1]
+    tip_t, tip_n = -0.5 * m_tip * v_perp**2, m_tip * v_perp * v_par
+    last = (np.arange(N) == N - 1).reshape((N,) + extra)
+    Fx = Fx + last * (tip_t * tx[-1] + tip_n * nx[-1])
+    Fy = Fy + last * (tip_t * ty[-1] + tip_n * ny[-1])
+    Mo = Mo + last * (l[-1] * tip_n)
+    # generalised forces: sum_i F_i . dp_i/dq + M_i dtheta_i/dq
+    Q_phi = (Fx[:, None] * dpx + Fy[:, None] * dpy + Mo[:, None] * upto).sum(0)
+
+    # body: drag opposes V; lift is perpendicular to V and resists sideslip, with
+    # sin(beta)cos(beta) = uv/|V|^2 in place of beta so it is smooth and mirror-symmetric
+    u, v = cp * xd + sp * yd, -sp * xd + cp * yd
     speed = xp.sqrt(u * u + v * v + 1e-30)
     half_rho_S = 0.5 * rho * body.wetted_area
-    # drag opposes V; lift is perpendicular to V and resists sideslip. sin(b)cos(b) = uv/|V|^2
-    # replaces the small-angle beta so the force is smooth and mirror-symmetric for any V.
     lift = half_rho_S * body.lift_coefficient * u * v / speed
     Fu = -half_rho_S * body.drag_coefficient * speed * u + lift * v - (m1 - m2) * r * v
     Fv = -half_rho_S * body.drag_coefficient * speed * v - lift * u - (m1 - m2) * r * u
     Mz = -body.yaw_drag * r * xp.abs(r) + (m1 - m2) * u * v
-    Q_body = xp.stack([c * Fu - s * Fv, s * Fu + c * Fv, Mz], axis=-1)
-    zero = xp.zeros_like(c)
-    M_body = xp.stack(
+    passive = -fin.joint_stiffness * phi[1:] - fin.joint_damping * dphi[1:]
+    Q = xp.concatenate(
         [
-            xp.stack([m1 * c * c + m2 * s * s, (m1 - m2) * c * s, zero], axis=-1),
-            xp.stack([(m1 - m2) * c * s, m1 * s * s + m2 * c * c, zero], axis=-1),
-            xp.stack([zero, zero, J3 + zero], axis=-1),
-        ],
-        axis=-2,
+            (cp * Fu - sp * Fv + Fx.sum(0))[None],
+            (sp * Fu + cp * Fv + Fy.sum(0))[None],
+            (Mz + (Fy * rx - Fx * ry + Mo).sum(0))[None],
+            Q_phi[:1],
+            Q_phi[1:] + passive,
+        ]
     )
-    pad = [(0, 0)] * (M_body.ndim - 2)
-    M = M_fin + xp.pad(M_body, pad + [(0, N), (0, N)])
-    Q = Q_fin + xp.pad(Q_body, pad + [(0, N)])
-
-    # passive joints: springs and dampers between segments
-    passive = -fin.joint_stiffness * phi[..., 1:] - fin.joint_damping * dphi[..., 1:]
-    Q = Q + xp.pad(passive, pad + [(4, 0)])
 
     if anchored:  # body held fixed: unit rows/columns, zero force, for x, y, psi
         is_body = np.arange(n) < 3
-        fixed = is_body[:, None] | is_body[None, :]
-        M = xp.where(fixed, np.eye(n), M)
-        Q = xp.where(is_body, 0.0, Q)
+        fixed = (is_body[:, None] | is_body[None, :]).reshape((n, n) + extra)
+        M = xp.where(fixed, np.eye(n).reshape((n, n) + extra), M)
+        Q = xp.where(is_body.reshape((n,) + extra), 0.0, Q)
 
-    # solve for the unforced accelerations and the response to a unit hinge torque at once
-    unit = xp.broadcast_to(np.eye(n)[3], Q.shape)
-    X = cholesky_solve(M, xp.stack([Q, unit], axis=-1), xp)
-    torque = servo_torque(fish.servo, command, phi[..., 0], dphi[..., 0], 1.0 / X[..., 3, 1], xp)
-    qdd = X[..., 0] + torque[..., None] * X[..., 1]
+    # unforced accelerations and the response to a unit hinge torque, one factorisation
+    unit = xp.broadcast_to(np.eye(n)[3].reshape((n,) + extra), Q.shape)
+    free, per_torque = cholesky_solve(M, [Q, unit], xp)
+    torque = servo_torque(fish.servo, command, phi[0], dphi[0], 1.0 / per_torque[3], xp)
+    qdd = free + torque * per_torque
 
-    # diagnostics: full Lighthill wrenches including their acceleration part
-    acc = (G * qdd[..., None, None, :]).sum(-1)  # (..., N, 3) base accel + angular accel
-    W_total = W_water - (K_water * acc[..., None, :, ]).sum(-1)
-    fin_force = W_total[..., :2].sum(-2)
-    water_power = -(_dot(W_total[..., :2], V) + W_total[..., 2] * omega).sum(-1)
+    # diagnostics: Lighthill wrenches including their acceleration part
+    An_acc = (h_n * qdd[None]).sum(1)
+    alpha = qdd[2] + xp.cumsum(qdd[3:], axis=0)
+    push = -m_w * (l * An_acc + l2 * alpha)
+    Wx = Fx + mu * (l * Ax - omega**2 * l2 * tx) + push * nx  # water part only
+    Wy = Fy + mu * (l * Ay - omega**2 * l2 * ty) + push * ny
+    Wm = Mo + mu * l2 * An - m_w * (l2 * An_acc + l3 * alpha)
     aux = dict(
-        fin_force=fin_force,
-        water_power=water_power,
+        fin_force=xp.stack([Wx.sum(0), Wy.sum(0)]),
+        water_power=-(Wx * Vx + Wy * Vy + Wm * omega).sum(0),
         torque=torque,
-        actuator_power=torque * dphi[..., 0],
+        actuator_power=torque * dphi[0],
     )
     return qdd, aux

@@ -2,7 +2,8 @@
 
 The scan carries the state and a handful of running integrals over the evaluation window
 (so memory does not grow with the horizon) and records a decimated trajectory for plots and
-turning-radius fits. One call simulates one robot; ``fishjax.evaluate`` vmaps it.
+turning-radius fits. Leaves may carry trailing batch axes (components first, batch last,
+as in ``model.dynamics``); ``fishjax.evaluate`` arranges that from a leading batch axis.
 """
 from __future__ import annotations
 
@@ -60,9 +61,10 @@ def simulate(
         raise ValueError(f"integrator must be 'rk4' or 'euler', got {integrator!r}")
     start_step = round(window_start / dt)
     N = fish.n_segments
+    batch = fish.fin.segment_length.shape[1:]
     dtype = jnp.result_type(fish.fin.segment_length)
-    q0 = jnp.zeros(3 + N, dtype)
-    qd0 = jnp.zeros(3 + N, dtype).at[0].set(initial_speed)
+    q0 = jnp.zeros((3 + N,) + batch, dtype)
+    qd0 = q0.at[0].set(initial_speed)
 
     def rhs(t, y):
         q, qd, c = y
@@ -81,18 +83,18 @@ def simulate(
         incr = jax.tree.map(lambda a, b, c, d: (a + 2 * b + 2 * c + d) / 6, k1, k2, k3, k4)
         return add(y, incr, dt), aux
 
-    zero = jnp.zeros((), dtype)
+    zero = jnp.zeros(batch, dtype)
     sums0 = dict(
         path_length=zero,
         water_work=zero,
         actuator_work=zero,
         actuator_abs_work=zero,
-        force_velocity=jnp.zeros((2, 2), dtype),  # integral of F_fin V^T, N m
-        fin_impulse=jnp.zeros(2, dtype),  # integral of the fin force, N s
+        force_velocity=jnp.zeros((2, 2) + batch, dtype),  # integral of F_fin V^T, N m
+        fin_impulse=jnp.zeros((2,) + batch, dtype),  # integral of the fin force, N s
         max_speed=zero,
         max_rate=zero,
     )
-    pose0 = jnp.zeros(3, dtype)
+    pose0 = jnp.zeros((3,) + batch, dtype)
 
     def one_step(carry, k):
         y, sums, pose_start = carry
@@ -111,7 +113,7 @@ def simulate(
             force_velocity=sums["force_velocity"] + w * F[:, None] * qd[None, :2],
             fin_impulse=sums["fin_impulse"] + w * F,
             max_speed=jnp.maximum(sums["max_speed"], speed),
-            max_rate=jnp.maximum(sums["max_rate"], jnp.max(jnp.abs(qd[3:]))),
+            max_rate=jnp.maximum(sums["max_rate"], jnp.max(jnp.abs(qd[3:]), axis=0)),
         )
         pose_start = jnp.where(k == start_step, q[:3], pose_start)
         return (y_next, sums, pose_start), None
@@ -127,26 +129,27 @@ def simulate(
             psi=q[2],
             hinge=q[3],
             command=controller.command(t, c),
-            tip=q[3:].sum(),
+            tip=q[3:].sum(0),
         )
         ks = j * per_record + jnp.arange(per_record)
         carry, _ = jax.lax.scan(one_step, carry, ks)
         return carry, sample
 
-    y0 = (q0, qd0, controller.init_state().astype(dtype))
+    c0 = controller.init_state().astype(dtype)
+    y0 = (q0, qd0, jnp.broadcast_to(c0.reshape(c0.shape + (1,) * len(batch)), c0.shape + batch))
     (y_end, sums, pose_start), record = jax.lax.scan(
         one_record, (y0, sums0, pose0), jnp.arange(n_records)
     )
     q_end = y_end[0]
-    finite = jnp.all(jnp.isfinite(q_end)) & jnp.all(jnp.isfinite(y_end[1]))
+    finite = jnp.all(jnp.isfinite(q_end), axis=0) & jnp.all(jnp.isfinite(y_end[1]), axis=0)
     for value in sums.values():
-        finite &= jnp.all(jnp.isfinite(value))
+        finite &= jnp.all(jnp.isfinite(value).reshape((-1,) + batch), axis=0)
     diverged = ~finite | (sums["max_speed"] > MAX_SPEED) | (sums["max_rate"] > MAX_RATE)
     return dict(
         sums=sums,
         pose_start=pose_start,
         pose_end=q_end[:3],
-        window=jnp.asarray(duration - start_step * dt, dtype),
+        window=jnp.full(batch, duration - start_step * dt, dtype),
         record=record,
         diverged=diverged,
     )

@@ -1,0 +1,23 @@
+"""fishjax: batched, reproducible simulation and evolution of flexible-fin robotic fish.
+
+Importing fishjax before jax exposes every CPU core as a JAX host device (XLA runs one CPU
+device's loop on one core), so ``evaluate`` spreads a batch over all cores. Set
+``FISHJAX_HOST_DEVICES=1`` (or your own ``XLA_FLAGS``) to opt out.
+"""
+import os as _os
+import sys as _sys
+
+if "jax" not in _sys.modules and "xla_force_host_platform_device_count" not in _os.environ.get("XLA_FLAGS", ""):
+    _n = _os.environ.get("FISHJAX_HOST_DEVICES") or str(_os.cpu_count() or 1)
+    _os.environ["XLA_FLAGS"] = (_os.environ.get("XLA_FLAGS", "") + f" --xla_force_host_platform_device_count={_n}").strip()
+
+from . import metrics, robots, units  # noqa: E402
+from .batch import broadcast_batch, evaluate  # noqa: E402
+from .control.signals import Matsuoka, Sinusoid  # noqa: E402
+from .physics import Body, Fin, Fish, Servo, rectangular_fin, segment_fin, simulate, spring_coefficient  # noqa: E402
+
+__all__ = [
+    "Body", "Fin", "Fish", "Servo", "Sinusoid", "Matsuoka",
+    "rectangular_fin", "segment_fin", "spring_coefficient", "simulate", "evaluate",
+    "broadcast_batch", "metrics", "robots", "units",
+]
