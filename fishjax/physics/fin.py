@@ -13,8 +13,11 @@ the fin's mass and use ``bending_thickness = 0.30 mm`` in eq. 3.3, so moduli mea
 mean in the dissertation. See docs/model.md.
 
 Damping. Each passive joint gets ``c = 2 zeta sqrt(K I)``, with I the inertia (fin material
-plus Lighthill added mass) of the fin beyond the joint about it: a fixed damping ratio
-(default 0.2), so stiff and soft fins ring down alike; ``damping`` overrides it (N m s/rad).
+plus Lighthill added mass) of the segment just beyond the joint about it: a fixed damping
+ratio (default 0.2) of the joint's local mode, so stiff and soft fins ring down alike and
+no mode is damped harder than it rings (basing I on the whole fin beyond the joint
+overdamped the short-segment modes: eigenvalues of -1.4e4 /s at N = 8, an explicit
+integrator's worst case); ``damping`` overrides it (N m s/rad).
 """
 from __future__ import annotations
 
@@ -92,15 +95,9 @@ def segment_fin(
                 f"fin length {total} m must be >= {min_aspect} x height {height} m "
                 "(elongated-body model, section 3.4); pass min_aspect=0 to allow it"
             )
+    # inertia about joint k of the segment just beyond it (uniform rod about its end)
     line_mass = 0.25 * jnp.pi * water_density * seg_d**2 + density * seg_d * thickness
-    # inertia about joint k of the segments beyond it (each a uniform rod, parallel axis)
-    ends = jnp.cumsum(seg_l, axis=-1)
-    starts = ends - seg_l
-    joint_pos = ends[..., :-1]
-    rel0 = starts[..., None, :] - joint_pos[..., :, None]  # (joints, segments)
-    rel1 = ends[..., None, :] - joint_pos[..., :, None]
-    beyond = rel0 >= -1e-12
-    inertia = (line_mass[..., None, :] * beyond * (rel1**3 - rel0**3) / 3.0).sum(-1)
+    inertia = (line_mass * seg_l**3 / 3.0)[..., 1:]
     if damping is None:
         c = 2.0 * damping_ratio * jnp.sqrt(K * inertia)
     else:

@@ -20,6 +20,7 @@ and as the batched NumPy twin used by the benchmark.
 """
 from __future__ import annotations
 
+import jax
 import numpy as np
 from flax import struct
 
@@ -59,12 +60,12 @@ class Fin:
 
 @struct.dataclass
 class Servo:
-    """Position servo at the fin base (chapter 3.1.2).
+    """Position servo at the fin base (chapter 3.1.2), strong enough for any fin.
 
     A velocity loop of time constant ``velocity_time_constant`` tracks the rate demand
-    ``clip((clip(command, +-angle_limit) - phi_0) / position_time_constant, +-rate_limit)``;
-    its torque is scaled by the current hinge inertia, so the servo has the same bandwidth
-    for any fin (a servo strong enough for the fin, as the dissertation assumes).
+    ``clip((clip(command, +-angle_limit) - phi_0) / position_time_constant, +-rate_limit)``
+    by prescribing the hinge acceleration (``model.servo_acceleration``); the two loops
+    form a second-order system with zeta = sqrt(tau_p / tau_v) / 2 = 0.71 by default.
     """
 
     angle_limit: float = float(np.deg2rad(55.0))  # rad (±55 degrees, chapter 3.1.2)
@@ -88,33 +89,40 @@ class Fish:
 
 # ------------------------------------------------------------------------------- the ODE
 #
-# Layout: components first, batch last. A state q has shape (3 + N, *batch), a segment
-# array (N, *batch), a Jacobian row block (N, 3 + N, *batch). With the batch axis minor,
-# every elementwise operation is a contiguous vector operation over the batch, which is
-# what XLA (and NumPy) vectorise well; vmap would put the batch axis first.
+# Layout: components first, batch last. A state q has shape (3 + N, *batch) and a segment
+# parameter (N, *batch) or (N,). Inside, every quantity is a Python list of (*batch) arrays
+# (one per segment, joint or matrix entry) combined by elementwise operations only: XLA
+# then fuses the whole right-hand side into a few long vector loops over the batch, ~20x
+# faster on CPU than the same algebra written with small (N, n, n, batch) tensors, and
+# NumPy runs the same source as the benchmark's batched twin.
 
 _GAUSS = (0.5 - 0.5 / np.sqrt(3.0), 0.5 + 0.5 / np.sqrt(3.0))  # 2-point Gauss nodes on [0, 1]
 
 
-def cholesky_solve(M, rhs, xp):
-    """Solve ``M x = b`` for each b in ``rhs``; M (n, n, *batch) is small and SPD.
+def _barrier(xp, tree):
+    """Materialise ``tree`` (JAX only). Without these cuts XLA:CPU fuses the long elementwise
+    DAG into consumers by duplicating producers: the 5 cosines of a 5-segment step turned
+    into 207. Barriers keep each stage computed once."""
+    return jax.lax.optimization_barrier(tree) if xp is not np else tree
 
-    Unrolled over the static size n so it vectorises over the batch (a batched LAPACK
-    call per 8 x 8 matrix would dominate the step). Returns a list of (n, *batch) arrays.
-    """
-    n = M.shape[0]
+
+def cholesky_solve(M, rhs, xp=np):
+    """Solve ``M x = b`` for each b in ``rhs``. M is an n x n nested list of arrays (SPD),
+    each b a list of n arrays; unrolled over the static n, elementwise over the batch."""
+    n = len(M)
     L = [[None] * n for _ in range(n)]
     for j in range(n):
-        acc = M[j, j]
+        acc = M[j][j]
         for k in range(j):
             acc = acc - L[j][k] * L[j][k]
-        L[j][j] = xp.sqrt(acc)
+        L[j][j] = acc**0.5
         inv = 1.0 / L[j][j]
         for i in range(j + 1, n):
-            acc = M[i, j]
+            acc = M[i][j]
             for k in range(j):
                 acc = acc - L[i][k] * L[j][k]
             L[i][j] = acc * inv
+        L = _barrier(xp, L)
     out = []
     for b in rhs:
         z = [None] * n
@@ -129,20 +137,21 @@ def cholesky_solve(M, rhs, xp):
             for k in range(i + 1, n):
                 acc = acc - L[k][i] * x[k]
             x[i] = acc / L[i][i]
-        out.append(xp.stack(x))
+        out.append(x)
     return out
 
 
-def servo_torque(servo: Servo, command, phi0, dphi0, hinge_inertia, xp):
-    """Servo torque on the base hinge, N m (command and phi0 in rad, dphi0 in rad/s).
+def servo_acceleration(servo: Servo, command, phi0, dphi0, xp):
+    """Hinge acceleration demanded by the servo, rad/s^2 (command, phi0 in rad; dphi0 rad/s).
 
-    ``hinge_inertia`` is the apparent inertia at the hinge, 1 / (M^-1)_hinge (kg m^2), so
-    the velocity loop closes with the time constant ``velocity_time_constant`` whatever the
-    fin, body and water load.
+    The servo is strong enough for any fin (as the dissertation assumes): its velocity loop
+    prescribes the hinge acceleration (rate - dphi0) / velocity_time_constant with the rate
+    demand rate = clip((clip(command, +-angle_limit) - phi0) / position_time_constant,
+    +-rate_limit); the torque that realises it follows from the dynamics.
     """
     target = xp.clip(command, -servo.angle_limit, servo.angle_limit)
     rate = xp.clip((target - phi0) / servo.position_time_constant, -servo.rate_limit, servo.rate_limit)
-    return hinge_inertia / servo.velocity_time_constant * (rate - dphi0)
+    return (rate - dphi0) / servo.velocity_time_constant
 
 
 def dynamics(fish: Fish, q, qd, command, xp=np, anchored: bool = False):
@@ -151,93 +160,102 @@ def dynamics(fish: Fish, q, qd, command, xp=np, anchored: bool = False):
     ``q, qd``: (3 + N, *batch); fish leaves (core..., *batch) or unbatched; command (*batch).
     Returns ``(qdd, aux)``; ``aux`` holds the fin's total hydrodynamic force on the robot
     (``fin_force``, world frame, (2, *batch), N), the power the fin delivers to the water
-    (W), the actuator torque (N m) and power (W). ``anchored=True`` holds the body fixed
-    (the "mathematical model" of section 3.2.1).
+    (``water_power``, W), the actuator ``torque`` (N m) and ``actuator_power`` (W).
+    ``anchored=True`` holds the body fixed (the "mathematical model" of section 3.2.1).
     """
     body, fin = fish.body, fish.fin
-    l, depth = fin.segment_length, fin.segment_depth
-    N = l.shape[0]
+    N = fin.segment_length.shape[0]
     n = 3 + N
-    extra = (1,) * (q.ndim - 1)  # broadcast constants over the batch axes
     rho = body.water_density
-    x, y, psi, phi = q[0], q[1], q[2], q[3:]
-    xd, yd, r, dphi = qd[0], qd[1], qd[2], qd[3:]
+    L = [fin.segment_length[i] for i in range(N)]
+    m_w = [0.25 * np.pi * rho * fin.segment_depth[i] ** 2 for i in range(N)]  # Lighthill, kg/m
+    mu = [fin.density * fin.thickness * fin.segment_depth[i] for i in range(N)]  # material, kg/m
+    x, y, psi, xd, yd, r = q[0], q[1], q[2], qd[0], qd[1], qd[2]
+    phi, dphi = [q[3 + i] for i in range(N)], [qd[3 + i] for i in range(N)]
 
-    # --- kinematics of the segment chain (tangent t points base -> tip, n = rot90(t))
-    theta = psi + xp.cumsum(phi, axis=0)
-    tx, ty = -xp.cos(theta), -xp.sin(theta)
-    nx, ny = -ty, tx
-    omega = r + xp.cumsum(dphi, axis=0)
-    cp, sp = xp.cos(psi), xp.sin(psi)
+    # --- kinematics: segment angles, tangents t (base -> tip), normals n = rot90(t),
+    # base points p_i, their velocities V_i and convective accelerations A_i
+    th, om = [], []
+    for i in range(N):
+        th.append((th[-1] if th else psi) + phi[i])
+        om.append((om[-1] if om else r) + dphi[i])
+    cos, sin, cp, sp = _barrier(xp, ([xp.cos(t) for t in th], [xp.sin(t) for t in th], xp.cos(psi), xp.sin(psi)))
+    tx, ty, nx, ny, omega = [-c for c in cos], [-s for s in sin], sin, [-c for c in cos], om
     a = body.hinge_offset
-    stepx, stepy = l * tx, l * ty
-    px = x - a * cp + xp.cumsum(stepx, axis=0) - stepx  # segment base points
-    py = y - a * sp + xp.cumsum(stepy, axis=0) - stepy
-    rx, ry = px - x, py - y
-    lower = np.tril(np.ones((N, N)), -1).reshape((N, N) + extra)  # [i, k] = 1 if k < i
-    upto = np.tril(np.ones((N, N))).reshape((N, N) + extra)  # [i, k] = 1 if k <= i
-    dpx = -(py[:, None] - py[None, :]) * lower  # d p_i / d phi_k, (N, N, *batch)
-    dpy = (px[:, None] - px[None, :]) * lower
-    Vx = xd - ry * r + (dpx * dphi[None]).sum(1)
-    Vy = yd + rx * r + (dpy * dphi[None]).sum(1)
-    # convective accelerations of the base points: a r^2 e_psi at the hinge, -l w^2 t per link
-    cx, cy = -l * omega**2 * tx, -l * omega**2 * ty
-    Ax = a * r * r * cp + xp.cumsum(cx, axis=0) - cx
-    Ay = a * r * r * sp + xp.cumsum(cy, axis=0) - cy
-
-    # --- Jacobian rows: normal (n . dp/dq at the base, plus s dtheta/dq) and tangential
-    ones, zeros = xp.ones_like(nx), xp.zeros_like(nx)
-
-    def rows(ux, uy):  # u . dp_i/dq for unit vectors u_i, (N, n, *batch)
-        head = xp.stack([ux, uy, uy * rx - ux * ry], axis=1)
-        return xp.concatenate([head, ux[:, None] * dpx + uy[:, None] * dpy], axis=1)
-
-    h_n = rows(nx, ny)
-    h_t = rows(tx, ty)
-    e_theta = np.concatenate([np.zeros((N, 2)), np.ones((N, 1)), np.tril(np.ones((N, N)))], 1)
-    e_theta = e_theta.reshape((N, n) + extra)
-
-    # --- mass matrix: body (Kirchhoff, world frame) + fin material + Lighthill added mass
-    m_w = 0.25 * np.pi * rho * depth**2  # Lighthill added mass per length, kg/m
-    mu = fin.density * fin.thickness * depth  # material mass per length, kg/m
-    l2, l3 = 0.5 * l * l, l**3 / 3.0
-    m1, m2, J3 = body.surge_mass, body.sway_mass, body.yaw_inertia
-    # normal motion carries m_w + mu, tangential motion mu; the normal integral over the
-    # segment is exact with 2 Gauss points (its integrand is quadratic in arc length s)
-    h_gauss = xp.concatenate([h_n + (g * l)[:, None] * e_theta for g in _GAUSS], axis=0)
-    coef = xp.concatenate([0.5 * (m_w + mu) * l] * 2 + [mu * l * ones], axis=0)
-    h_all = xp.concatenate([h_gauss, h_t], axis=0)
-    M = (coef[:, None, None] * h_all[:, :, None] * h_all[:, None, :]).sum(0)
-    zero = xp.zeros_like(cp)
-    m_body = xp.stack(
-        [
-            xp.stack([m1 * cp * cp + m2 * sp * sp, (m1 - m2) * cp * sp, zero]),
-            xp.stack([(m1 - m2) * cp * sp, m1 * sp * sp + m2 * cp * cp, zero]),
-            xp.stack([zero, zero, J3 + zero]),
-        ]
+    px, py = [x - a * cp], [y - a * sp]
+    Vx, Vy = [xd + r * a * sp], [yd - r * a * cp]
+    Ax, Ay = [a * r * r * cp], [a * r * r * sp]
+    for i in range(N - 1):
+        c, s, w = cos[i], sin[i], omega[i]
+        px.append(px[i] - L[i] * c), py.append(py[i] - L[i] * s)
+        Vx.append(Vx[i] + L[i] * w * s), Vy.append(Vy[i] - L[i] * w * c)
+        Ax.append(Ax[i] + L[i] * w * w * c), Ay.append(Ay[i] + L[i] * w * w * s)
+    rx, ry = [px[i] - x for i in range(N)], [py[i] - y for i in range(N)]
+    tx, ty, nx, ny, omega, px, py, rx, ry, Vx, Vy, Ax, Ay, cp, sp = _barrier(
+        xp, (tx, ty, nx, ny, omega, px, py, rx, ry, Vx, Vy, Ax, Ay, cp, sp)
     )
-    pad_batch = [(0, 0)] * (q.ndim - 1)
-    M = M + xp.pad(m_body, [(0, N), (0, N)] + pad_batch)
 
-    # --- velocity-dependent wrenches per segment (force at the base point, moment about it)
-    vt, vn = Vx * tx + Vy * ty, Vx * nx + Vy * ny
-    An = Ax * nx + Ay * ny
-    a0 = An - omega * vt
-    lateral = omega * (vn * l + omega * l2)
-    Fx = -m_w * (a0 * l * nx - lateral * tx) - mu * (l * Ax - omega**2 * l2 * tx)
-    Fy = -m_w * (a0 * l * ny - lateral * ty) - mu * (l * Ay - omega**2 * l2 * ty)
-    Mo = -m_w * a0 * l2 - mu * l2 * An
-    # tip force of eq. 3.2 at the end of the last segment (m_hat = t, the posterior tangent)
-    v_perp = vn[-1] + l[-1] * omega[-1]
-    v_par = vt[-1]
-    m_tip = m_w[-1]
-    tip_t, tip_n = -0.5 * m_tip * v_perp**2, m_tip * v_perp * v_par
-    last = (np.arange(N) == N - 1).reshape((N,) + extra)
-    Fx = Fx + last * (tip_t * tx[-1] + tip_n * nx[-1])
-    Fy = Fy + last * (tip_t * ty[-1] + tip_n * ny[-1])
-    Mo = Mo + last * (l[-1] * tip_n)
-    # generalised forces: sum_i F_i . dp_i/dq + M_i dtheta_i/dq
-    Q_phi = (Fx[:, None] * dpx + Fy[:, None] * dpy + Mo[:, None] * upto).sum(0)
+    # Jacobian row of u_i . p_i (u = n_i or t_i): dq = (x, y, psi, phi_0..phi_{N-1});
+    # phi_k rotates everything beyond p_k, so d p_i / d phi_k = rot90(p_i - p_k) for k < i.
+    def row(ux, uy, i):
+        out = [ux, uy, uy * rx[i] - ux * ry[i]]
+        out += [uy * (px[i] - px[k]) - ux * (py[i] - py[k]) for k in range(i)]
+        return out + [None] * (N - i)  # None: structural zero
+
+    # --- mass matrix: sum over mass elements c_e h_e h_e^T. Normal motion of a segment
+    # carries m_w + mu per length (integrated exactly by 2 Gauss points: the integrand is
+    # quadratic in arc length s, which adds s to the psi and phi_k<=i entries), tangential
+    # motion mu (independent of s).
+    M = [[0.0] * n for _ in range(n)]
+
+    def add(coef, h):
+        for p_, hp in enumerate(h):
+            if hp is None:
+                continue
+            chp = coef * hp
+            for q_ in range(p_, n):
+                if h[q_] is not None:
+                    M[p_][q_] = M[p_][q_] + chp * h[q_]
+
+    for i in range(N):
+        h_n = row(nx[i], ny[i], i)
+        for g in _GAUSS:
+            s_ = g * L[i]
+            h = h_n[:2] + [h_n[2] + s_] + [(h_n[3 + k] if k < i else 0.0) + s_ for k in range(i + 1)] + [None] * (N - i - 1)
+            add(0.5 * (m_w[i] + mu[i]) * L[i], h)
+        add(mu[i] * L[i], row(tx[i], ty[i], i))
+    m1, m2, J3 = body.surge_mass, body.sway_mass, body.yaw_inertia
+    M[0][0] = M[0][0] + m1 * cp * cp + m2 * sp * sp
+    M[0][1] = M[0][1] + (m1 - m2) * cp * sp
+    M[1][1] = M[1][1] + m1 * sp * sp + m2 * cp * cp
+    M[2][2] = M[2][2] + J3
+    for p_ in range(n):
+        for q_ in range(p_):
+            M[p_][q_] = M[q_][p_]
+
+    # --- velocity-dependent wrenches on each segment (force at p_i, moment about p_i):
+    # Lighthill's -m d/dt(v_perp n) (eq. 3.1) minus its acceleration part, the material's
+    # convective inertia, and the tip force of eq. 3.2 (m_hat = t) on the last segment
+    l2 = [0.5 * L[i] ** 2 for i in range(N)]
+    l3 = [L[i] ** 3 / 3.0 for i in range(N)]
+    Wx, Wy, Wm, Fx, Fy, Fm = [], [], [], [], [], []
+    for i in range(N):
+        vt, vn = Vx[i] * tx[i] + Vy[i] * ty[i], Vx[i] * nx[i] + Vy[i] * ny[i]
+        An = Ax[i] * nx[i] + Ay[i] * ny[i]
+        a0 = An - omega[i] * vt
+        lateral = omega[i] * (vn * L[i] + omega[i] * l2[i])
+        wx = -m_w[i] * (a0 * L[i] * nx[i] - lateral * tx[i])
+        wy = -m_w[i] * (a0 * L[i] * ny[i] - lateral * ty[i])
+        wm = -m_w[i] * a0 * l2[i]
+        if i == N - 1:
+            v_perp = vn + L[i] * omega[i]
+            tip_t, tip_n = -0.5 * m_w[i] * v_perp**2, m_w[i] * v_perp * vt
+            wx, wy = wx + tip_t * tx[i] + tip_n * nx[i], wy + tip_t * ty[i] + tip_n * ny[i]
+            wm = wm + L[i] * tip_n
+        Wx.append(wx), Wy.append(wy), Wm.append(wm)
+        Fx.append(wx - mu[i] * (L[i] * Ax[i] - omega[i] ** 2 * l2[i] * tx[i]))
+        Fy.append(wy - mu[i] * (L[i] * Ay[i] - omega[i] ** 2 * l2[i] * ty[i]))
+        Fm.append(wm - mu[i] * l2[i] * An)
 
     # body: drag opposes V; lift is perpendicular to V and resists sideslip, with
     # sin(beta)cos(beta) = uv/|V|^2 in place of beta so it is smooth and mirror-symmetric
@@ -247,41 +265,54 @@ def dynamics(fish: Fish, q, qd, command, xp=np, anchored: bool = False):
     lift = half_rho_S * body.lift_coefficient * u * v / speed
     Fu = -half_rho_S * body.drag_coefficient * speed * u + lift * v - (m1 - m2) * r * v
     Fv = -half_rho_S * body.drag_coefficient * speed * v - lift * u - (m1 - m2) * r * u
-    Mz = -body.yaw_drag * r * xp.abs(r) + (m1 - m2) * u * v
-    passive = -fin.joint_stiffness * phi[1:] - fin.joint_damping * dphi[1:]
-    Q = xp.concatenate(
-        [
-            (cp * Fu - sp * Fv + Fx.sum(0))[None],
-            (sp * Fu + cp * Fv + Fy.sum(0))[None],
-            (Mz + (Fy * rx - Fx * ry + Mo).sum(0))[None],
-            Q_phi[:1],
-            Q_phi[1:] + passive,
-        ]
-    )
+    Q = [cp * Fu - sp * Fv + sum(Fx), sp * Fu + cp * Fv + sum(Fy)]
+    Q.append(-body.yaw_drag * r * xp.abs(r) + (m1 - m2) * u * v + sum(Fy[i] * rx[i] - Fx[i] * ry[i] + Fm[i] for i in range(N)))
+    # joint k: sum over i >= k of F_i . rot90(p_i - p_k) + M_i, by suffix sums
+    sx = sy = sm = 0.0
+    Q_phi = [None] * N
+    for k in reversed(range(N)):
+        sx, sy = sx + Fx[k], sy + Fy[k]
+        sm = sm + Fy[k] * px[k] - Fx[k] * py[k] + Fm[k]
+        Q_phi[k] = sm - px[k] * sy + py[k] * sx
+    for k in range(1, N):  # passive springs and dampers
+        Q_phi[k] = Q_phi[k] - fin.joint_stiffness[k - 1] * phi[k] - fin.joint_damping[k - 1] * dphi[k]
+    Q += Q_phi
 
     if anchored:  # body held fixed: unit rows/columns, zero force, for x, y, psi
-        is_body = np.arange(n) < 3
-        fixed = (is_body[:, None] | is_body[None, :]).reshape((n, n) + extra)
-        M = xp.where(fixed, np.eye(n).reshape((n, n) + extra), M)
-        Q = xp.where(is_body.reshape((n,) + extra), 0.0, Q)
+        for p_ in range(n):
+            for q_ in range(n):
+                if p_ < 3 or q_ < 3:
+                    M[p_][q_] = 1.0 if p_ == q_ else 0.0
+        Q[:3] = [0.0, 0.0, 0.0]
 
-    # unforced accelerations and the response to a unit hinge torque, one factorisation
-    unit = xp.broadcast_to(np.eye(n)[3].reshape((n,) + extra), Q.shape)
+    # unforced accelerations and the response to a unit hinge torque (one factorisation);
+    # the hinge torque is then whatever gives the servo's prescribed hinge acceleration
+    zero = xp.zeros_like(psi)
+    M = [[zero + e for e in row_] for row_ in M]
+    Q = [zero + e for e in Q]
+    unit = [zero + (1.0 if j == 3 else 0.0) for j in range(n)]
+    M, Q = _barrier(xp, (M, Q))
     free, per_torque = cholesky_solve(M, [Q, unit], xp)
-    torque = servo_torque(fish.servo, command, phi[0], dphi[0], 1.0 / per_torque[3], xp)
-    qdd = free + torque * per_torque
+    demand = servo_acceleration(fish.servo, command, phi[0], dphi[0], xp)
+    torque = (demand - free[3]) / per_torque[3]
+    qdd = [f + torque * g for f, g in zip(free, per_torque)]
 
-    # diagnostics: Lighthill wrenches including their acceleration part
-    An_acc = (h_n * qdd[None]).sum(1)
-    alpha = qdd[2] + xp.cumsum(qdd[3:], axis=0)
-    push = -m_w * (l * An_acc + l2 * alpha)
-    Wx = Fx + mu * (l * Ax - omega**2 * l2 * tx) + push * nx  # water part only
-    Wy = Fy + mu * (l * Ay - omega**2 * l2 * ty) + push * ny
-    Wm = Mo + mu * l2 * An - m_w * (l2 * An_acc + l3 * alpha)
+    # diagnostics: the water's wrench including the acceleration part of eq. 3.1
+    alpha = qdd[2]
+    fx = fy = power = 0.0
+    for i in range(N):
+        alpha = alpha + qdd[3 + i]
+        h_n = row(nx[i], ny[i], i)
+        An_acc = sum(h * a_ for h, a_ in zip(h_n, qdd) if h is not None)
+        push = -m_w[i] * (L[i] * An_acc + l2[i] * alpha)
+        wx, wy = Wx[i] + push * nx[i], Wy[i] + push * ny[i]
+        wm = Wm[i] - m_w[i] * (l2[i] * An_acc + l3[i] * alpha)
+        fx, fy = fx + wx, fy + wy
+        power = power - (wx * Vx[i] + wy * Vy[i] + wm * omega[i])
     aux = dict(
-        fin_force=xp.stack([Wx.sum(0), Wy.sum(0)]),
-        water_power=-(Wx * Vx + Wy * Vy + Wm * omega).sum(0),
+        fin_force=xp.stack([fx, fy]),
+        water_power=power,
         torque=torque,
         actuator_power=torque * dphi[0],
     )
-    return qdd, aux
+    return xp.stack(qdd), aux
