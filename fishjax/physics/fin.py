@@ -92,7 +92,8 @@ def segment_fin(
             total = height = None
         if total is not None and np.any(total < min_aspect * height):
             raise ValueError(
-                f"fin length {total} m must be >= {min_aspect} x height {height} m "
+                f"fin length {np.round(total, 5)} m must be >= {min_aspect:g} x height "
+                f"{np.round(height, 5)} m "
                 "(elongated-body model, section 3.4); pass min_aspect=0 to allow it"
             )
     # inertia about joint k of the segment just beyond it (uniform rod about its end)

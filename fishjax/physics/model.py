@@ -96,7 +96,7 @@ class Fish:
 # faster on CPU than the same algebra written with small (N, n, n, batch) tensors, and
 # NumPy runs the same source as the benchmark's batched twin.
 
-_GAUSS = (0.5 - 0.5 / np.sqrt(3.0), 0.5 + 0.5 / np.sqrt(3.0))  # 2-point Gauss nodes on [0, 1]
+_GAUSS = (0.5 - 0.5 / 3**0.5, 0.5 + 0.5 / 3**0.5)  # 2-point Gauss nodes on [0, 1]
 
 
 def _barrier(xp, tree):

@@ -1,0 +1,135 @@
+"""Integrator accuracy, batching, precision, chapter-3 trends and bad input."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import fishjax as fj
+from fishjax.physics.model import dynamics
+
+DEG = np.pi / 180
+CTRL = fj.Sinusoid(30 * DEG, 0.9)
+
+
+def proto(n=3, **kw):
+    return fj.robots.servo_prototype(n, **kw)
+
+
+def test_default_dt_converged_and_agrees_with_adaptive_solver():
+    with jax.enable_x64(True):
+        fish = jax.tree.map(lambda x: jnp.asarray(x, jnp.float64), proto(3))
+        T, t0 = 4.0, 2.0
+        speeds = [float(fj.evaluate(fish, CTRL, T, window_start=t0, dt=dt)["speed"])
+                  for dt in (fj.physics.DEFAULT_DT, fj.physics.DEFAULT_DT / 2)]
+        assert abs(speeds[0] - speeds[1]) < 0.01 * speeds[1]
+        n = 3 + fish.n_segments
+        rhs = jax.jit(lambda t, q, qd: dynamics(fish, q, qd, CTRL.command(t, None), jnp)[0])
+
+        def f(t, y):
+            return np.concatenate([y[n:], np.asarray(rhs(t, y[:n], y[n:]))])
+
+        sol = solve_ivp(f, (0, T), np.zeros(2 * n), method="DOP853", rtol=1e-9, atol=1e-12, t_eval=[t0, T])
+        assert sol.success
+        disp = sol.y[:2, 1] - sol.y[:2, 0]
+        v_ref = np.hypot(*disp) / (T - t0)
+        assert abs(speeds[0] - v_ref) < 0.01 * v_ref
+
+
+def test_batch_equals_single_evaluation():
+    moduli = jnp.array([0.3e9, 1.0e9, 1.9e9, 4.0e9])
+    amps = jnp.array([20.0, 30.0, 40.0, 30.0]) * DEG
+    batch = fj.evaluate(proto(3, modulus=moduli), fj.Sinusoid(amps, 0.9, 0.1), 4.0)
+    assert batch["speed"].shape == (4,)
+    for i in range(4):
+        one = fj.evaluate(proto(3, modulus=float(moduli[i])), fj.Sinusoid(float(amps[i]), 0.9, 0.1), 4.0)
+        for key in ("speed", "water_power", "angular_velocity", "heading"):
+            np.testing.assert_allclose(float(batch[key][i]), float(one[key]), rtol=1e-4, atol=1e-7, err_msg=key)
+    # one device gives the same numbers as two
+    one_dev = fj.evaluate(proto(3, modulus=moduli), fj.Sinusoid(amps, 0.9, 0.1), 4.0, devices=jax.devices()[:1])
+    np.testing.assert_allclose(np.asarray(one_dev["speed"]), np.asarray(batch["speed"]), rtol=1e-5)
+
+
+def test_float32_agrees_with_float64():
+    v32 = float(fj.evaluate(proto(3), CTRL, 4.0, window_start=2.0)["speed"])
+    with jax.enable_x64(True):
+        fish = jax.tree.map(lambda x: jnp.asarray(x, jnp.float64), proto(3))
+        v64 = float(fj.evaluate(fish, CTRL, 4.0, window_start=2.0)["speed"])
+    assert abs(v32 - v64) < 1e-3 * v64
+
+
+def test_speed_has_interior_maximum_in_youngs_modulus():
+    moduli = jnp.geomspace(0.02e9, 50e9, 16)
+    v = np.asarray(fj.evaluate(proto(3, modulus=moduli), CTRL, 10.0, dt=2e-3)["speed"])
+    k = int(np.argmax(v))
+    assert 0 < k < len(v) - 1
+    assert v[k] > 1.15 * v[0] and v[k] > 1.15 * v[-1]
+    assert 0.005 < v[k] < 0.05  # order 1 cm/s, as in Figs 3.4-3.6
+
+
+def test_optimal_spring_rises_with_frequency():
+    """Table 3.1's trend: 30 degrees at 0.3, 0.6, 0.9 Hz, 15 s swims, first 5 s excluded."""
+    s = jnp.geomspace(1e-5, 2e-2, 24)
+    best, top = [], []
+    for f in (0.3, 0.6, 0.9):
+        v = np.asarray(fj.evaluate(proto(3, stiffness=s), fj.Sinusoid(30 * DEG, f), 15.0, window_start=5.0, dt=2e-3)["speed"])
+        best.append(float(s[np.argmax(v)]))
+        top.append(v.max())
+    assert best[0] < best[1] < best[2]
+    assert top[0] < top[1] < top[2]
+    assert 0.003 < top[0] and top[2] < 0.1
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(length=-0.08, depth=0.025), "length"),
+        (dict(length=0.08, depth=0.0), "depth"),
+        (dict(length=float("nan"), depth=0.025), "length"),
+        (dict(length=0.05, depth=0.025), "3 x height"),
+        (dict(length=0.08, depth=0.025, n_segments=0), "n_segments"),
+        (dict(length=0.08, depth=0.025, modulus=-1.0), "modulus"),
+    ],
+)
+def test_bad_fin_input_names_the_parameter(kwargs, match):
+    kwargs.setdefault("modulus", 1e9)
+    with pytest.raises(ValueError, match=match):
+        fj.rectangular_fin(**kwargs)
+
+
+def test_bad_shapes_and_settings_are_rejected():
+    with pytest.raises(ValueError, match="segment_depth"):
+        fj.segment_fin([0.02, 0.02, 0.02], [0.01, 0.01], [1e-3, 1e-3])
+    with pytest.raises(ValueError, match="joint_stiffness"):
+        fj.segment_fin([0.02, 0.02, 0.02], [0.005] * 3, [1e-3])
+    with pytest.raises(ValueError, match="batch size"):
+        fj.evaluate(proto(3, modulus=jnp.array([1e9, 2e9])), fj.Sinusoid(jnp.array([0.1, 0.2, 0.3]), 1.0), 1.0)
+    with pytest.raises(ValueError, match="record_dt"):
+        fj.evaluate(proto(), CTRL, 1.0, dt=3e-3, record_dt=0.05)
+    with pytest.raises(ValueError, match="window_start"):
+        fj.evaluate(proto(), CTRL, 1.0, window_start=2.0)
+
+
+def test_diverging_simulation_is_flagged_not_returned():
+    stiff = proto(3, stiffness=2.0)  # far stiffer than any experiment: unstable at dt = 5 ms
+    m = fj.evaluate(stiff, CTRL, 4.0, dt=5e-3)
+    assert not bool(m["feasible"])
+    assert np.isnan(float(m["speed"])) and np.isnan(float(m["efficiency"]))
+    ok = fj.evaluate(stiff, CTRL, 4.0)
+    assert bool(ok["feasible"]) and np.isfinite(float(ok["speed"]))
+
+
+def test_nan_parameter_inside_a_batch_is_infeasible():
+    m = fj.evaluate(proto(3, modulus=jnp.array([1e9, 2e9])), fj.Sinusoid(jnp.array([0.5, jnp.nan]), 1.0), 2.0)
+    assert list(np.asarray(m["feasible"])) == [True, False]
+
+
+def test_anchored_massless_model_gives_thrust_and_interior_optimum():
+    """Section 3.2.1's mathematical model: massless fin, body held; thrust peaks at an
+    intermediate modulus."""
+    moduli = jnp.geomspace(0.02e9, 50e9, 12)
+    m = fj.evaluate(proto(3, modulus=moduli, density=0.0), CTRL, 6.0, anchored=True, dt=2e-3)
+    thrust = np.asarray(m["thrust"])
+    assert np.all(np.asarray(m["speed"]) < 1e-9)  # the body does not move
+    k = int(np.argmax(thrust))
+    assert 0 < k < len(thrust) - 1 and thrust[k] > 0
