@@ -11,7 +11,7 @@ if "jax" not in _sys.modules and "xla_force_host_platform_device_count" not in _
     _n = _os.environ.get("FISHJAX_HOST_DEVICES") or str(_os.cpu_count() or 1)
     _os.environ["XLA_FLAGS"] = (_os.environ.get("XLA_FLAGS", "") + f" --xla_force_host_platform_device_count={_n}").strip()
 
-from . import metrics, robots, units  # noqa: E402
+from . import control, metrics, robots, search, units  # noqa: E402
 from .batch import broadcast_batch, evaluate  # noqa: E402
 from .control.signals import Matsuoka, Sinusoid  # noqa: E402
 from .physics import Body, Fin, Fish, Servo, rectangular_fin, segment_fin, simulate, spring_coefficient  # noqa: E402
@@ -19,5 +19,5 @@ from .physics import Body, Fin, Fish, Servo, rectangular_fin, segment_fin, simul
 __all__ = [
     "Body", "Fin", "Fish", "Servo", "Sinusoid", "Matsuoka",
     "rectangular_fin", "segment_fin", "spring_coefficient", "simulate", "evaluate",
-    "broadcast_batch", "metrics", "robots", "units",
+    "broadcast_batch", "control", "metrics", "robots", "search", "units",
 ]
