@@ -1,0 +1,214 @@
+"""Closed speed loop: reference -> discrete controller -> NCO -> servo -> fish -> speed.
+
+One physics step of ``dt`` (step k, time t = k dt):
+
+    y(t)  = measured speed of the fish state at t              [m/s]
+    e(t)  = r(t) - y(t)                                        [m/s]
+    u     = controller(e) with sample-and-hold                 [Hz]   (mfac_control / pid_control)
+    RK4 over [t, t + dt] of the fish and of the NCO phase, with u held over the step:
+        phase' = 2 pi u,   command = amplitude sin(phase)      [rad]  (servo target)
+
+The discrete controller is updated once per physics step (``mfac_control`` and
+``pid_control`` sample every ``t_s``/``t_out`` and hold in between). The NCO
+(numerically controlled oscillator) accumulates phase, so a change of u changes the
+beat frequency without a jump in the command.
+
+Measured speed (``measure``): ``"surge"`` (default) is the body-frame surge speed
+``u_b = cos(psi) x' + sin(psi) y'``; ``"speed"`` is the speed magnitude
+``sqrt(x'^2 + y'^2)``.
+
+Batching: any leaf of the fish, the controller params, the reference arguments and
+``switch_time`` may carry a leading batch axis (``fishjax.batch.broadcast_batch``); the
+controller state is batched when its ``step`` leaf has a leading axis. Everything runs
+in one jitted ``lax.scan`` (fish leaves batch-last for ``model.dynamics``; the
+controller stays batch-first and its step is vmapped).
+
+Fin damage: pass ``fish_after`` and ``switch_time`` (s); each step uses
+``fish_after`` once ``t >= switch_time`` (leaves selected with ``jnp.where``, so both
+fish must have the same number of segments). Without ``fish_after`` the fish is used
+throughout.
+"""
+from __future__ import annotations
+
+import functools
+import math
+
+import jax
+import jax.numpy as jnp
+
+from .batch import broadcast_batch
+from .control.mfac import mfac_control
+from .control.pid import pid_control
+from .physics.model import dynamics
+from .physics.simulate import MAX_RATE, MAX_SPEED, _steps
+
+DEFAULT_AMPLITUDE = math.radians(20.0)  # rad, fixed tail amplitude of the speed loop
+_CONTROL = {"mfac": mfac_control, "pid": pid_control}
+
+
+def _constant_reference(t, args):
+    return args
+
+
+def measured_speed(q, qd, measure: str = "surge"):
+    """Measured speed [m/s] of state (q, qd) (components first): see module docstring."""
+    if measure == "surge":
+        return jnp.cos(q[2]) * qd[0] + jnp.sin(q[2]) * qd[1]
+    if measure == "speed":
+        return jnp.sqrt(qd[0] ** 2 + qd[1] ** 2)
+    raise ValueError(f"measure must be 'surge' or 'speed', got {measure!r}")
+
+
+@functools.lru_cache(maxsize=32)
+def _compiled(kind, reference_fn, duration, dt, record_dt, window_start, measure, anchored):
+    n_records, per_record = _steps(duration, dt, record_dt)
+    start_step = round(window_start / dt)
+    control = jax.vmap(_CONTROL[kind], in_axes=(0, 0, 0, None))
+
+    def run(fish, fish_after, params, cstate, ref_args, switch_time, amplitude):
+        # fish leaves (core..., B); params, cstate, ref_args, switch_time, amplitude (B, ...)
+        N = fish.n_segments
+        B = switch_time.shape[0]
+        dtype = jnp.result_type(fish.fin.segment_length)
+
+        def reference(t):
+            return jnp.broadcast_to(jnp.asarray(reference_fn(t, ref_args), dtype), (B,))
+
+        def rhs(f, y, u):
+            q, qd, phase = y
+            qdd, aux = dynamics(f, q, qd, amplitude * jnp.sin(phase), jnp, anchored)
+            return (qd, qdd, 2 * jnp.pi * u), aux
+
+        def rk4(f, y, u):
+            add = lambda a, b, h: jax.tree.map(lambda p, v: p + h * v, a, b)
+            k1, _ = rhs(f, y, u)
+            k2, _ = rhs(f, add(y, k1, dt / 2), u)
+            k3, _ = rhs(f, add(y, k2, dt / 2), u)
+            k4, _ = rhs(f, add(y, k3, dt), u)
+            incr = jax.tree.map(lambda a, b, c, d: (a + 2 * b + 2 * c + d) / 6, k1, k2, k3, k4)
+            return add(y, incr, dt)
+
+        def one_step(carry, k):
+            y, cs, u_prev, sums = carry
+            t = k * dt
+            q, qd, _ = y
+            speed_meas = measured_speed(q, qd, measure)
+            r = reference(t)
+            e = r - speed_meas
+            cs, u = control(params, cs, e, dt)
+            u = u.astype(dtype)
+            damaged = t >= switch_time
+            f = jax.tree.map(lambda a, b: jnp.where(damaged, a, b), fish_after, fish)
+            y_next = rk4(f, y, u)
+            w = (k >= start_step).astype(dtype) * dt
+            speed = jnp.sqrt(qd[0] ** 2 + qd[1] ** 2)
+            sums = dict(
+                abs_error=sums["abs_error"] + w * jnp.abs(e),
+                max_speed=jnp.maximum(sums["max_speed"], speed),
+                max_rate=jnp.maximum(sums["max_rate"], jnp.max(jnp.abs(qd[3:]), axis=0)),
+            )
+            return (y_next, cs, u, sums), dict(t=t, r=r, y=speed_meas, u=u)
+
+        def one_record(carry, j):
+            ks = j * per_record + jnp.arange(per_record)
+            carry, out = jax.lax.scan(one_step, carry, ks)
+            first = jax.tree.map(lambda x: x[0], out)  # the sample at t = j record_dt
+            return carry, first
+
+        zero = jnp.zeros((B,), dtype)
+        q0 = jnp.zeros((3 + N, B), dtype)
+        sums0 = dict(abs_error=zero, max_speed=zero, max_rate=zero)
+        u0 = zero
+        carry0 = ((q0, q0, zero), cstate, u0, sums0)
+        (y_end, _, _, sums), rec = jax.lax.scan(one_record, carry0, jnp.arange(n_records))
+        q_end, qd_end, phase_end = y_end
+        finite = (jnp.all(jnp.isfinite(q_end), axis=0) & jnp.all(jnp.isfinite(qd_end), axis=0)
+                  & jnp.isfinite(phase_end))
+        for v in sums.values():
+            finite &= jnp.isfinite(v)
+        feasible = finite & (sums["max_speed"] < MAX_SPEED) & (sums["max_rate"] < MAX_RATE)
+        window = duration - start_step * dt
+        record = dict(
+            t=jnp.broadcast_to(rec["t"][:, None], rec["r"].shape).T,
+            r=rec["r"].T, y=rec["y"].T, u=rec["u"].T,
+        )
+        return dict(mae=sums["abs_error"] / window, feasible=feasible,
+                    max_speed=sums["max_speed"], record=record)
+
+    return jax.jit(run)
+
+
+def track(
+    fish,
+    controller_params,
+    controller_state,
+    reference_fn=None,
+    duration: float = 20.0,
+    *,
+    kind: str = "mfac",
+    reference_args=0.0,
+    fish_after=None,
+    switch_time=math.inf,
+    amplitude=DEFAULT_AMPLITUDE,
+    dt: float = 1e-3,
+    record_dt: float = 0.05,
+    window_start: float = 0.0,
+    measure: str = "surge",
+    anchored: bool = False,
+):
+    """Run the closed speed loop from rest for ``duration`` s (batched, one jitted call).
+
+    fish: ``model.Fish`` (leaves optionally with a leading batch axis).
+    controller_params / controller_state: ``MFACParams`` / ``MFACState`` (kind="mfac",
+    from ``mfac_init``) or ``PIDParams`` / ``PIDState`` (kind="pid", from ``pid_init``);
+    the state is batched iff ``controller_state.step`` has a leading axis (build a batch
+    with ``jax.vmap(mfac_init)``); an unbatched state is copied to every member.
+    reference_fn(t, reference_args) -> r [m/s] (scalar or (batch,)); a reference that
+    needs no arguments can ignore them. ``None`` gives the constant reference
+    ``r = reference_args`` (m/s, scalar or batch). reference_fn must be hashable (a
+    module-level function): one compilation per distinct function and configuration.
+    amplitude: NCO amplitude [rad] (default 20 degrees); switch_time [s] with fish_after:
+    see the module docstring.
+
+    Returns a dict with a leading batch axis (none if nothing was batched):
+    ``mae`` mean |r - y| over [window_start, duration] [m/s]; ``feasible`` (finite and
+    speed < 5 m/s, joint rates < 2e3 rad/s, as in ``simulate``); ``max_speed`` [m/s];
+    ``record`` with ``t, r, y, u`` (s, m/s, m/s, Hz) sampled every ``record_dt`` s,
+    shape (batch, duration / record_dt); y is the measured speed used by the loop and
+    u the frequency applied over the step that starts at t.
+    """
+    if kind not in _CONTROL:
+        raise ValueError(f"kind must be 'mfac' or 'pid', got {kind!r}")
+    measured_speed(jnp.zeros(3), jnp.zeros(3), measure)  # validates measure
+    if not 0.0 <= window_start < duration:
+        raise ValueError(f"window_start must lie in [0, duration={duration}) s, got {window_start}")
+    if reference_fn is None:
+        reference_fn = _constant_reference
+    if fish_after is None:
+        fish_after = fish
+    if jnp.shape(fish_after.fin.segment_length)[-1] != jnp.shape(fish.fin.segment_length)[-1]:
+        raise ValueError("fish_after must have the same number of segments as fish")
+    dtype = jnp.result_type(float)
+    (fish, fish_after, controller_params, ref_args, switch_time, amplitude), batch, unbatched = (
+        broadcast_batch(fish, fish_after, controller_params, jnp.asarray(reference_args, dtype),
+                        jnp.asarray(switch_time, dtype), jnp.asarray(amplitude, dtype))
+    )
+    state_batched = jnp.ndim(controller_state.step) == 1
+    if state_batched:
+        n = jnp.shape(controller_state.step)[0]
+        if unbatched:
+            unbatched, batch = False, n
+            (fish, fish_after, controller_params, ref_args, switch_time, amplitude) = jax.tree.map(
+                lambda x: jnp.broadcast_to(x[:1], (n,) + x.shape[1:]),
+                (fish, fish_after, controller_params, ref_args, switch_time, amplitude))
+        elif n != batch:
+            raise ValueError(f"controller_state has batch size {n}, the other inputs {batch}")
+    else:
+        controller_state = jax.tree.map(
+            lambda x: jnp.broadcast_to(jnp.asarray(x), (batch,) + jnp.shape(x)), controller_state)
+    last = lambda tree: jax.tree.map(lambda x: jnp.moveaxis(x, 0, -1), tree)
+    fn = _compiled(kind, reference_fn, float(duration), float(dt), float(record_dt),
+                   float(window_start), measure, bool(anchored))
+    out = fn(last(fish), last(fish_after), controller_params, controller_state, ref_args,
+             switch_time, amplitude)
+    return jax.tree.map(lambda x: x[0], out) if unbatched else out
