@@ -56,10 +56,12 @@ def mfac_fish_body() -> Body:
     )
 
 
-def mfac_fish(n_segments: int = 5, length: float = 7.6 * CM, depth: float = 2.6 * CM,
+def mfac_fish(n_segments: int = 5, length: float = 7.6 * CM, depth: float = 2.5 * CM,
               modulus: float = 3.0 * GPA, **fin_kwargs) -> Fish:
-    """Chapter-6 MFAC fish: 7.6 cm ABS fin, 3.0 GPa (sections 6.2.1-6.2.2); depth 2.6 cm
-    from the chapter-7 base fin (section 7.1); tail up to 3.5 Hz."""
+    """Chapter-6 MFAC fish: 7.6 cm ABS fin, 3.0 GPa (sections 6.2.1-6.2.2); tail up to 3.5 Hz.
+
+    The fin depth is not given for chapter 6: 2.5 cm (the chapter-3 fin's), the deepest that
+    keeps 7.6 cm >= 3 x depth (the chapter-7 base fin is 8.0 x 2.6 cm)."""
     fin = rectangular_fin(length, depth, n_segments, modulus=modulus, **fin_kwargs)
     return Fish(body=mfac_fish_body(), fin=fin, servo=Servo())
 
