@@ -1,0 +1,82 @@
+"""Experiment registry: one decorated ``run(config, out_dir, key) -> summary`` per dissertation row.
+
+    @register("3.2", "hill climber on Young's modulus", full={...}, quick={...})
+    def run(config, out_dir, key): ...
+
+``list_experiments()`` gives the registered experiments in id order; ``get(id)`` one of them.
+``run_experiment(id, ...)`` merges the settings, times the run and writes ``summary.json``.
+Run them from the shell with ``fishjax run ID [--quick]`` (see :mod:`fishjax.cli`).
+"""
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+_REGISTRY: dict[str, "Experiment"] = {}
+
+
+@dataclass(frozen=True)
+class Experiment:
+    id: str
+    description: str
+    fn: Callable
+    full: dict = field(default_factory=dict)
+    quick: dict = field(default_factory=dict)
+
+    def settings(self, quick: bool = False, **overrides) -> dict:
+        cfg = dict(self.quick if quick else self.full)
+        cfg.update({k: v for k, v in overrides.items() if v is not None})
+        return cfg
+
+
+def _sort_key(eid: str):
+    return tuple(int(p) if p.isdigit() else p for p in eid.split("."))
+
+
+def register(eid: str, description: str, *, full: dict | None = None, quick: dict | None = None):
+    """Decorator registering ``fn(config, out_dir, key) -> summary dict`` under ``eid``."""
+
+    def deco(fn):
+        if eid in _REGISTRY:
+            raise ValueError(f"experiment {eid} registered twice")
+        _REGISTRY[eid] = Experiment(eid, description, fn, dict(full or {}), dict(quick or {}))
+        fn.experiment = _REGISTRY[eid]
+        return fn
+
+    return deco
+
+
+def list_experiments() -> list[Experiment]:
+    return [_REGISTRY[k] for k in sorted(_REGISTRY, key=_sort_key)]
+
+
+def get(eid: str) -> Experiment:
+    if eid not in _REGISTRY:
+        raise KeyError(f"unknown experiment {eid!r}; known: {', '.join(e.id for e in list_experiments())}")
+    return _REGISTRY[eid]
+
+
+def run_experiment(eid: str, out_dir, *, quick: bool = False, seed: int = 0, resume: bool = False,
+                   progress: bool = True, **overrides) -> dict:
+    """Run one experiment into ``out_dir``; returns (and writes) its ``summary.json``."""
+    import jax
+
+    exp = get(eid)
+    cfg = exp.settings(quick, **overrides)
+    cfg.setdefault("resume", resume)
+    cfg.setdefault("progress", progress)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.time()
+    summary = dict(exp.fn(cfg, out, jax.random.key(seed)))
+    summary.update(id=eid, description=exp.description, mode="quick" if quick else "full", seed=seed,
+                   wall_s=round(time.time() - t0, 2),
+                   config={k: v for k, v in cfg.items() if isinstance(v, (int, float, str, bool, list, type(None)))})
+    (out / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
+    return summary
+
+
+from . import ch3  # noqa: E402,F401  (registers the chapter-3 experiments)

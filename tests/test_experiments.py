@@ -1,0 +1,57 @@
+"""Experiment registry and CLI: list, quick end-to-end runs of 3.2 and 3.5, report."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from fishjax import cli, experiments
+
+
+def test_list_cli():
+    out = subprocess.run([sys.executable, "-m", "fishjax.cli", "list"], capture_output=True, text=True, check=True).stdout
+    ids = [line.split()[0] for line in out.splitlines() if line.strip()]
+    assert "3.2" in ids and "3.5" in ids
+    assert all(e.full and e.quick for e in experiments.list_experiments())
+
+
+def test_registry_settings():
+    e = experiments.get("3.2")
+    assert e.full["runs"] == 100 and e.full["evaluations"] == 100 and e.full["duration"] == 10.0
+    assert e.settings(True, runs=2)["runs"] == 2 and e.settings(True, runs=None)["runs"] == e.quick["runs"]
+    s = experiments.get("3.5").full
+    assert (s["population"], s["generations"], s["runs"], s["duration"], s["window_start"]) == (125, 100, 30, 15.0, 5.0)
+    with pytest.raises(KeyError):
+        experiments.get("9.9")
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory):
+    root = tmp_path_factory.mktemp("results")
+    for eid in ("3.2", "3.5"):
+        assert cli.main(["run", eid, "--quick", "--no-progress", "--out", str(root / eid)]) == 0
+    return root
+
+
+@pytest.mark.parametrize("eid", ["3.2", "3.5"])
+def test_quick_run_outputs(results, eid):
+    d = results / eid
+    s = json.loads((d / "summary.json").read_text())
+    assert s["id"] == eid and s["mode"] == "quick" and s["rows"]
+    assert (d / "data.npz").exists() and list(d.glob("*.png"))
+    with np.load(d / "data.npz") as z:
+        assert len(z.files) > 0
+    if eid == "3.2":
+        assert len(s["final_modulus_gpa"]) == experiments.get("3.2").quick["runs"]
+        assert 0.0 <= s["median_final_modulus_gpa"] <= 5.0 and s["median_final_speed_cm_s"] > 0
+    else:
+        assert [r["frequency_hz"] for r in s["table"]] == [0.3, 0.6, 0.9]
+        assert all(0.0 <= r["best_spring_n_m"] <= 1.8e-2 for r in s["table"])
+
+
+def test_report(results, capsys):
+    assert cli.main(["report", "--results", str(results)]) == 0
+    text = capsys.readouterr().out
+    assert "| 3.2 |" in text and "| 3.5 |" in text
+    assert (results / "REPORT.md").read_text() == text
