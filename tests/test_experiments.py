@@ -55,3 +55,14 @@ def test_report(results, capsys):
     text = capsys.readouterr().out
     assert "| 3.2 |" in text and "| 3.5 |" in text
     assert (results / "REPORT.md").read_text() == text
+
+
+def test_resume_matches_uninterrupted(results, tmp_path):
+    """3.2 quick stopped after 3 evaluations and resumed to the full 6 = the uninterrupted run."""
+    n = experiments.get("3.2").quick["evaluations"]
+    experiments.run_experiment("3.2", tmp_path, quick=True, progress=False, evaluations=n // 2)
+    s = experiments.run_experiment("3.2", tmp_path, quick=True, progress=False, resume=True)
+    ref = json.loads((results / "3.2" / "summary.json").read_text())
+    np.testing.assert_array_equal(s["final_modulus_gpa"], ref["final_modulus_gpa"])
+    with np.load(tmp_path / "data.npz") as a, np.load(results / "3.2" / "data.npz") as b:
+        np.testing.assert_array_equal(a["evaluated_speed_cm_s"], b["evaluated_speed_cm_s"])
