@@ -100,10 +100,19 @@ _GAUSS = (0.5 - 0.5 / 3**0.5, 0.5 + 0.5 / 3**0.5)  # 2-point Gauss nodes on [0, 
 
 
 def _barrier(xp, tree):
-    """Materialise ``tree`` (JAX only). Without these cuts XLA:CPU fuses the long elementwise
-    DAG into consumers by duplicating producers: the 5 cosines of a 5-segment step turned
-    into 207. Barriers keep each stage computed once."""
-    return jax.lax.optimization_barrier(tree) if xp is not np else tree
+    """Materialise ``tree`` once (JAX only).
+
+    XLA:CPU fuses this long elementwise DAG into its consumers by duplicating producers: the
+    5 cosines of a 5-segment step became 249, and ``lax.optimization_barrier`` does not stop
+    it (the CPU pipeline drops it before fusion). A conditional is a fusion boundary XLA
+    cannot see through; its predicate (x == x, false only for NaN, where both branches agree
+    anyway) cannot be folded. Measured: 7 cosines and a 2x faster right-hand side.
+    """
+    if xp is np:
+        return tree
+    probe = jax.tree.leaves(tree)[0].reshape(-1)[0]
+    # branches must differ or XLA merges the conditional away; both return the same values
+    return jax.lax.cond(probe == probe, lambda t: t, lambda t: jax.tree.map(lambda v: v * 1.0, t), tree)
 
 
 def cholesky_solve(M, rhs, xp=np):
@@ -217,13 +226,14 @@ def dynamics(fish: Fish, q, qd, command, xp=np, anchored: bool = False):
                 if h[q_] is not None:
                     M[p_][q_] = M[p_][q_] + chp * h[q_]
 
+    rows_n, rows_t = _barrier(xp, ([row(nx[i], ny[i], i) for i in range(N)], [row(tx[i], ty[i], i) for i in range(N)]))
     for i in range(N):
-        h_n = row(nx[i], ny[i], i)
+        h_n = rows_n[i]
         for g in _GAUSS:
             s_ = g * L[i]
             h = h_n[:2] + [h_n[2] + s_] + [(h_n[3 + k] if k < i else 0.0) + s_ for k in range(i + 1)] + [None] * (N - i - 1)
             add(0.5 * (m_w[i] + mu[i]) * L[i], h)
-        add(mu[i] * L[i], row(tx[i], ty[i], i))
+        add(mu[i] * L[i], rows_t[i])
     m1, m2, J3 = body.surge_mass, body.sway_mass, body.yaw_inertia
     M[0][0] = M[0][0] + m1 * cp * cp + m2 * sp * sp
     M[0][1] = M[0][1] + (m1 - m2) * cp * sp
@@ -256,6 +266,8 @@ def dynamics(fish: Fish, q, qd, command, xp=np, anchored: bool = False):
         Fx.append(wx - mu[i] * (L[i] * Ax[i] - omega[i] ** 2 * l2[i] * tx[i]))
         Fy.append(wy - mu[i] * (L[i] * Ay[i] - omega[i] ** 2 * l2[i] * ty[i]))
         Fm.append(wm - mu[i] * l2[i] * An)
+
+    Fx, Fy, Fm, Wx, Wy, Wm = _barrier(xp, (Fx, Fy, Fm, Wx, Wy, Wm))
 
     # body: drag opposes V; lift is perpendicular to V and resists sideslip, with
     # sin(beta)cos(beta) = uv/|V|^2 in place of beta so it is smooth and mirror-symmetric
@@ -302,8 +314,7 @@ def dynamics(fish: Fish, q, qd, command, xp=np, anchored: bool = False):
     fx = fy = power = 0.0
     for i in range(N):
         alpha = alpha + qdd[3 + i]
-        h_n = row(nx[i], ny[i], i)
-        An_acc = sum(h * a_ for h, a_ in zip(h_n, qdd) if h is not None)
+        An_acc = sum(h * a_ for h, a_ in zip(rows_n[i], qdd) if h is not None)
         push = -m_w[i] * (L[i] * An_acc + l2[i] * alpha)
         wx, wy = Wx[i] + push * nx[i], Wy[i] + push * ny[i]
         wm = Wm[i] - m_w[i] * (l2[i] * An_acc + l3[i] * alpha)
