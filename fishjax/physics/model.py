@@ -100,19 +100,14 @@ _GAUSS = (0.5 - 0.5 / 3**0.5, 0.5 + 0.5 / 3**0.5)  # 2-point Gauss nodes on [0, 
 
 
 def _barrier(xp, tree):
-    """Materialise ``tree`` once (JAX only).
+    """Materialise ``tree`` (JAX only): a cut in the long elementwise DAG for XLA's fusion.
 
-    XLA:CPU fuses this long elementwise DAG into its consumers by duplicating producers: the
-    5 cosines of a 5-segment step became 249, and ``lax.optimization_barrier`` does not stop
-    it (the CPU pipeline drops it before fusion). A conditional is a fusion boundary XLA
-    cannot see through; its predicate (x == x, false only for NaN, where both branches agree
-    anyway) cannot be folded. Measured: 7 cosines and a 2x faster right-hand side.
+    Measured leads for the next step: XLA:CPU still duplicates producers into consumers
+    (5 cosines become ~250 in the compiled step). A ``lax.cond`` with a non-foldable
+    predicate stops that (7 cosines, 4x faster right-hand side in isolation) but gave no
+    gain inside the simulation scan, so the plain barrier stays.
     """
-    if xp is np:
-        return tree
-    probe = jax.tree.leaves(tree)[0].reshape(-1)[0]
-    # branches must differ or XLA merges the conditional away; both return the same values
-    return jax.lax.cond(probe == probe, lambda t: t, lambda t: jax.tree.map(lambda v: v * 1.0, t), tree)
+    return jax.lax.optimization_barrier(tree) if xp is not np else tree
 
 
 def cholesky_solve(M, rhs, xp=np):
