@@ -67,6 +67,13 @@ def broadcast_batch(*trees):
     return out, batch, unbatched
 
 
+def _bucket(n: int) -> int:
+    """Padded batch size: n rounded up to a multiple of 2^(floor(log2 n) - 2) (at most 25 %
+    padding), so nearby batch sizes share one compiled shape."""
+    step = 1 << max(n.bit_length() - 3, 0)
+    return -(-n // step) * step
+
+
 @functools.lru_cache(maxsize=64)
 def _compiled(**config):
     def run(fish, controller, initial_speed):  # leaves batch-last
@@ -106,7 +113,7 @@ def evaluate(
     devices = list(jax.devices() if devices is None else devices)
     fn = _compiled(duration=duration, dt=dt, window_start=window_start, record_dt=record_dt,
                    anchored=anchored, integrator=integrator)
-    chunk = min(batch, MAX_CHUNK)
+    chunk = min(_bucket(batch), MAX_CHUNK)
     chunk = -(-chunk // len(devices)) * len(devices)  # a multiple of the device count
     n_chunks = -(-batch // chunk)
     index = jnp.minimum(jnp.arange(n_chunks * chunk), batch - 1)  # pad: repeat the last member

@@ -5,7 +5,8 @@
 
 ``list_experiments()`` gives the registered experiments in id order; ``get(id)`` one of them.
 ``run_experiment(id, ...)`` merges the settings, times the run and writes ``summary.json``.
-Run them from the shell with ``fishjax run ID [--quick]`` (see :mod:`fishjax.cli`).
+One module per experiment id: ``e3_2.py`` registers "3.2" (imported automatically);
+shared helpers live in ``common.py``. Run them from the shell with ``fishjax run ID [--quick]`` (see :mod:`fishjax.cli`).
 """
 from __future__ import annotations
 
@@ -79,4 +80,14 @@ def run_experiment(eid: str, out_dir, *, quick: bool = False, seed: int = 0, res
     return summary
 
 
-from . import ch3  # noqa: E402,F401  (registers the chapter-3 experiments)
+def _import_all():
+    """Import every ``e<chapter>_<n>.py`` module here; each registers its experiment id."""
+    import importlib
+    import pkgutil
+
+    for m in pkgutil.iter_modules(__path__):
+        if m.name.startswith("e") and m.name[1:2].isdigit():
+            importlib.import_module(f"{__name__}.{m.name}")
+
+
+_import_all()

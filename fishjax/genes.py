@@ -1,0 +1,79 @@
+"""Gene spaces: genomes live in [0, 1]^D and decode to named physical parameters.
+
+    space = GeneSpace.create({"amplitude": (0.08, 0.5), "frequency": (0.5, 3.0)})
+    params = space.decode(genomes)        # dict name -> array [...], SI units
+    genomes = space.encode(params)
+
+Each chapter declares its table (e.g. Table 4.1) as one ``GeneSpace`` in its experiment
+module; ``scale="log"`` maps a gene geometrically (for ranges spanning decades),
+``integer=True`` rounds after the linear map (sizes such as MFAC's N).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import jax.numpy as jnp
+
+
+@dataclass(frozen=True)
+class Gene:
+    name: str
+    lower: float
+    upper: float
+    scale: str = "linear"  # "linear" | "log"
+    integer: bool = False
+
+    def __post_init__(self):
+        if not self.upper > self.lower:
+            raise ValueError(f"gene {self.name!r}: upper {self.upper} must exceed lower {self.lower}")
+        if self.scale not in ("linear", "log"):
+            raise ValueError(f"gene {self.name!r}: scale must be 'linear' or 'log', got {self.scale!r}")
+        if self.scale == "log" and self.lower <= 0:
+            raise ValueError(f"gene {self.name!r}: a log gene needs lower > 0, got {self.lower}")
+
+    def decode(self, g):
+        g = jnp.clip(g, 0.0, 1.0)
+        if self.scale == "log":
+            v = self.lower * (self.upper / self.lower) ** g
+        else:
+            v = self.lower + g * (self.upper - self.lower)
+        return jnp.round(v) if self.integer else v
+
+    def encode(self, v):
+        v = jnp.asarray(v)
+        if self.scale == "log":
+            return jnp.log(v / self.lower) / jnp.log(self.upper / self.lower)
+        return (v - self.lower) / (self.upper - self.lower)
+
+
+@dataclass(frozen=True)
+class GeneSpace:
+    genes: tuple[Gene, ...]
+
+    @classmethod
+    def create(cls, table: dict, **options) -> "GeneSpace":
+        """``table``: name -> (lower, upper) or (lower, upper, dict of Gene options)."""
+        genes = []
+        for name, spec in table.items():
+            lo, hi, *rest = spec
+            genes.append(Gene(name, float(lo), float(hi), **{**options, **(rest[0] if rest else {})}))
+        return cls(tuple(genes))
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(g.name for g in self.genes)
+
+    @property
+    def size(self) -> int:
+        return len(self.genes)
+
+    def decode(self, genomes) -> dict:
+        """genomes [..., D] in [0, 1] (clipped) -> {name: array [...]}."""
+        genomes = jnp.asarray(genomes)
+        if genomes.shape[-1] != self.size:
+            raise ValueError(f"genomes have {genomes.shape[-1]} genes, this space {self.size}: {self.names}")
+        return {g.name: g.decode(genomes[..., i]) for i, g in enumerate(self.genes)}
+
+    def encode(self, params: dict):
+        """{name: array [...]} -> genomes [..., D] (inverse of decode, before integer rounding)."""
+        return jnp.stack([g.encode(params[g.name]) for g in self.genes], axis=-1)
