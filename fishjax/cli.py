@@ -37,13 +37,14 @@ def report(results_dir="results", write=True) -> str:
         s["_dir"] = str(p.parent.relative_to(root)) if p.parent != root else "."
         summaries.append(s)
     lines = ["# fishjax experiment report", "",
-             "| id | experiment | mode | run dir | quantity | fishjax | dissertation | wall (s) |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| id | experiment | mode | run dir | quantity | fishjax | dissertation | verdict | wall (s) |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for s in summaries:
         rows = s.get("rows") or [dict(quantity="-", fishjax="-", dissertation="-")]
         for r in rows:
             lines.append(f"| {s.get('id', '?')} | {s.get('description', '')} | {s.get('mode', '')} | {s['_dir']} | "
                          f"{r.get('quantity', '')} | {_fmt(r.get('fishjax'))} | {_fmt(r.get('dissertation'))} | "
+                         f"{r.get('verdict', '-')} | "
                          f"{_fmt(s.get('wall_s', float('nan')))} |")
     text = "\n".join(lines) + "\n"
     if write:
