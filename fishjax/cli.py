@@ -1,7 +1,7 @@
 """``fishjax`` command line: list, run and report the registered experiments.
 
     fishjax list
-    fishjax run 3.2 [--quick] [--replicates R] [--seed S] [--out DIR] [--resume]
+    fishjax run 3.2 [--quick] [--replicates R] [--seed S] [--out DIR] [--resume] [--set KEY=VALUE ...]
     fishjax report [--results results]
 
 ``run`` writes ``summary.json``, ``data.npz`` and a PNG into ``--out`` (default
@@ -65,6 +65,8 @@ def main(argv=None):
     rp.add_argument("--out", default=None, help="output directory (default results/<id>[-quick])")
     rp.add_argument("--resume", action="store_true", help="continue from checkpoints in the output directory")
     rp.add_argument("--no-progress", action="store_true")
+    rp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="override one setting, e.g. --set generations=30 (value parsed as JSON, else text)")
     pp = sub.add_parser("report", help="collect results/**/summary.json into a markdown table")
     pp.add_argument("--results", default="results")
     args = ap.parse_args(argv)
@@ -84,8 +86,19 @@ def main(argv=None):
     except KeyError as err:
         ap.error(str(err.args[0]))
     out = args.out or f"results/{args.id}{'-quick' if args.quick else ''}"
+    overrides = dict(runs=args.replicates)
+    for item in args.set:
+        k, sep, v = item.partition("=")
+        if not sep or not k:
+            ap.error(f"--set expects KEY=VALUE, got {item!r}")
+        if k not in experiments.get(args.id).full:
+            ap.error(f"--set {k}: not a setting of {args.id}; settings: {', '.join(experiments.get(args.id).full)}")
+        try:
+            overrides[k] = json.loads(v)
+        except ValueError:
+            overrides[k] = v
     s = experiments.run_experiment(args.id, out, quick=args.quick, seed=args.seed, resume=args.resume,
-                                   progress=not args.no_progress, runs=args.replicates)
+                                   progress=not args.no_progress, **overrides)
     for r in s.get("rows", []):
         print(f"{r['quantity']:32s} fishjax {_fmt(r['fishjax']):>10s}   dissertation {_fmt(r['dissertation']):>10s}")
     print(f"wrote {out}/summary.json ({s['wall_s']:.1f} s)")

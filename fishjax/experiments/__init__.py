@@ -69,6 +69,7 @@ def run_experiment(eid: str, out_dir, *, quick: bool = False, seed: int = 0, res
     cfg = exp.settings(quick, **overrides)
     cfg.setdefault("resume", resume)
     cfg.setdefault("progress", progress)
+    cfg.setdefault("quick_mode", quick)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.time()

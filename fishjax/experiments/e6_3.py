@@ -1,0 +1,64 @@
+"""Experiment 6.3: MFAC evolved on the 9 fins of Table 6.2 tracks 120 s and adapts to
+fins and references it never saw (Figs 6.7-6.12)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..units import CM
+from . import register
+from .common import pyplot
+from .speed_control import (DE_FULL, DE_QUICK, TABLE_6_2, describe, evolve, initial_state, plot_battery,
+                            plot_tracking, run_controllers, save_controller, test_battery)
+
+
+def evolve_and_test(cfg, out_dir: Path, key, scenarios, tag, label):
+    """Shared by 6.3 and 6.5: evolve on ``scenarios``, test every run's best on the
+    section-6.4 battery, save controller.json / data.npz / figures; returns the pieces."""
+    ev = evolve(cfg, out_dir, key, scenarios, tag)
+    kw = dict(dt=float(cfg["dt"]), segments=int(cfg["segments"]))
+    duration = float(cfg["duration"])
+    params, b = ev["params"], ev["best"]
+    state = initial_state(ev["weight_key"], params)
+    names, mae, recs = test_battery(params, state, duration, **kw)
+    train = run_controllers(params, state, scenarios, "ch6", duration, **kw)
+    save_controller(out_dir / "controller.json", ev["genes"][b], ev["weight_key"], source=tag,
+                    fitness_cm_s=ev["fitness"][b], **describe(params, b))
+    np.savez(out_dir / "data.npz", genes=ev["genes"], fitness_cm_s=ev["fitness"], best_per_gen=ev["best_per_gen"],
+             test_names=np.asarray(names), test_mae_cm_s=mae, train_mae_cm_s=train["mae"] / CM,
+             scenarios=np.asarray(scenarios, float))
+    plot_battery(out_dir / "test_battery.png", names, recs, b, f"{label}: best controller on the test cases")
+    plt = pyplot()
+    fig, axes = plt.subplots(2, 1, figsize=(8, 4.5), sharex=True, gridspec_kw=dict(height_ratios=[3, 1]))
+    name = "repeated reference, second half"
+    plot_tracking(axes, {k: v[b] for k, v in recs[name].items()}, f"{label}: best controller, 2 x {duration:g} s, "
+                  "default fin (control signal u below)")
+    fig.tight_layout()
+    fig.savefig(out_dir / "repeated_reference.png", dpi=120)
+    plt.close(fig)
+    return ev, names, mae
+
+
+@register("6.3", "9-evaluation DE of MFAC (Table 6.2) and its tests on novel fins and references (Figs 6.7-6.12)",
+          full=DE_FULL, quick=DE_QUICK)
+def nine_evaluations(cfg, out_dir: Path, key):
+    """Fitness = sum of the MAE [cm/s] of the 9 fins of Table 6.2 (60 s each); the best
+    of each run is tested on the default fin, the repeated reference, novel lengths
+    80 / 120 %, flexibility 150 %, the joint changes of Fig. 6.12 and the alternating
+    reference."""
+    ev, names, mae = evolve_and_test(cfg, out_dir, key, TABLE_6_2, "nine", "6.3 9-evaluation")
+    b = ev["best"]
+    row = dict(zip(names, mae[b]))
+    base = row["default fin"]
+    novel = [n for n in names if n != "default fin"]
+    adapts = {n: bool(row[n] <= 2.0 * base) for n in novel}
+    rows = [dict(quantity="best 9-evaluation MAE, default fin (cm/s)", fishjax=float(base), dissertation="tracks",
+                 verdict="-")]
+    rows += [dict(quantity=f"MAE on {n} (cm/s)", fishjax=float(row[n]), dissertation="adapts (tracks)",
+                  verdict="reproduced" if adapts[n] else "not") for n in novel]
+    return dict(best=describe(ev["params"], b), fitness_cm_s=ev["fitness"].tolist(),
+                test_mae_cm_s={n: mae[:, i].tolist() for i, n in enumerate(names)},
+                adaptation_criterion="MAE <= 2 x the default-fin MAE",
+                rows=rows, files=["summary.json", "data.npz", "controller.json", "test_battery.png",
+                                  "repeated_reference.png"])

@@ -1,0 +1,74 @@
+"""Experiment 6.6: speed vs tail frequency for several fin flexibilities (Fig. 6.14), and
+the direct- / reverse-acting / switching classification the MFAC relies on."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .. import units
+from ..control.response import classify_response, speed_frequency_curve
+from . import register
+from .common import pyplot
+from .speed_control import SIM, scenario_fish
+
+FULL = dict(flexibilities=[50, 100, 150, 200, 400], f_min=0.25, f_max=3.5, points=27, duration=15.0,
+            window_start=10.0, amplitude_deg=20.0, **SIM)
+QUICK = dict(FULL, flexibilities=[100, 200, 400], points=8, duration=6.0, window_start=3.0, segments=3)
+
+
+@register("6.6", "speed vs tail frequency for several flexibilities: direct / reverse acting (Fig. 6.14)",
+          full=FULL, quick=QUICK)
+def speed_vs_frequency(cfg, out_dir: Path, key):
+    """Open-loop sinusoid at 20 degrees; mean speed over the window of each swim; default
+    fin length (7.6 cm); flexibility X % = 3.0 GPa / (X / 100)."""
+    import jax
+
+    freqs = np.linspace(float(cfg["f_min"]), float(cfg["f_max"]), int(cfg["points"]))
+    flex = [float(f) for f in cfg["flexibilities"]]
+    curves, labels = [], []
+    for fl in flex:
+        fish = jax.tree.map(lambda x: x[0], scenario_fish(fl, 100.0, int(cfg["segments"])))
+        v = speed_frequency_curve(fish, freqs, units.deg(float(cfg["amplitude_deg"])), float(cfg["duration"]),
+                                  float(cfg["window_start"]), float(cfg["dt"]))
+        curves.append(v / units.CM)
+        labels.append(classify_response(freqs, v))
+    curves = np.asarray(curves)
+    np.savez(out_dir / "data.npz", frequencies_hz=freqs, flexibility_pct=np.asarray(flex), speed_cm_s=curves)
+
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    for fl, v, lab in zip(flex, curves, labels):
+        sw = ", ".join(f"{f:.2g}" for f in lab["switch_frequencies"])
+        ax.plot(freqs, v, "o-", ms=3, label=f"{fl:g} %: {lab['kind']}" + (f" at {sw} Hz" if sw else ""))
+    ax.set_xlabel("tail frequency (Hz)")
+    ax.set_ylabel("speed (cm/s)")
+    ax.set_title("6.6 speed vs frequency, 20 degrees (flexibility % of 3.0 GPa compliance)", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out_dir / "speed_vs_frequency.png", dpi=120)
+    plt.close(fig)
+
+    table = [dict(flexibility_pct=fl, kind=lab["kind"], switch_frequencies_hz=lab["switch_frequencies"],
+                  peak_speed_cm_s=float(v.max()), peak_frequency_hz=float(freqs[np.argmax(v)]))
+             for fl, v, lab in zip(flex, curves, labels)]
+    by = {r["flexibility_pct"]: r for r in table}
+    rows = []
+    if 200.0 in by:
+        r = by[200.0]
+        first = r["switch_frequencies_hz"][0] if r["switch_frequencies_hz"] else float("nan")
+        rows.append(dict(quantity="200 % fin: first direct->reverse switch (Hz)", fishjax=first,
+                         dissertation=1.5,
+                         verdict=("reproduced" if abs(first - 1.5) <= 0.5 else "partly") if r["kind"] == "switching"
+                         else "not"))
+        rows.append(dict(quantity="200 % fin: back to direct-acting (Hz)",
+                         fishjax=r["switch_frequencies_hz"][1] if len(r["switch_frequencies_hz"]) > 1 else "never",
+                         dissertation=3.5, verdict="reproduced" if len(r["switch_frequencies_hz"]) > 1 else "partly"))
+    more_flexible_switch_earlier = all(
+        (by[a]["switch_frequencies_hz"] or [np.inf])[0] >= (by[b]["switch_frequencies_hz"] or [np.inf])[0]
+        for a, b in zip(sorted(by), sorted(by)[1:]))
+    rows.append(dict(quantity="more flexible fins turn reverse-acting at lower frequency",
+                     fishjax=str(more_flexible_switch_earlier), dissertation="True (Fig. 6.14)",
+                     verdict="reproduced" if more_flexible_switch_earlier else "not"))
+    return dict(table=table, rows=rows, files=["summary.json", "data.npz", "speed_vs_frequency.png"])
