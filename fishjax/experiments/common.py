@@ -1,6 +1,8 @@
 """Shared pieces of the experiment modules: speed objectives, plotting, checkpoints.
 
-Population objectives go through :func:`speed_problem`: the search driver jit-compiles and
+Population objectives go through :func:`swim_problem` (genes -> (fish, controller) swims ->
+speed, turning rate or any objective; :func:`speed_problem` is its one-gene, fixed-sinusoid
+case). The search driver jit-compiles and
 vmaps its generation step over replicates, so the simulator is called from a
 ``jax.pure_callback`` with ``vmap_method="expand_dims"``: the whole population x replicates
 ``[R, P, D]`` is decoded and swum in ONE batched :func:`fishjax.evaluate` call. Inside a
@@ -18,28 +20,111 @@ import numpy as np
 from .. import units
 from ..batch import evaluate
 from ..control.signals import Sinusoid
+from ..genes import GeneSpace
+from ..physics.simulate import DEFAULT_DT
 from ..search import Problem
 
 
+def speed(metrics):
+    """Objective: mean speed over the window, m/s."""
+    return metrics["speed"]
 
-def speed_problem(name, make_fish, frequency_hz, amplitude_deg, duration, window_start, lower, upper):
-    """Maximise mean speed (m/s). ``make_fish(values [N]) -> Fish`` batch of N."""
-    ctrl = Sinusoid(amplitude=units.deg(amplitude_deg), frequency=frequency_hz)
+
+def turning_rate(metrics):
+    """Objective: |mean angular velocity| over the window, rad/s (either direction)."""
+    return jnp.abs(metrics["angular_velocity"])
+
+
+def evaluate_designs(space: GeneSpace, design, genomes, *, duration, window_start, dt=DEFAULT_DT,
+                     record_dt=0.05, pad_to=None):
+    """Swim the designs of ``genomes [N, D]`` (genes in [0, 1]) on one host device.
+
+    ``design(params) -> (fish, controller)`` builds a batch of N from ``space.decode``'s
+    ``{name: [N]}``, or returns ``{swim_name: (fish, controller)}`` for several swims per
+    genome (each swum from rest with the same settings). Returns the metrics of
+    :func:`fishjax.evaluate` (with ``record``), or ``{swim_name: metrics}``. ``pad_to``
+    runs the batch in chunks of exactly that many members (the last padded by repeating
+    its final genome) so a re-swim of a few designs reuses the search's compiled shape.
+    """
+    genomes = np.asarray(genomes, np.float32).reshape(-1, space.size)
+    n = genomes.shape[0]
+    size = n if pad_to is None else int(pad_to)
+    if size < 1:
+        raise ValueError(f"pad_to must be a positive batch size, got {pad_to!r}")
+    chunks = []
+    device = jax.devices()[0]
+    for lo in range(0, n, size):
+        part = genomes[lo:lo + size]
+        index = np.minimum(np.arange(size), len(part) - 1)
+        # a pure_callback runs under default_device(cpu:0), which is part of jit's cache
+        # key: set it here too so a re-swim outside the search reuses the same executable
+        with jax.default_device(device):
+            swims = design(space.decode(jnp.asarray(part[index])))
+            many = isinstance(swims, dict)
+            out = {k: evaluate(f, c, duration, window_start=window_start, dt=dt, record_dt=record_dt,
+                               devices=[device])
+                   for k, (f, c) in (swims.items() if many else [("", swims)])}
+        out = jax.tree.map(lambda x: np.asarray(x)[: len(part)], out)
+        chunks.append(out if many else out[""])
+    return jax.tree.map(lambda *xs: np.concatenate(xs), *chunks)
+
+
+def swim_problem(name, space: GeneSpace, design, objective=speed, *, duration, window_start, dt=DEFAULT_DT,
+                 record_dt=0.05):
+    """Maximise ``objective(metrics) -> [N]`` of the designs a genome decodes to.
+
+    ``design`` as in :func:`evaluate_designs`; with several swims ``objective`` receives
+    ``{swim_name: metrics}``. Genes are decoded by ``space`` (the Problem itself is the
+    identity on [0, 1]). A swim that diverged (``feasible`` False) or a non-finite
+    objective gives NaN, which the search treats as the worst fitness.
+    """
 
     def host(x):
         x = np.asarray(x, np.float32)
-        flat = x.reshape(-1, x.shape[-1])[:, 0]
-        m = evaluate(make_fish(jnp.asarray(flat)), ctrl, duration, window_start=window_start,
-                     devices=[jax.devices()[0]])
-        v = np.asarray(m["speed"], np.float32)
-        v = np.where(np.asarray(m["feasible"], bool) & np.isfinite(v), v, np.nan).astype(np.float32)
+        m = evaluate_designs(space, design, x.reshape(-1, x.shape[-1]), duration=duration,
+                             window_start=window_start, dt=dt, record_dt=record_dt)
+        swims = [m] if "feasible" in m else list(m.values())
+        ok = np.logical_and.reduce([np.asarray(s["feasible"], bool) for s in swims])
+        v = np.asarray(objective(m), np.float32)
+        v = np.where(ok & np.isfinite(v), v, np.nan).astype(np.float32)
         return v.reshape(x.shape[:-1])
 
-    def fn(x):  # [P, 1] decoded
+    def fn(x):  # [P, D] genes (identity decode)
         return jax.pure_callback(host, jax.ShapeDtypeStruct(x.shape[:-1], jnp.float32), x,
                                  vmap_method="expand_dims")
 
-    return Problem(name, 1, fn, lower=lower, upper=upper, maximize=True)
+    return Problem(name, space.size, fn, lower=0.0, upper=1.0, maximize=True,
+                   info=dict(space=space, design=design))
+
+
+def speed_problem(name, make_fish, frequency_hz, amplitude_deg, duration, window_start, lower, upper):
+    """Maximise mean speed (m/s) of one gene in [lower, upper] under a fixed sinusoid.
+    ``make_fish(values [N]) -> Fish`` batch of N."""
+    ctrl = Sinusoid(amplitude=units.deg(amplitude_deg), frequency=frequency_hz)
+    space = GeneSpace.create({"value": (lower, upper)})
+    return swim_problem(name, space, lambda p: (make_fish(p["value"]), ctrl), speed,
+                        duration=duration, window_start=window_start)
+
+
+def row(quantity, fishjax, dissertation, rtol=0.3, verdict=None):
+    """A summary row; verdict "reproduced" within ``rtol`` of the dissertation, "partly"
+    within a factor 2, else "not" (or the given ``verdict``, e.g. for trends)."""
+    f, d = float(fishjax), float(dissertation)
+    if verdict is None:
+        if not (np.isfinite(f) and np.isfinite(d)):
+            verdict = "not"
+        elif abs(f - d) <= rtol * abs(d):
+            verdict = "reproduced"
+        elif d != 0 and 0.5 <= f / d <= 2.0:
+            verdict = "partly"
+        else:
+            verdict = "not"
+    return dict(quantity=quantity, fishjax=f, dissertation=d, verdict=verdict)
+
+
+def trend_row(quantity, holds: bool, fishjax, dissertation):
+    """A row for a qualitative claim: "reproduced" when it holds in fishjax too."""
+    return row(quantity, fishjax, dissertation, verdict="reproduced" if holds else "not")
 
 
 def pyplot():

@@ -9,10 +9,10 @@ import numpy as np
 from ..units import CM
 from . import register
 from .common import pyplot
-from .speed_control import DE_QUICK, SIM, TABLE_6_2, evolved_controller, run_controllers
+from .speed_control import DE_QUICK, TABLE_6_2, evolved_controller, run_controllers
 
 FULL = dict(DE_QUICK, duration=60.0, lengths=list(np.arange(40.0, 182.5, 2.5)),
-            flexibilities=list(np.arange(40.0, 305.0, 5.0)), tolerance=1.5, **{k: SIM[k] for k in SIM})
+            flexibilities=list(np.arange(40.0, 305.0, 5.0)), tolerance=1.5)
 QUICK = dict(DE_QUICK, lengths=[60.0, 80.0, 100.0, 120.0, 140.0], flexibilities=[50.0, 100.0, 150.0, 200.0],
              tolerance=1.5)
 

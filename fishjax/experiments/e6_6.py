@@ -14,7 +14,7 @@ from .speed_control import SIM, scenario_fish
 
 FULL = dict(flexibilities=[50, 100, 150, 200, 400], f_min=0.25, f_max=3.5, points=27, duration=15.0,
             window_start=10.0, amplitude_deg=20.0, **SIM)
-QUICK = dict(FULL, flexibilities=[100, 200, 400], points=8, duration=6.0, window_start=3.0, segments=3)
+QUICK = dict(FULL, flexibilities=[100, 200, 400], points=8, duration=6.0, window_start=3.0)
 
 
 @register("6.6", "speed vs tail frequency for several flexibilities: direct / reverse acting (Fig. 6.14)",

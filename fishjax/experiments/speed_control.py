@@ -41,8 +41,11 @@ WIDE_SET = tuple((f, l) for l in (100, 200, 67) for f in (100, 1000, 10))
 #: The novel test conditions of Figs 6.9, 6.10, 6.12 as (flexibility %, length %).
 NOVEL_TESTS = {"length 80 %": (100, 80), "length 120 %": (100, 120), "flexibility 150 %": (150, 100),
                "length 80 %, flexibility 120 %": (120, 80), "length 120 %, flexibility 80 %": (80, 120)}
-#: Simulation settings shared by the chapter-6 experiments (docs/control.md).
-SIM = dict(dt=5e-3, segments=5)
+#: Simulation settings shared by the chapter-6 experiments (docs/control.md): 3 segments
+#: (the dissertation's own simulator) and RK4 at 2 ms, stable for every fin of Table 6.2
+#: and of the wider set (a 5-segment fin at 10 % flexibility, 30 GPa, diverges even at 1 ms;
+#: at 5 ms the 3-segment 10 % / 67 % fin diverges).
+SIM = dict(dt=2e-3, segments=3)
 
 
 def ref_ch6(t, args):
@@ -172,7 +175,7 @@ def mae_halves(record, split=60.0):
 #: DE settings of section 6.2.3 and the full / quick run sizes shared by 6.2, 6.3 and 6.5.
 DE_FULL = dict(runs=20, population=50, generations=150, duration=60.0, differential_weight=0.8,
                crossover_rate=0.7, **SIM)
-DE_QUICK = dict(DE_FULL, runs=1, population=6, generations=2, duration=20.0, segments=3)
+DE_QUICK = dict(DE_FULL, runs=1, population=6, generations=2, duration=20.0)
 
 
 def evolve(cfg, out_dir, key, scenarios, tag):
