@@ -11,8 +11,9 @@ The chapter-4 problem lives here and experiments 4.2 and 4.3 reuse it (docs/chap
   torque x hinge rate, ``metrics.actuator_power``).
 - Constraints, ``g <= 0`` feasible: eq. 4.1 as ``3 height / length - 1``, eq. 4.2 as
   ``power / MAX_POWER - 1`` with power = the same shaft power, and a model-validity guard
-  ``-min(fin-to-water power, shaft power) / MAX_POWER`` (the segmented reactive model must
-  not draw net energy from still water). A diverged swim gives NaN = infeasible.
+  ``max(-water power, -shaft power, effective - shaft power) / MAX_POWER`` (the segmented
+  reactive model must not draw net energy from still water, nor return more propulsive
+  power than the servo puts in). A diverged swim gives NaN = infeasible.
 """
 from __future__ import annotations
 
@@ -69,7 +70,7 @@ def make_fish(params: dict, segments: int) -> Fish:
 
 def swim(params: dict, cfg: dict, devices=None) -> dict:
     """Metrics (NumPy, SI) of decoded designs [N]: speed (m/s), efficiency (-), shaft
-    ``power`` (W), ``water_power`` (W), ``feasible`` (the swim did not diverge)."""
+    ``power``, ``water_power`` and ``effective_power`` (W), ``feasible`` (not diverged)."""
     params = {k: jnp.asarray(v, jnp.float32) for k, v in params.items()}
     ctrl = Sinusoid(amplitude=params["amplitude"], frequency=params["frequency"])
     m = evaluate(make_fish(params, int(cfg["segments"])), ctrl, float(cfg["duration"]),
@@ -77,9 +78,9 @@ def swim(params: dict, cfg: dict, devices=None) -> dict:
     power = np.asarray(m["actuator_power"], np.float64)
     ok = np.asarray(m["feasible"], bool) & np.isfinite(power)
     eff = np.where(ok & (power > 0), np.asarray(m["effective_power"]) / np.where(power > 0, power, 1.0), np.nan)
-    return dict(speed=np.where(ok, np.asarray(m["speed"]), np.nan), efficiency=eff,
-                power=np.where(ok, power, np.nan), water_power=np.where(ok, np.asarray(m["water_power"]), np.nan),
-                feasible=ok)
+    nan_bad = lambda k: np.where(ok, np.asarray(m[k], np.float64), np.nan)
+    return dict(speed=nan_bad("speed"), efficiency=eff, power=np.where(ok, power, np.nan),
+                water_power=nan_bad("water_power"), effective_power=nan_bad("effective_power"), feasible=ok)
 
 
 def objectives_and_constraints(params: dict, cfg: dict, devices=None):
@@ -89,7 +90,8 @@ def objectives_and_constraints(params: dict, cfg: dict, devices=None):
     length, height = np.asarray(params["length"], np.float64), np.asarray(params["height"], np.float64)
     g = np.stack([3.0 * height / length - 1.0,  # eq. 4.1: length - 3 height >= 0
                   m["power"] / pmax - 1.0,  # eq. 4.2: MAX_POWER - power >= 0
-                  -np.minimum(m["water_power"], m["power"]) / pmax], axis=-1)  # model validity
+                  np.maximum(-np.minimum(m["water_power"], m["power"]),  # model validity
+                             m["effective_power"] - m["power"]) / pmax], axis=-1)
     return np.stack([m["speed"], m["efficiency"]], axis=-1), g
 
 
