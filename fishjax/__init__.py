@@ -13,11 +13,11 @@ if "jax" not in _sys.modules and "xla_force_host_platform_device_count" not in _
 
 from . import control, metrics, robots, search, units  # noqa: E402
 from .batch import broadcast_batch, evaluate  # noqa: E402
-from .control.signals import Matsuoka, Sinusoid  # noqa: E402
-from .physics import Body, Fin, Fish, Servo, rectangular_fin, segment_fin, simulate, spring_coefficient  # noqa: E402
+from .control.signals import Matsuoka, PWRSquareWave, Sinusoid  # noqa: E402
+from .physics import Body, ElectromagneticActuator, Fin, Fish, Servo, rectangular_fin, segment_fin, simulate, spring_coefficient  # noqa: E402
 
 __all__ = [
-    "Body", "Fin", "Fish", "Servo", "Sinusoid", "Matsuoka",
+    "Body", "Fin", "Fish", "Servo", "ElectromagneticActuator", "Sinusoid", "Matsuoka", "PWRSquareWave",
     "rectangular_fin", "segment_fin", "spring_coefficient", "simulate", "evaluate",
     "broadcast_batch", "control", "metrics", "robots", "search", "units",
 ]

@@ -9,8 +9,11 @@ C_D calibrated so the dissertation's headline speeds come out in range (docs/mod
 """
 from __future__ import annotations
 
-from .physics.fin import rectangular_fin
-from .physics.model import Body, Fish, Servo
+import jax.numpy as jnp
+import numpy as np
+
+from .physics.fin import FIN_DENSITY, WATER_DENSITY, rectangular_fin
+from .physics.model import Body, ElectromagneticActuator, Fish, Servo
 from .units import CM, GPA
 
 
@@ -66,7 +69,63 @@ def mfac_fish(n_segments: int = 5, length: float = 7.6 * CM, depth: float = 2.5 
     return Fish(body=mfac_fish_body(), fin=fin, servo=Servo())
 
 
+def electromagnetic_fish_body() -> Body:
+    """The chapter-5 small electromagnetic fish (Fig. 5.1): rubber-cast body around a PCB
+    and a 150 mAh LiPo cell, ~7 cm long (ours: the dissertation gives no dimensions)."""
+    # ellipsoid 7.0 x 2.2 x 2.8 cm: volume 22.6 cm^3 -> 23 g (Ecoflex ~1.07 g/cm^3, trimmed
+    # to neutral buoyancy); J_b = m (a^2 + b^2) / 5 = 6.1e-6 kg m^2
+    return Body(
+        surge_mass=0.025,  # kg: 0.023 body + 10 % added (slender-body estimate)
+        sway_mass=0.045,  # kg: body + ~100 % added
+        yaw_inertia=1.2e-5,  # kg m^2: 6.1e-6 body + ~100 % added
+        wetted_area=4.5e-3,  # m^2: ellipsoid surface (Thomsen's approximation)
+        drag_coefficient=0.15,  # -: calibrated (docs/chapter5.md)
+        lift_coefficient=4.0,  # 1/rad: as the other presets (Wang & Tan order)
+        yaw_drag=1.6e-5,  # kg m^2: the 14 cm prototype's 5e-4 scaled by length^5
+        hinge_offset=0.035,  # m: half the body length
+    )
+
+
+MAX_JOINT_HZ = 50.0  # Hz: passive joints stiffer than this act rigid at <= 5 Hz (docs/chapter5.md)
+
+
+def electromagnetic_fish(length=3.4e-2, height=1.0e-2, spring=5e-5, n_segments: int = 3, *,
+                         actuator: ElectromagneticActuator | None = None, max_joint_hz: float = MAX_JOINT_HZ,
+                         **fin_kwargs) -> Fish:
+    """Chapter-5 small fish: fin ``length`` x ``height`` (m; Table 5.1: 1-4 cm x 0.3-1.3 cm)
+    with spring coefficient ``spring`` (N m/rad, Table 5.1: 5e-5 to 1e-1; the chapter-3
+    meaning: each of the N-1 joints gets (N-1) x spring) on an ``ElectromagneticActuator``.
+
+    Defaults: the converged chapter-5 fin (about 3.4 x 1 cm, the softest spring, section
+    5.2). Each joint's stiffness is capped so its local natural frequency stays below
+    ``max_joint_hz``: above that, a joint is rigid at drive frequencies <= 5 Hz and only
+    makes the ODE stiff (the 1e-1 N m/rad end of Table 5.1 on a 1 cm fin rings at ~10 kHz).
+    Any leaf may be an array (a batch). The surface area should stay below about 5 cm^2
+    (section 5.1.5); the Table 5.1 ranges with length >= 3 height keep it below 5.2 cm^2.
+    """
+    if not (isinstance(n_segments, (int, np.integer)) and n_segments >= 1):
+        raise ValueError(f"n_segments must be an integer >= 1, got {n_segments!r}")
+    if not (isinstance(max_joint_hz, (int, float)) and max_joint_hz > 0):
+        raise ValueError(f"max_joint_hz must be a positive number of Hz, got {max_joint_hz!r}")
+    for name, value in (("length (m)", length), ("height (m)", height), ("spring (N m/rad)", spring)):
+        try:
+            arr = np.asarray(value, dtype=float)
+        except Exception:  # traced: left to the simulator's feasible flag
+            continue
+        if np.any(~np.isfinite(arr) | (arr <= 0)):
+            raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+    length, height, spring = (jnp.asarray(v, float) for v in (length, height, spring))
+    if n_segments > 1:  # cap: (N-1) s <= I_seg (2 pi f_max)^2, I_seg of one segment about its joint
+        thickness = fin_kwargs.get("thickness", 1e-3)
+        line_mass = 0.25 * jnp.pi * WATER_DENSITY * height**2 + fin_kwargs.get("density", FIN_DENSITY) * height * thickness
+        inertia = line_mass * (length / n_segments) ** 3 / 3.0
+        spring = jnp.minimum(spring, inertia * (2 * jnp.pi * max_joint_hz) ** 2 / (n_segments - 1))
+    fin = rectangular_fin(length, height, n_segments, stiffness=spring, **fin_kwargs)
+    return Fish(electromagnetic_fish_body(), fin, ElectromagneticActuator() if actuator is None else actuator)
+
+
 PRESETS = {
     "servo_prototype": servo_prototype,
     "mfac_fish": mfac_fish,
+    "electromagnetic_fish": electromagnetic_fish,
 }

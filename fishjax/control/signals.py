@@ -1,14 +1,19 @@
-"""Open-loop fin commands: sinusoid (eq. 3.4) and Matsuoka neural oscillator (model-notes §4).
+"""Open-loop fin commands: sinusoid (eq. 3.4), Matsuoka neural oscillator (model-notes §4) and
+the pulse-width-ratio square wave of the electromagnetic actuator (chapter 5.1.5).
 
 A controller is a pytree with ``init_state()``, ``state_derivative(t, state)`` and
-``command(t, state)`` (base-hinge angle, rad). States are laid out components first,
+``command(t, state)`` (base-hinge angle, rad, for a servo; coil voltage, V, for the
+electromagnetic actuator). States are laid out components first,
 batch last (shape (k, *batch)), like the fish state. Its state is integrated with the fish by the
 same fixed-step scheme, so an oscillator with dynamics is just more ODE state.
 """
 from __future__ import annotations
 
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
+
+from ..physics.model import check_concrete
 
 
 @struct.dataclass
@@ -60,3 +65,35 @@ class Matsuoka:
 
     def command(self, t, state):
         return self.gain * (jnp.maximum(state[0], 0.0) - jnp.maximum(state[1], 0.0))
+
+
+@struct.dataclass
+class PWRSquareWave:
+    """Three-level coil drive of the electromagnetic fish (chapter 5.1.5, Fig. 5.5), V.
+
+    Each period 1/frequency starts with +voltage for ``pwr / (2 frequency)`` s, then 0 V
+    until half the period, then -voltage for the same time, then 0 V: PWR is the fraction
+    of the time the coil is driven (0: constant 0 V; 1: a full square wave). Drives an
+    ``ElectromagneticActuator``, whose mean electrical power is P_max x PWR (eq. 5.3).
+    """
+
+    frequency: float  # Hz
+    pwr: float  # pulse-width ratio, -, in [0, 1]
+    voltage: float = 3.3  # V (section 5.1.5)
+
+    def __post_init__(self):
+        check_concrete("PWRSquareWave", [("frequency (Hz)", self.frequency, 0.0, np.inf),
+                                          ("pwr (-)", self.pwr, 0.0, 1.0),
+                                          ("voltage (V)", self.voltage, 0.0, np.inf)])
+
+    def init_state(self):
+        return jnp.zeros((0,))
+
+    def state_derivative(self, t, state):
+        return state
+
+    def command(self, t, state):
+        phase = jnp.mod(self.frequency * t, 1.0)  # cycles
+        second_half = phase >= 0.5
+        on = (phase - 0.5 * second_half) < 0.5 * self.pwr
+        return jnp.where(on, jnp.where(second_half, -self.voltage, self.voltage), 0.0)

@@ -1,4 +1,4 @@
 """Physics: the fish model, fin construction and the integrator."""
 from .fin import rectangular_fin, segment_fin, spring_coefficient
-from .model import Body, Fin, Fish, Servo, dynamics
+from .model import Body, ElectromagneticActuator, Fin, Fish, Servo, dynamics
 from .simulate import DEFAULT_DT, simulate

@@ -14,6 +14,10 @@ an added mass ``m = pi/4 rho d^2`` per unit length acting normal to each segment
 torque. The reactive force is integrated exactly along each rigid segment (it is linear in
 the arc length), so no finite differences or delays appear: one explicit ODE.
 
+The actuator is a position ``Servo`` (chapters 3, 4, 6, 7: it prescribes the hinge
+acceleration) or an ``ElectromagneticActuator`` (chapter 5: coil torque from a voltage,
+centering magnet, hard stop); ``dynamics`` dispatches on its Python type.
+
 The right-hand side is written once against a NumPy-like namespace ``xp`` with any
 leading batch axes, so the same source runs as the JAX simulator (``xp = jax.numpy``)
 and as the batched NumPy twin used by the benchmark.
@@ -74,13 +78,83 @@ class Servo:
     position_time_constant: float = 0.010  # s (ours: 2x the velocity loop, zeta = 0.71)
 
 
+def check_concrete(owner: str, checks):
+    """Reject concrete bad parameters (Python numbers or NumPy arrays) with the parameter's
+    name and valid range; JAX arrays, tracers and the placeholder leaves JAX unflattens
+    with are left alone (a bad traced value shows up in the simulator's feasible flag)."""
+    for name, value, low, high in checks:
+        if not isinstance(value, (int, float, np.ndarray, np.generic)):
+            continue
+        arr = np.asarray(value, dtype=float)
+        if np.any(~np.isfinite(arr) | (arr < low) | (arr > high)):
+            raise ValueError(f"{owner}.{name} must be finite and in [{low:g}, {high:g}], got {value!r}")
+
+
+@struct.dataclass
+class ElectromagneticActuator:
+    """Coil, rotor magnet and centering magnet at the fin base (chapter 5.1.4-5.1.5).
+
+    The drive is a coil voltage (the controller's command, V). Coil torque
+    ``stall_torque * V / supply_voltage - coil_damping * phi_0'`` (torque proportional to
+    drive, minus back-EMF braking of the coil, which the driver keeps closed at 0 V); the
+    centering magnet adds ``-centering_stiffness * phi_0``; a hard stop holds
+    ``|phi_0| <= amplitude_limit``. Mean electrical power is ``max_power * PWR`` (eq. 5.3).
+    Sources and the choices made where the dissertation is silent: docs/chapter5.md.
+    """
+
+    stall_torque: float = 500e-6  # N m at supply_voltage ("roughly 500 uN m", 5.1.4)
+    supply_voltage: float = 3.3  # V (+-3.3 V drive, 5.1.5)
+    max_power: float = 0.24  # W: P_MAX of eq. 5.3 (120 mW at PWR 0.5, section 5.2)
+    centering_stiffness: float = 3.0e-4  # N m/rad (ours: 40 % of the stall torque at the stop)
+    rotor_inertia: float = 1.0e-9  # kg m^2 (ours: ~35 mm^3 NdFeB magnet + fin clamp)
+    amplitude_limit: float = float(np.deg2rad(38.0))  # rad ("fixed maximum amplitude of 38", 5.1.4)
+    stop_frequency: float = 1500.0  # rad/s (ours: contact time scale of the hard stop; needs dt <= 1 ms)
+
+    def __post_init__(self):
+        check_concrete("ElectromagneticActuator", [
+            ("stall_torque (N m)", self.stall_torque, 0.0, np.inf),
+            ("supply_voltage (V)", self.supply_voltage, 0.0, np.inf),
+            ("max_power (W)", self.max_power, 0.0, np.inf),
+            ("centering_stiffness (N m/rad)", self.centering_stiffness, 0.0, np.inf),
+            ("rotor_inertia (kg m^2)", self.rotor_inertia, 0.0, np.inf),
+            ("amplitude_limit (rad)", self.amplitude_limit, 0.0, np.pi / 2),
+            ("stop_frequency (rad/s)", self.stop_frequency, 0.0, np.inf),
+        ])
+
+    @property
+    def coil_damping(self):
+        """Back-EMF braking k_t^2 / R = stall_torque^2 / max_power, N m s/rad (with
+        R = V^2 / P_max the coil resistance and k_t = stall_torque R / V)."""
+        return self.stall_torque**2 / self.max_power
+
+    def mean_power(self, pwr):
+        """Eq. 5.3: mean electrical power P_avg = P_MAX x PWR, W."""
+        return self.max_power * pwr
+
+
 @struct.dataclass
 class Fish:
-    """A complete robot: body, fin and actuator."""
+    """A complete robot: body, fin and the actuator at the fin base (a ``Servo`` or an
+    ``ElectromagneticActuator``; ``dynamics`` dispatches on its Python type, so each kind
+    compiles its own right-hand side). ``servo=`` is accepted as the older keyword."""
 
     body: Body
     fin: Fin
-    servo: Servo
+    actuator: Servo | ElectromagneticActuator
+
+    def __init__(self, body, fin, actuator=None, *, servo=None):
+        if servo is not None:  # older keyword (also what dataclasses.replace(servo=...) passes)
+            actuator = servo
+        if actuator is None:
+            raise TypeError("Fish needs an actuator: a Servo or an ElectromagneticActuator")
+        object.__setattr__(self, "body", body)
+        object.__setattr__(self, "fin", fin)
+        object.__setattr__(self, "actuator", actuator)
+
+    @property
+    def servo(self):
+        """The actuator (older name; it may be an ``ElectromagneticActuator``)."""
+        return self.actuator
 
     @property
     def n_segments(self) -> int:
@@ -158,6 +232,29 @@ def servo_acceleration(servo: Servo, command, phi0, dphi0, xp):
     return (rate - dphi0) / servo.velocity_time_constant
 
 
+def electromagnetic_torque(act: ElectromagneticActuator, voltage, phi0, dphi0, free_acc, per_torque, xp):
+    """Hinge torque of the electromagnetic actuator, N m (voltage in V, phi0 rad, dphi0 rad/s).
+
+    Coil (proportional to the drive, with back-EMF braking) plus centering magnet, plus the
+    hard stop at ``+-amplitude_limit``. The stop is a one-sided, critically damped contact
+    that prescribes the hinge deceleration ``-w^2 (|phi0| - limit) - 2 w |phi0'|``
+    (``w = stop_frequency``) whenever the rest of the torque would push the hinge further
+    out; its torque follows from the hinge's apparent inertia ``1 / per_torque``, so light
+    and heavy fins meet the same stiff stop (a fixed spring would let light fins through).
+    ``free_acc``: hinge acceleration without actuator torque (rad/s^2); ``per_torque``:
+    hinge acceleration per unit hinge torque (1/(kg m^2)).
+    """
+    drive = (act.stall_torque / act.supply_voltage) * voltage - act.coil_damping * dphi0
+    drive = drive - act.centering_stiffness * phi0
+    acc = free_acc + drive * per_torque  # hinge acceleration without the stop
+    w, lim = act.stop_frequency, act.amplitude_limit
+    target_up = -w * w * (phi0 - lim) - 2.0 * w * dphi0  # active for phi0 > lim
+    target_lo = -w * w * (phi0 + lim) - 2.0 * w * dphi0  # active for phi0 < -lim
+    stop = xp.where(phi0 > lim, xp.minimum(target_up - acc, 0.0), 0.0)
+    stop = stop + xp.where(phi0 < -lim, xp.maximum(target_lo - acc, 0.0), 0.0)
+    return drive + stop / per_torque
+
+
 def dynamics(fish: Fish, q, qd, command, xp=np, anchored: bool = False):
     """Accelerations ``q''`` and diagnostics for state ``(q, q')`` and base command (rad).
 
@@ -166,6 +263,7 @@ def dynamics(fish: Fish, q, qd, command, xp=np, anchored: bool = False):
     (``fin_force``, world frame, (2, *batch), N), the power the fin delivers to the water
     (``water_power``, W), the actuator ``torque`` (N m) and ``actuator_power`` (W).
     ``anchored=True`` holds the body fixed (the "mathematical model" of section 3.2.1).
+    The command is the servo's target angle (rad) or the electromagnetic coil's voltage (V).
     """
     body, fin = fish.body, fish.fin
     N = fin.segment_length.shape[0]
@@ -234,6 +332,10 @@ def dynamics(fish: Fish, q, qd, command, xp=np, anchored: bool = False):
     M[0][1] = M[0][1] + (m1 - m2) * cp * sp
     M[1][1] = M[1][1] + m1 * sp * sp + m2 * cp * cp
     M[2][2] = M[2][2] + J3
+    em = isinstance(fish.actuator, ElectromagneticActuator)  # static: each kind compiles its own RHS
+    if em:  # the rotor magnet turns with the absolute angle psi + phi_0
+        J_r = fish.actuator.rotor_inertia
+        M[2][2], M[2][3], M[3][3] = M[2][2] + J_r, M[2][3] + J_r, M[3][3] + J_r
     for p_ in range(n):
         for q_ in range(p_):
             M[p_][q_] = M[q_][p_]
@@ -300,8 +402,11 @@ def dynamics(fish: Fish, q, qd, command, xp=np, anchored: bool = False):
     unit = [zero + (1.0 if j == 3 else 0.0) for j in range(n)]
     M, Q = _barrier(xp, (M, Q))
     free, per_torque = cholesky_solve(M, [Q, unit], xp)
-    demand = servo_acceleration(fish.servo, command, phi[0], dphi[0], xp)
-    torque = (demand - free[3]) / per_torque[3]
+    if em:  # command = coil voltage (V)
+        torque = electromagnetic_torque(fish.actuator, command, phi[0], dphi[0], free[3], per_torque[3], xp)
+    else:  # command = hinge angle (rad)
+        demand = servo_acceleration(fish.actuator, command, phi[0], dphi[0], xp)
+        torque = (demand - free[3]) / per_torque[3]
     qdd = [f + torque * g for f, g in zip(free, per_torque)]
 
     # diagnostics: the water's wrench including the acceleration part of eq. 3.1
