@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -43,7 +44,7 @@ SPRING_GENES = GeneSpace.create({"spring": SPRING})
 # chapter gives none (3.6-3.9). Quick: tiny, and one simulation config for every
 # experiment so JAX compiles each controller type once.
 GA_FULL = dict(runs=30, population=125, generations=100)
-GA_QUICK = dict(runs=2, population=16, generations=4)
+GA_QUICK = dict(runs=2, population=16, generations=3)
 SIM_QUICK = dict(duration=3.0, window_start=1.0, dt=2e-3, record_dt=0.02)
 RECORD_DT = 0.02  # s: 25 Hz Nyquist covers the 20 Hz frequency gene (Fig. 3.11 spectra)
 
@@ -151,3 +152,41 @@ def fundamental(signal, dt: float) -> float:
 def window(record, cfg):
     """Boolean mask of the record samples inside the evaluation window."""
     return np.asarray(record["t"])[0] >= float(cfg["window_start"]) - 1e-9
+
+
+def controller_designs(cfg, with_spring: bool):
+    """(sinusoid, MNO) gene spaces and designs on the prototype; with_spring adds the
+    spring gene (3.7), else the spring is fixed at ``cfg['spring']`` (3.6)."""
+    segs, s = int(cfg["segments"]), float(cfg.get("spring", PROTOTYPE_SPRING))
+    extra = (SPRING_GENES,) if with_spring else ()
+    fish = lambda p: prototype(p, segs, spring=s)
+    return {"sinusoid": (join(SINUSOID_GENES, *extra), lambda p: (fish(p), sinusoid(p))),
+            "mno": (join(MNO_GENES, *extra), lambda p: (fish(p), matsuoka(p)))}
+
+
+def evolve_controllers(cfg, out_dir, key, with_spring: bool):
+    """Both GA experiments; returns {kind: (Evolved, re-swum metrics of each run's best)}."""
+    out = {}
+    for i, (kind, (space, design)) in enumerate(controller_designs(cfg, with_spring).items()):
+        ev = evolve(cfg, out_dir, jax.random.fold_in(key, i), kind, space, design)
+        out[kind] = (ev, ev.swim())
+    return out
+
+
+def command_spectra(runs: dict, cfg):
+    """Spectra of each kind's overall best command over the evaluation window, and the
+    fundamental frequency of every run's best command: {kind: (f, amp, fundamentals [R])}."""
+    out = {}
+    for kind, (ev, m) in runs.items():
+        rec = m["record"]
+        w = window(rec, cfg)
+        dt = float(rec["t"][0, 1] - rec["t"][0, 0])
+        f, a = spectrum(rec["command"][ev.best, w], dt)
+        out[kind] = (f, a, np.array([fundamental(c[w], dt) for c in rec["command"]]))
+    return out
+
+
+def plot_path(ax, record, i: int, label: str, **kw):
+    """Centre-of-mass path (cm) of batch member ``i`` of a record."""
+    ax.plot(np.asarray(record["x"][i]) * 100, np.asarray(record["y"][i]) * 100, label=label, **kw)
+    ax.set_xlabel("x (cm)"), ax.set_ylabel("y (cm)"), ax.set_aspect("equal", adjustable="datalim")

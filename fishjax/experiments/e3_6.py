@@ -3,51 +3,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import jax
 import numpy as np
 
 from ..units import to_deg
 from . import register
-from .chapter3 import (GA_FULL, GA_QUICK, MNO_GENES, PROTOTYPE_SPRING, SIM_QUICK, SINUSOID_GENES, evolve,
-                       fundamental, matsuoka, prototype, sinusoid, spectrum, window)
+from .chapter3 import GA_FULL, GA_QUICK, PROTOTYPE_SPRING, SIM_QUICK, command_spectra, evolve_controllers
 from .common import pyplot, row, trend_row
 
 CONTROL_FULL = dict(GA_FULL, duration=15.0, window_start=5.0, spring=PROTOTYPE_SPRING, segments=3)
 CONTROL_QUICK = dict(CONTROL_FULL, **GA_QUICK, **SIM_QUICK)
-
-
-def controller_designs(cfg, with_spring: bool):
-    """(sinusoid, MNO) gene spaces and designs on the prototype; with_spring adds the
-    spring gene (3.7), else the spring is fixed at ``cfg['spring']`` (3.6)."""
-    from .chapter3 import SPRING_GENES, join
-
-    segs, s = int(cfg["segments"]), float(cfg.get("spring", PROTOTYPE_SPRING))
-    extra = (SPRING_GENES,) if with_spring else ()
-    fish = lambda p: prototype(p, segs, spring=s)
-    return {"sinusoid": (join(SINUSOID_GENES, *extra), lambda p: (fish(p), sinusoid(p))),
-            "mno": (join(MNO_GENES, *extra), lambda p: (fish(p), matsuoka(p)))}
-
-
-def evolve_controllers(cfg, out_dir, key, with_spring: bool):
-    """Both GA experiments; returns {kind: (Evolved, re-swum metrics of each run's best)}."""
-    out = {}
-    for i, (kind, (space, design)) in enumerate(controller_designs(cfg, with_spring).items()):
-        ev = evolve(cfg, out_dir, jax.random.fold_in(key, i), kind, space, design)
-        out[kind] = (ev, ev.swim())
-    return out
-
-
-def command_spectra(runs: dict, cfg):
-    """Spectra of each kind's overall best command over the evaluation window, and the
-    fundamental frequency of every run's best command: {kind: (f, amp, fundamentals [R])}."""
-    out = {}
-    for kind, (ev, m) in runs.items():
-        rec = m["record"]
-        w = window(rec, cfg)
-        dt = float(rec["t"][0, 1] - rec["t"][0, 0])
-        f, a = spectrum(rec["command"][ev.best, w], dt)
-        out[kind] = (f, a, np.array([fundamental(c[w], dt) for c in rec["command"]]))
-    return out
 
 
 def plot_spectra(spectra, runs, cfg, path, title):
