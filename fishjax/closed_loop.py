@@ -40,7 +40,7 @@ from .batch import broadcast_batch
 from .control.mfac import mfac_control
 from .control.pid import pid_control
 from .physics.model import dynamics
-from .physics.simulate import MAX_RATE, MAX_SPEED, _steps
+from .physics.simulate import MAX_RATE, MAX_SPEED, _steps, rk4_step
 
 DEFAULT_AMPLITUDE = math.radians(20.0)  # rad, fixed tail amplitude of the speed loop
 _CONTROL = {"mfac": mfac_control, "pid": pid_control}
@@ -80,13 +80,7 @@ def _compiled(kind, reference_fn, duration, dt, record_dt, window_start, measure
             return (qd, qdd, 2 * jnp.pi * u), aux
 
         def rk4(f, y, u):
-            add = lambda a, b, h: jax.tree.map(lambda p, v: p + h * v, a, b)
-            k1, _ = rhs(f, y, u)
-            k2, _ = rhs(f, add(y, k1, dt / 2), u)
-            k3, _ = rhs(f, add(y, k2, dt / 2), u)
-            k4, _ = rhs(f, add(y, k3, dt), u)
-            incr = jax.tree.map(lambda a, b, c, d: (a + 2 * b + 2 * c + d) / 6, k1, k2, k3, k4)
-            return add(y, incr, dt)
+            return rk4_step(lambda t, z: rhs(f, z, u), 0.0, y, dt)[0]
 
         def one_step(carry, k):
             y, cs, u_prev, sums = carry

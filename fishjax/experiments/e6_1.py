@@ -15,7 +15,7 @@ from .common import pyplot
 from .speed_control import SIM, initial_state, pid_baseline, plot_tracking, run_controllers
 
 FULL = dict(duration=60.0, **SIM)
-QUICK = dict(FULL, duration=20.0)
+QUICK = dict(FULL, duration=10.0)
 
 
 @register("6.1", "MFAC with typical parameters tracking the chapter-6 reference (Fig. 6.5)", full=FULL, quick=QUICK)

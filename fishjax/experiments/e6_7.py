@@ -19,7 +19,7 @@ from .speed_control import (DE_FULL, DE_QUICK, REFERENCES, TABLE_6_2, evolved_co
                             pid_baseline, plot_tracking)
 
 FULL = dict(DE_FULL, damage_time=30.0, length_before=8.0, length_after=5.2, modulus_before=3.0, modulus_after=2.1)
-QUICK = dict(DE_QUICK, damage_time=10.0, length_before=8.0, length_after=5.2, modulus_before=3.0, modulus_after=2.1)
+QUICK = dict(DE_QUICK, damage_time=5.0, length_before=8.0, length_after=5.2, modulus_before=3.0, modulus_after=2.1)
 
 
 def _damage_run(params, state, kind, cfg):

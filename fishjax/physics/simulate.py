@@ -19,6 +19,30 @@ MAX_SPEED = 5.0  # m/s; a body speed above this is divergence, not swimming
 MAX_RATE = 2e3  # rad/s; a joint rate above this is divergence
 
 
+_RK4_NODES = (0.0, 0.5, 0.5, 1.0)
+_RK4_WEIGHTS = (1 / 6, 1 / 3, 1 / 3, 1 / 6)
+
+
+def rk4_step(rhs, t, y, dt):
+    """One classical RK4 step of ``y' = rhs(t, y)[0]`` (``rhs`` returns ``(dy, aux)``; y any
+    pytree). Returns ``(y(t + dt), aux of the first stage)``. The four stages run as a
+    4-iteration ``lax.scan`` over one traced ``rhs``, so XLA compiles the right-hand side
+    once instead of four times (compile time drops about 3x; run time is unchanged within
+    noise, see docs/model.md)."""
+    zeros = jax.tree.map(jnp.zeros_like, y)
+
+    def stage(carry, node_weight):
+        acc, k_prev = carry
+        node, weight = node_weight
+        k, aux = rhs(t + node * dt, jax.tree.map(lambda a, b: a + (node * dt) * b, y, k_prev))
+        return (jax.tree.map(lambda a, b: a + weight * b, acc, k), k), aux
+
+    nodes = jnp.asarray(_RK4_NODES, jnp.result_type(dt))
+    weights = jnp.asarray(_RK4_WEIGHTS, jnp.result_type(dt))
+    (incr, _), aux = jax.lax.scan(stage, (zeros, zeros), (nodes, weights))
+    return jax.tree.map(lambda a, b: a + dt * b, y, incr), jax.tree.map(lambda x: x[0], aux)
+
+
 def _steps(duration: float, dt: float, record_dt: float):
     for name, value in (("duration", duration), ("dt", dt), ("record_dt", record_dt)):
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
@@ -72,16 +96,11 @@ def simulate(
         return (qd, qdd, controller.state_derivative(t, c)), aux
 
     def step(t, y):
-        k1, aux = rhs(t, y)
-        if integrator == "euler":  # semi-implicit Euler: velocities first, then positions
-            qd = y[1] + dt * k1[1]
-            return (y[0] + dt * qd, qd, y[2] + dt * k1[2]), aux
-        add = lambda a, b, h: jax.tree.map(lambda u, v: u + h * v, a, b)
-        k2, _ = rhs(t + dt / 2, add(y, k1, dt / 2))
-        k3, _ = rhs(t + dt / 2, add(y, k2, dt / 2))
-        k4, _ = rhs(t + dt, add(y, k3, dt))
-        incr = jax.tree.map(lambda a, b, c, d: (a + 2 * b + 2 * c + d) / 6, k1, k2, k3, k4)
-        return add(y, incr, dt), aux
+        if integrator == "rk4":
+            return rk4_step(rhs, t, y, dt)
+        k1, aux = rhs(t, y)  # semi-implicit Euler: velocities first, then positions
+        qd = y[1] + dt * k1[1]
+        return (y[0] + dt * qd, qd, y[2] + dt * k1[2]), aux
 
     zero = jnp.zeros(batch, dtype)
     sums0 = dict(

@@ -1,0 +1,118 @@
+"""Chapter 6: MFAC in the closed speed loop, controller x scenario batches, the
+direct / reverse / switching classifier, and the chapter-6 experiments end to end.
+
+Short swims (3-segment fins, dt 5 ms) so each closed-loop configuration compiles once."""
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from fishjax import cli, units
+from fishjax.closed_loop import track
+from fishjax.control.mfac import MFACParams, decode_ch6, mfac_init
+from fishjax.control.response import classify_response, speed_frequency_curve
+from fishjax.experiments.speed_control import run_controllers, scenario_fish
+
+CM = units.CM
+DT, SEGS = 5e-3, 3
+
+
+def test_classify_synthetic_curves():
+    f = np.linspace(0.5, 3.5, 13)
+    assert classify_response(f, f**0.5)["kind"] == "direct"
+    assert classify_response(f, 4 - f)["kind"] == "reverse"
+    hump = classify_response(f, -(f - 2.0) ** 2)
+    assert hump["kind"] == "switching" and abs(hump["switch_frequencies"][0] - 2.0) < 0.3
+    wiggle = f + 0.01 * np.sin(40 * f)  # 1 % noise on a rising curve: still direct
+    assert classify_response(f, wiggle)["kind"] == "direct"
+    back = classify_response(f, np.sin(2 * f))  # rise, fall, rise: two switches
+    assert back["kind"] == "switching" and len(back["switch_frequencies"]) == 2
+    with pytest.raises(ValueError, match="increasing"):
+        classify_response(f[::-1], f)
+    with pytest.raises(ValueError, match="finite"):
+        classify_response(f, np.where(f > 2, np.nan, f))
+
+
+def test_flexible_fin_is_switching_stiff_fin_direct():
+    """The speed-vs-frequency curve of a very flexible fin (400 % = 0.75 GPa) peaks and
+    falls (switching); a stiff one (50 % = 6 GPa) rises throughout (direct-acting)."""
+    freqs = np.linspace(0.5, 3.5, 7)
+    kinds = {}
+    for flex in (400.0, 50.0):
+        fish = jax.tree.map(lambda x: x[0], scenario_fish(flex, 100.0, SEGS))
+        v = speed_frequency_curve(fish, freqs, units.deg(20.0), duration=6.0, window_start=3.0, dt=DT)
+        kinds[flex] = classify_response(freqs, v)
+    assert kinds[400.0]["kind"] == "switching", kinds
+    assert kinds[50.0]["kind"] == "direct", kinds
+
+
+def _constant(t, args):
+    return args
+
+
+@pytest.fixture(scope="module")
+def mfac_batch():
+    """Two controllers (typical, and a decoded gene vector) x two fins (default, 150 % flexibility)."""
+    genes = jnp.array([[0.5, 0.3, 0.3, 0.4, 0.3]])
+    params = jax.tree.map(lambda *x: jnp.concatenate(x), jax.tree.map(lambda x: x[None], MFACParams.typical()),
+                          decode_ch6(genes))
+    state = jax.vmap(lambda p: mfac_init(jax.random.key(3), p))(params)
+    return params, state, run_controllers(params, state, [(100, 100), (150, 100)], "ch6", 12.0, dt=DT, segments=SEGS)
+
+
+def test_controllers_x_scenarios_equal_members(mfac_batch):
+    params, state, out = mfac_batch
+    from fishjax.experiments.speed_control import REFERENCES
+
+    for c in range(2):
+        for s, flex in enumerate((100.0, 150.0)):
+            fish = jax.tree.map(lambda x: x[0], scenario_fish(flex, 100.0, SEGS))
+            one = track(fish, jax.tree.map(lambda x: x[c], params), jax.tree.map(lambda x: x[c], state),
+                        REFERENCES["ch6"], 12.0, dt=DT)
+            np.testing.assert_allclose(float(one["mae"]), out["mae"][c, s], rtol=1e-4)
+            np.testing.assert_allclose(np.asarray(one["record"]["u"]), out["record"]["u"][c, s], rtol=1e-4, atol=1e-6)
+
+
+def test_mfac_tracks_constant_reference():
+    """Typical MFAC holds 10 cm/s on the default fin within a few percent after settling."""
+    fish = jax.tree.map(lambda x: x[0], scenario_fish(100.0, 100.0, SEGS))
+    p = MFACParams.typical()
+    out = track(fish, p, mfac_init(jax.random.key(0), p), _constant, 20.0, reference_args=10 * CM, dt=DT,
+                window_start=12.0)
+    assert bool(out["feasible"])
+    assert float(out["mae"]) < 0.05 * 10 * CM, float(out["mae"]) / CM
+    u = np.asarray(out["record"]["u"])
+    assert 0.5 < u[-40:].mean() < 3.5  # it settles to a real tail frequency
+
+
+@pytest.fixture(scope="module")
+def quick_results(tmp_path_factory):
+    root = tmp_path_factory.mktemp("ch6")
+    for eid in ("6.2", "6.3", "6.7", "6.6"):
+        assert cli.main(["run", eid, "--quick", "--no-progress", "--out", str(root / f"{eid}-quick")]) == 0
+    return root
+
+
+@pytest.mark.parametrize("eid", ["6.2", "6.3", "6.7", "6.6"])
+def test_quick_runs_write_outputs(quick_results, eid):
+    d = quick_results / f"{eid}-quick"
+    s = json.loads((d / "summary.json").read_text())
+    assert s["id"] == eid and s["rows"] and all("verdict" in r for r in s["rows"])
+    assert (d / "data.npz").exists() and list(d.glob("*.png"))
+    if eid in ("6.2", "6.3"):
+        c = json.loads((d / "controller.json").read_text())
+        assert len(c["genes"]) == 5 and all(0 <= g <= 1 for g in c["genes"])
+
+
+def test_damage_adaptive_beats_frozen(quick_results):
+    """After the fin is cut and softened, the evolved 9-evaluation MFAC (read from the 6.3
+    quick run) keeps tracking, while the same network with learning switched off does not."""
+    s = json.loads((quick_results / "6.7-quick" / "summary.json").read_text())
+    assert "read from" in s["controllers"]["nine"]
+    table = {r["controller"]: r for r in s["table"]}
+    adaptive = table["9-evaluation MFAC (6.3)"]["mae_after_cm_s"]
+    frozen = table["same, learning off (eta = 0)"]["mae_after_cm_s"]
+    assert adaptive < 0.5 * frozen, (adaptive, frozen)
+    assert adaptive < 1.5  # cm/s on a 0-13 cm/s reference
