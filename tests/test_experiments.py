@@ -66,3 +66,21 @@ def test_resume_matches_uninterrupted(results, tmp_path):
     np.testing.assert_array_equal(s["final_modulus_gpa"], ref["final_modulus_gpa"])
     with np.load(tmp_path / "data.npz") as a, np.load(results / "3.2" / "data.npz") as b:
         np.testing.assert_array_equal(a["evaluated_speed_cm_s"], b["evaluated_speed_cm_s"])
+
+
+def test_report_into_replaces_only_its_block(tmp_path):
+    res = tmp_path / "res" / "9.1"
+    res.mkdir(parents=True)
+    row = dict(quantity="speed (cm/s)", fishjax=1.0, dissertation=2.0, verdict="partly")
+    (res / "summary.json").write_text(json.dumps(dict(id="9.1", description="d", mode="full", rows=[row])))
+    doc = tmp_path / "REPRODUCTION.md"
+    doc.write_text("# title\n\nhand-written row\n")
+    for _ in range(2):  # idempotent: the second call replaces the block written by the first
+        assert cli.main(["report", "--results", str(tmp_path / "res"), "--into", str(doc)]) == 0
+    text = doc.read_text()
+    assert text.startswith("# title\n\nhand-written row\n")
+    assert text.count(cli.BEGIN) == 1 and text.count("| 9.1 |") == 1 and "| partly |" in text
+    row["verdict"] = "reproduced"
+    (res / "summary.json").write_text(json.dumps(dict(id="9.1", description="d", mode="full", rows=[row])))
+    cli.main(["report", "--results", str(tmp_path / "res"), "--into", str(doc)])
+    assert "| reproduced |" in doc.read_text() and "| partly |" not in doc.read_text()
