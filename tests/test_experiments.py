@@ -79,7 +79,8 @@ def test_report_into_replaces_only_its_block(tmp_path):
         assert cli.main(["report", "--results", str(tmp_path / "res"), "--into", str(doc)]) == 0
     text = doc.read_text()
     assert text.startswith("# title\n\nhand-written row\n")
-    assert text.count(cli.BEGIN) == 1 and text.count("| 9.1 |") == 1 and "| partly |" in text
+    assert text.count(cli.BEGIN) == 1 and sum(l.startswith("| 9.1 |") for l in text.splitlines()) == 1
+    assert "| partly |" in text
     row["verdict"] = "reproduced"
     (res / "summary.json").write_text(json.dumps(dict(id="9.1", description="d", mode="full", rows=[row])))
     cli.main(["report", "--results", str(tmp_path / "res"), "--into", str(doc)])
