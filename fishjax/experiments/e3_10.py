@@ -111,9 +111,11 @@ def problem(name: str, cfg) -> Problem:
                    maximize=True, info=swim.info)
 
 
-IRREGULAR_FULL = dict(runs=40, population=100, generations=100, duration=10.0, window_start=5.0, dt=2e-3,
+# dt: 1 ms (the simulator default); 2 ms lets ~1 % of feasible length-treatment fins (short,
+# thin, stiff segments: chain modes near 3000 rad/s) diverge, 1 ms ~0.1 % (docs/irregular_fins.md)
+IRREGULAR_FULL = dict(runs=40, population=100, generations=100, duration=10.0, window_start=5.0, dt=1e-3,
                       treatments=list(TREATMENTS))
-IRREGULAR_QUICK = dict(IRREGULAR_FULL, runs=2, population=6, generations=2, duration=2.0, window_start=1.0)
+IRREGULAR_QUICK = dict(IRREGULAR_FULL, runs=2, population=6, generations=2, duration=2.0, window_start=1.0, dt=2e-3)
 
 
 def _verdict_gain(ours, theirs, flat=0.05):

@@ -148,3 +148,89 @@ def rectangular_fin(
     seg_d = depth[..., None] * ones
     K = ((n_segments - 1) * stiffness)[..., None] * jnp.ones(n_segments - 1)
     return segment_fin(seg_l, seg_d, K, **kwargs)
+
+
+# --------------------------------------------------------------------- irregular fins (3.4)
+
+
+def joint_spans(segment_length):
+    """Share of the fin length, m, whose bending compliance joint k carries: (..., N-1).
+
+    ``span_k = L (l_k + l_{k+1}) / sum_j (l_j + l_{j+1})`` with L the total length: each
+    joint stands for the beam around it (in proportion to the two segments it joins) and
+    the spans add up to L, so a uniform chain keeps the beam's tip compliance L / (E I).
+    Equal segments give L / (N-1) for every joint, the spacing ``rectangular_fin`` uses.
+    """
+    seg_l = jnp.asarray(segment_length)
+    pair = seg_l[..., :-1] + seg_l[..., 1:]
+    return jnp.sum(seg_l, axis=-1, keepdims=True) * pair / jnp.sum(pair, axis=-1, keepdims=True)
+
+
+def aspect_margin(segment_length, segment_depth, min_aspect=3.0):
+    """Elongation margin ``sum(l) - min_aspect * max(d)``, m (>= 0: the slender-body model holds).
+
+    Section 3.4 / eq. 4.1: the fin must be at least ``min_aspect`` (3) times longer than
+    its height; an irregular fin's height is its deepest segment.
+    """
+    seg_l, seg_d = jnp.asarray(segment_length), jnp.asarray(segment_depth)
+    return jnp.sum(seg_l, axis=-1) - min_aspect * jnp.max(seg_d, axis=-1)
+
+
+def _per(name, value, count, unit):
+    """``value`` as an array with a trailing axis of ``count`` (a 0-d value is shared)."""
+    arr = jnp.asarray(value, float)
+    if arr.ndim == 0:
+        return jnp.broadcast_to(arr, (count,))
+    if arr.shape[-1] != count:
+        raise ValueError(f"{name} ({unit}) needs a trailing axis of {count} entries (or one shared "
+                         f"scalar), got shape {arr.shape}")
+    return arr
+
+
+def irregular_fin(
+    segment_lengths,
+    segment_depths,
+    *,
+    moduli=None,
+    stiffnesses=None,
+    bending_thickness=BENDING_THICKNESS,
+    **kwargs,
+):
+    """Fin of section 3.4 (Fig. 3.15): own length and depth per segment, own flexibility per joint.
+
+    ``segment_lengths`` (..., N) m, ``segment_depths`` (..., N) m or one shared scalar.
+    Flexibility per passive joint (..., N-1) (or one shared scalar), exactly one of:
+    ``moduli`` E_k, Pa (the dissertation's E1..E4), giving ``K_k = E_k d_k h^3 / (12 span_k)``
+    with d_k the mean depth of the two segments the joint joins and ``span_k`` from
+    :func:`joint_spans`; or ``stiffnesses`` s_k, N m/rad, eq. 3.3's whole-fin coefficient
+    as ``rectangular_fin(stiffness=)`` reads it, giving ``K_k = s_k L / span_k``. Equal
+    segments with one E (or s) reproduce ``rectangular_fin`` exactly. Leading axes are
+    batch axes (broadcast together). Other keywords (``min_aspect``, ``damping_ratio``,
+    ``thickness``...) go to :func:`segment_fin`.
+    """
+    if (moduli is None) == (stiffnesses is None):
+        raise ValueError("give exactly one of moduli (Pa, one per joint) or stiffnesses (N m/rad, one per joint)")
+    seg_l = jnp.asarray(segment_lengths, float)
+    if seg_l.ndim < 1 or seg_l.shape[-1] < 2:
+        raise ValueError(f"segment_lengths (m) needs a trailing axis of >= 2 segments, got shape {seg_l.shape}")
+    n = seg_l.shape[-1]
+    _check("segment_lengths (m)", segment_lengths, 0.0)
+    _check("segment_depths (m)", segment_depths, 0.0)
+    _check("bending_thickness (m)", bending_thickness, 0.0)
+    seg_d = _per("segment_depths", segment_depths, n, "m")
+    if moduli is not None:
+        _check("moduli (Pa)", moduli, 0.0, low_open=False)
+        flex = _per("moduli", moduli, n - 1, "Pa")
+    else:
+        _check("stiffnesses (N m/rad)", stiffnesses, 0.0, low_open=False)
+        flex = _per("stiffnesses", stiffnesses, n - 1, "N m/rad")
+    batch = jnp.broadcast_shapes(seg_l.shape[:-1], seg_d.shape[:-1], flex.shape[:-1])
+    seg_l, seg_d = jnp.broadcast_to(seg_l, batch + (n,)), jnp.broadcast_to(seg_d, batch + (n,))
+    flex = jnp.broadcast_to(flex, batch + (n - 1,))
+    span = joint_spans(seg_l)
+    if moduli is not None:
+        joint_depth = 0.5 * (seg_d[..., :-1] + seg_d[..., 1:])
+        K = flex * joint_depth * bending_thickness**3 / (12.0 * span)
+    else:
+        K = flex * jnp.sum(seg_l, axis=-1, keepdims=True) / span
+    return segment_fin(seg_l, seg_d, K, **kwargs)
