@@ -37,12 +37,13 @@ def test_classify_synthetic_curves():
 
 def test_flexible_fin_is_switching_stiff_fin_direct():
     """The speed-vs-frequency curve of a very flexible fin (400 % = 0.75 GPa) peaks and
-    falls (switching); a stiff one (50 % = 6 GPa) rises throughout (direct-acting)."""
+    falls (switching); a stiff one (50 % = 6 GPa) rises throughout (direct-acting).
+    5 segments: the 3-segment fin smooths the dip below the 5 % significance level."""
     freqs = np.linspace(0.5, 3.5, 7)
     kinds = {}
     for flex in (400.0, 50.0):
-        fish = jax.tree.map(lambda x: x[0], scenario_fish(flex, 100.0, SEGS))
-        v = speed_frequency_curve(fish, freqs, units.deg(20.0), duration=6.0, window_start=3.0, dt=DT)
+        fish = jax.tree.map(lambda x: x[0], scenario_fish(flex, 100.0, 5))
+        v = speed_frequency_curve(fish, freqs, units.deg(20.0), duration=6.0, window_start=3.0, dt=2e-3)
         kinds[flex] = classify_response(freqs, v)
     assert kinds[400.0]["kind"] == "switching", kinds
     assert kinds[50.0]["kind"] == "direct", kinds

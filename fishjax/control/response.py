@@ -9,9 +9,9 @@ swims at fixed amplitude, one batched call); ``classify_response`` labels a curv
 - ``"switching"``: both happen, i.e. the sign of dy/du changes (the 200 % fin of
   Fig. 6.14 turns reverse-acting near 1.5 Hz and direct-acting again near 3.5 Hz).
 
-"Significantly": a run of successive changes in one direction counts when its total
-exceeds ``tolerance`` x the curve's speed range (default 5 %), so measurement noise and
-flat stretches do not flip the label.
+"Significantly": a change of direction counts once the curve has retreated from its last
+peak (trough) by more than ``tolerance`` x its speed range (default 5 %), a zigzag filter,
+so wiggles and flat stretches neither flip the label nor split a dip in two.
 """
 from __future__ import annotations
 
@@ -20,14 +20,26 @@ import numpy as np
 DEFAULT_TOLERANCE = 0.05
 
 
-def _monotone_runs(speeds):
-    """Maximal runs of same-sign increments: list of (start index, end index, total change)."""
-    d = np.diff(speeds)
-    runs, start = [], 0
-    for i in range(1, len(d) + 1):
-        if i == len(d) or np.sign(d[i]) != np.sign(d[start]):
-            runs.append((start, i, float(np.sum(d[start:i]))))
-            start = i
+def _zigzag(v, threshold):
+    """Significant monotone runs of ``v``: (start, end, sign) index triples, where a turn
+    is confirmed once the curve retreats from its last extreme by more than ``threshold``
+    (a zigzag / hysteresis filter, so small wiggles never split or flip a run)."""
+    runs, direction, start, lo, hi, ext = [], 0, 0, 0, 0, 0
+    for i in range(1, len(v)):
+        if direction == 0:
+            lo = i if v[i] < v[lo] else lo
+            hi = i if v[i] > v[hi] else hi
+            if v[i] - v[lo] > threshold:
+                direction, start, ext = 1, lo, i
+            elif v[hi] - v[i] > threshold:
+                direction, start, ext = -1, hi, i
+        elif direction * (v[i] - v[ext]) >= 0:
+            ext = i
+        elif direction * (v[ext] - v[i]) > threshold:
+            runs.append((start, ext, direction))
+            direction, start, ext = -direction, ext, i
+    if direction:
+        runs.append((start, ext, direction))
     return runs
 
 
@@ -49,18 +61,10 @@ def classify_response(frequencies, speeds, tolerance: float = DEFAULT_TOLERANCE)
         raise ValueError("frequencies must be strictly increasing")
     if not 0.0 < tolerance < 1.0:
         raise ValueError(f"tolerance must lie in (0, 1), got {tolerance}")
-    span = float(np.ptp(v))
-    significant = [r for r in _monotone_runs(v) if span > 0 and abs(r[2]) > tolerance * span]
-    # merge neighbouring significant runs of the same sign (a small wiggle between them)
-    merged = []
-    for r in significant:
-        if merged and np.sign(merged[-1][2]) == np.sign(r[2]):
-            merged[-1] = (merged[-1][0], r[1], merged[-1][2] + r[2])
-        else:
-            merged.append(r)
-    rising = [(f[a], f[b]) for a, b, s in merged if s > 0]
-    falling = [(f[a], f[b]) for a, b, s in merged if s < 0]
-    switches = [float(f[merged[i][1]]) for i in range(len(merged) - 1)]
+    runs = _zigzag(v, tolerance * float(np.ptp(v)))
+    rising = [(float(f[a]), float(f[b])) for a, b, d in runs if d > 0]
+    falling = [(float(f[a]), float(f[b])) for a, b, d in runs if d < 0]
+    switches = [float(f[b]) for _, b, _ in runs[:-1]]
     kind = "switching" if rising and falling else ("reverse" if falling else "direct")
     return dict(kind=kind, switch_frequencies=switches, rising=rising, falling=falling)
 
