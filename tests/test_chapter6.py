@@ -39,7 +39,7 @@ def test_flexible_fin_is_switching_stiff_fin_direct():
     """The speed-vs-frequency curve of a very flexible fin (400 % = 0.75 GPa) peaks and
     falls (switching); a stiff one (50 % = 6 GPa) rises throughout (direct-acting).
     5 segments: the 3-segment fin smooths the dip below the 5 % significance level."""
-    freqs = np.linspace(0.5, 3.5, 7)
+    freqs = np.linspace(0.25, 3.5, 8)  # the 6.6 quick grid: one compilation for both
     kinds = {}
     for flex in (400.0, 50.0):
         fish = jax.tree.map(lambda x: x[0], scenario_fish(flex, 100.0, 5))
