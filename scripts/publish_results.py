@@ -1,7 +1,7 @@
 """Copy the small outputs of full / reduced runs (summary.json, controller.json, figures)
 from results/<id>/ into docs/results/<id>/ and regenerate the experiment table of
-docs/REPRODUCTION.md (``fishjax report --into``). Bulky raw data (data.npz, checkpoints)
-stays in results/.
+docs/REPRODUCTION.md (``fishjax report --into``). Bulky raw data (data.npz) stays in
+results/; the small search checkpoints are copied so a later session can resume.
 
     python scripts/publish_results.py [--results results] [--docs docs]
 """
@@ -13,7 +13,9 @@ from pathlib import Path
 
 from fishjax import cli
 
-KEEP = ("summary.json", "controller.json", "*.png")
+#: Search checkpoints are a few kB: publishing them lets a fresh clone resume a reduced run
+#: towards the full size (copy them back into results/<id>/ and add --resume).
+KEEP = ("summary.json", "controller.json", "*.png", "checkpoint_*.npz")
 
 
 def main(argv=None):

@@ -174,7 +174,7 @@ def mae_halves(record, split=60.0):
 
 #: DE settings of section 6.2.3 and the full / quick run sizes shared by 6.2, 6.3 and 6.5.
 DE_FULL = dict(runs=20, population=50, generations=150, duration=60.0, differential_weight=0.8,
-               crossover_rate=0.7, **SIM)
+               crossover_rate=0.7, checkpoint_every=2, **SIM)
 DE_QUICK = dict(DE_FULL, runs=1, population=6, generations=2, duration=10.0)
 
 
