@@ -26,6 +26,21 @@ def _fmt(v):
     return str(v)
 
 
+def markdown_summary(s: dict) -> str:
+    """One experiment's summary as markdown: settings line, claims table, files."""
+    over = ", ".join(f"{k}={v}" for k, v in (s.get("overrides") or {}).items())
+    lines = [f"# {s.get('id', '?')}: {s.get('description', '')}", "",
+             f"mode **{s.get('mode', '?')}**" + (f" ({over})" if over else "") +
+             f", seed {s.get('seed', '?')}, wall {_fmt(s.get('wall_s', float('nan')))} s", "",
+             "| quantity | fishjax | dissertation | verdict |", "|---|---|---|---|"]
+    for r in s.get("rows", []):
+        lines.append(f"| {r.get('quantity', '')} | {_fmt(r.get('fishjax'))} | {_fmt(r.get('dissertation'))} | "
+                     f"{r.get('verdict', '-')} |")
+    if s.get("files"):
+        lines += ["", "files: " + ", ".join(f"`{f}`" for f in s["files"])]
+    return "\n".join(lines) + "\n"
+
+
 BEGIN, END = "<!-- fishjax report: begin -->", "<!-- fishjax report: end -->"
 
 

@@ -40,6 +40,8 @@ def test_quick_run_outputs(results, eid):
     s = json.loads((d / "summary.json").read_text())
     assert s["id"] == eid and s["mode"] == "quick" and s["rows"]
     assert (d / "data.npz").exists() and list(d.glob("*.png"))
+    md = (d / "summary.md").read_text()
+    assert md.startswith(f"# {eid}: ") and md.count("\n| ") == len(s["rows"]) + 1  # header + one line per claim
     with np.load(d / "data.npz") as z:
         assert len(z.files) > 0
     if eid == "3.2":
@@ -60,7 +62,8 @@ def test_report(results, capsys):
 def test_resume_matches_uninterrupted(results, tmp_path):
     """3.2 quick stopped after 3 evaluations and resumed to the full 6 = the uninterrupted run."""
     n = experiments.get("3.2").quick["evaluations"]
-    experiments.run_experiment("3.2", tmp_path, quick=True, progress=False, evaluations=n // 2)
+    part = experiments.run_experiment("3.2", tmp_path, quick=True, progress=False, evaluations=n // 2)
+    assert part["mode"] == "quick" and part["overrides"] == {"evaluations": n // 2}
     s = experiments.run_experiment("3.2", tmp_path, quick=True, progress=False, resume=True)
     ref = json.loads((results / "3.2" / "summary.json").read_text())
     np.testing.assert_array_equal(s["final_modulus_gpa"], ref["final_modulus_gpa"])

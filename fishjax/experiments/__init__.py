@@ -62,11 +62,16 @@ def get(eid: str) -> Experiment:
 
 def run_experiment(eid: str, out_dir, *, quick: bool = False, seed: int = 0, resume: bool = False,
                    progress: bool = True, **overrides) -> dict:
-    """Run one experiment into ``out_dir``; returns (and writes) its ``summary.json``."""
+    """Run one experiment into ``out_dir``; returns (and writes) its ``summary.json`` and
+    ``summary.md``. ``mode`` is "quick", "full", or "reduced" when an override changes a
+    full setting (the overrides are recorded)."""
     import jax
+
+    from ..cli import markdown_summary
 
     exp = get(eid)
     cfg = exp.settings(quick, **overrides)
+    changed = {k: v for k, v in overrides.items() if v is not None and exp.full.get(k) != v}
     cfg.setdefault("resume", resume)
     cfg.setdefault("progress", progress)
     cfg.setdefault("quick_mode", quick)
@@ -74,10 +79,11 @@ def run_experiment(eid: str, out_dir, *, quick: bool = False, seed: int = 0, res
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.time()
     summary = dict(exp.fn(cfg, out, jax.random.key(seed)))
-    summary.update(id=eid, description=exp.description, mode="quick" if quick else "full", seed=seed,
-                   wall_s=round(time.time() - t0, 2),
+    summary.update(id=eid, description=exp.description, seed=seed, wall_s=round(time.time() - t0, 2),
+                   mode="quick" if quick else ("reduced" if changed else "full"), overrides=changed,
                    config={k: v for k, v in cfg.items() if isinstance(v, (int, float, str, bool, list, type(None)))})
     (out / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
+    (out / "summary.md").write_text(markdown_summary(summary))
     return summary
 
 
