@@ -66,11 +66,13 @@ def adaptation_ranges(cfg, out_dir: Path, key):
     fig.savefig(out_dir / "adaptation_ranges.png", dpi=120)
     plt.close(fig)
 
-    def verdict(ours, theirs):
+    def verdict(ours, theirs, slack=15.0):
+        """reproduced: both ends within ``slack`` percentage points; partly: the ranges overlap."""
         if not np.all(np.isfinite(ours)):
             return "not"
-        overlap = min(ours[1], theirs[1]) - max(ours[0], theirs[0])
-        return "reproduced" if overlap >= 0.5 * (theirs[1] - theirs[0]) else ("partly" if overlap > 0 else "not")
+        if abs(ours[0] - theirs[0]) <= slack and abs(ours[1] - theirs[1]) <= slack:
+            return "reproduced"
+        return "partly" if min(ours[1], theirs[1]) > max(ours[0], theirs[0]) else "not"
 
     return dict(length_range_pct=len_range, flexibility_range_pct=flex_range, default_mae_cm_s=base,
                 controller=how,
