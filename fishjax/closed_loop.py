@@ -26,7 +26,9 @@ controller stays batch-first and its step is vmapped).
 Fin damage: pass ``fish_after`` and ``switch_time`` (s); each step uses
 ``fish_after`` once ``t >= switch_time`` (leaves selected with ``jnp.where``, so both
 fish must have the same number of segments). Without ``fish_after`` the fish is used
-throughout.
+throughout. Likewise ``controller_params_after`` replaces the controller's parameters
+from ``switch_time`` on (its state carries over), e.g. eta = 0 to stop MFAC learning at
+the damage (a controller that adapted until then and is non-adaptive after).
 """
 from __future__ import annotations
 
@@ -65,7 +67,7 @@ def _compiled(kind, reference_fn, duration, dt, record_dt, window_start, measure
     start_step = round(window_start / dt)
     control = jax.vmap(_CONTROL[kind], in_axes=(0, 0, 0, None))
 
-    def run(fish, fish_after, params, cstate, ref_args, switch_time, amplitude):
+    def run(fish, fish_after, params, params_after, cstate, ref_args, switch_time, amplitude):
         # fish leaves (core..., B); params, cstate, ref_args, switch_time, amplitude (B, ...)
         N = fish.n_segments
         B = switch_time.shape[0]
@@ -89,9 +91,11 @@ def _compiled(kind, reference_fn, duration, dt, record_dt, window_start, measure
             speed_meas = measured_speed(q, qd, measure)
             r = reference(t)
             e = r - speed_meas
-            cs, u = control(params, cs, e, dt)
-            u = u.astype(dtype)
             damaged = t >= switch_time
+            pick = lambda after, before: jax.tree.map(
+                lambda a, b: jnp.where(damaged.reshape(damaged.shape + (1,) * (a.ndim - 1)), a, b), after, before)
+            cs, u = control(pick(params_after, params), cs, e, dt)
+            u = u.astype(dtype)
             f = jax.tree.map(lambda a, b: jnp.where(damaged, a, b), fish_after, fish)
             y_next = rk4(f, y, u)
             w = (k >= start_step).astype(dtype) * dt
@@ -142,6 +146,7 @@ def track(
     kind: str = "mfac",
     reference_args=0.0,
     fish_after=None,
+    controller_params_after=None,
     switch_time=math.inf,
     amplitude=DEFAULT_AMPLITUDE,
     dt: float = 1e-3,
@@ -161,8 +166,8 @@ def track(
     needs no arguments can ignore them. ``None`` gives the constant reference
     ``r = reference_args`` (m/s, scalar or batch). reference_fn must be hashable (a
     module-level function): one compilation per distinct function and configuration.
-    amplitude: NCO amplitude [rad] (default 20 degrees); switch_time [s] with fish_after:
-    see the module docstring.
+    amplitude: NCO amplitude [rad] (default 20 degrees); switch_time [s] with fish_after
+    and / or controller_params_after: see the module docstring.
 
     Returns a dict with a leading batch axis (none if nothing was batched):
     ``mae`` mean |r - y| over [window_start, duration] [m/s]; ``feasible`` (finite and
@@ -180,21 +185,24 @@ def track(
         reference_fn = _constant_reference
     if fish_after is None:
         fish_after = fish
+    if controller_params_after is None:
+        controller_params_after = controller_params
     if jnp.shape(fish_after.fin.segment_length)[-1] != jnp.shape(fish.fin.segment_length)[-1]:
         raise ValueError("fish_after must have the same number of segments as fish")
     dtype = jnp.result_type(float)
-    (fish, fish_after, controller_params, ref_args, switch_time, amplitude), batch, unbatched = (
-        broadcast_batch(fish, fish_after, controller_params, jnp.asarray(reference_args, dtype),
-                        jnp.asarray(switch_time, dtype), jnp.asarray(amplitude, dtype))
-    )
+    (fish, fish_after, controller_params, controller_params_after, ref_args, switch_time, amplitude), batch, \
+        unbatched = broadcast_batch(fish, fish_after, controller_params, controller_params_after,
+                                    jnp.asarray(reference_args, dtype), jnp.asarray(switch_time, dtype),
+                                    jnp.asarray(amplitude, dtype))
     state_batched = jnp.ndim(controller_state.step) == 1
     if state_batched:
         n = jnp.shape(controller_state.step)[0]
         if unbatched:
             unbatched, batch = False, n
-            (fish, fish_after, controller_params, ref_args, switch_time, amplitude) = jax.tree.map(
-                lambda x: jnp.broadcast_to(x[:1], (n,) + x.shape[1:]),
-                (fish, fish_after, controller_params, ref_args, switch_time, amplitude))
+            (fish, fish_after, controller_params, controller_params_after, ref_args, switch_time, amplitude) = (
+                jax.tree.map(lambda x: jnp.broadcast_to(x[:1], (n,) + x.shape[1:]),
+                             (fish, fish_after, controller_params, controller_params_after, ref_args, switch_time,
+                              amplitude)))
         elif n != batch:
             raise ValueError(f"controller_state has batch size {n}, the other inputs {batch}")
     else:
@@ -203,6 +211,6 @@ def track(
     last = lambda tree: jax.tree.map(lambda x: jnp.moveaxis(x, 0, -1), tree)
     fn = _compiled(kind, reference_fn, float(duration), float(dt), float(record_dt),
                    float(window_start), measure, bool(anchored))
-    out = fn(last(fish), last(fish_after), controller_params, controller_state, ref_args,
-             switch_time, amplitude)
+    out = fn(last(fish), last(fish_after), controller_params, controller_params_after, controller_state,
+             ref_args, switch_time, amplitude)
     return jax.tree.map(lambda x: x[0], out) if unbatched else out

@@ -109,11 +109,12 @@ def test_quick_runs_write_outputs(quick_results, eid):
 
 def test_damage_adaptive_beats_frozen(quick_results):
     """After the fin is cut and softened, the evolved 9-evaluation MFAC (read from the 6.3
-    quick run) keeps tracking, while the same network with learning switched off does not."""
+    quick run) keeps tracking better than the same network with learning switched off at
+    the damage (it had adapted to the intact fin until then)."""
     s = json.loads((quick_results / "6.7-quick" / "summary.json").read_text())
     assert "read from" in s["controllers"]["nine"]
     table = {r["controller"]: r for r in s["table"]}
     adaptive = table["9-evaluation MFAC (6.3)"]["mae_after_cm_s"]
-    frozen = table["same, learning off (eta = 0)"]["mae_after_cm_s"]
-    assert adaptive < 0.5 * frozen, (adaptive, frozen)
+    frozen = table["same, learning off at the damage"]["mae_after_cm_s"]
+    assert adaptive < 0.8 * frozen, (adaptive, frozen)
     assert adaptive < 1.5  # cm/s on a 0-13 cm/s reference

@@ -22,13 +22,13 @@ FULL = dict(DE_FULL, damage_time=30.0, length_before=8.0, length_after=5.2, modu
 QUICK = dict(DE_QUICK, damage_time=5.0, length_before=8.0, length_after=5.2, modulus_before=3.0, modulus_after=2.1)
 
 
-def _damage_run(params, state, kind, cfg):
+def _damage_run(params, state, kind, cfg, params_after=None):
     segs = int(cfg["segments"])
     before = robots.mfac_fish(segs, length=cfg["length_before"] * CM, modulus=cfg["modulus_before"] * GPA)
     after = robots.mfac_fish(segs, length=cfg["length_after"] * CM, modulus=cfg["modulus_after"] * GPA,
                              min_aspect=0.0)  # 5.2 cm < 3 x 2.5 cm: the chapter's own damaged fin
     return track(before, params, state, REFERENCES["ch6"], float(cfg["duration"]), kind=kind, fish_after=after,
-                 switch_time=float(cfg["damage_time"]), dt=float(cfg["dt"]))
+                 controller_params_after=params_after, switch_time=float(cfg["damage_time"]), dt=float(cfg["dt"]))
 
 
 def _windows(out, t_damage):
@@ -42,20 +42,21 @@ def _windows(out, t_damage):
 @register("6.7", "fin damage at 30 s: non-adaptive vs adaptive controllers (Fig. 6.4)", full=FULL, quick=QUICK)
 def damage(cfg, out_dir: Path, key):
     """Controllers on the chapter-6 reference with the fin cut and softened at ``damage_time``:
-    the best 6.3 (9-evaluation) MFAC, the same MFAC with learning switched off (eta = 0: the
-    same network, non-adaptive), the best 6.2 (single-evaluation) MFAC, typical MFAC and
+    the best 6.3 (9-evaluation) MFAC, the same MFAC with learning switched off at the damage
+    (eta = 0 from then on: the network it had learnt, now non-adaptive), the best 6.2 (single-evaluation) MFAC, typical MFAC and
     the PID tuned on the undamaged default fin. 6.2 / 6.3 controllers are read from their
     sibling results directories when present, else evolved here with this config."""
     k62, k63, k_typ = jax.random.split(key, 3)
     p63, s63, how63 = evolved_controller(cfg, out_dir, k63, "6.3", TABLE_6_2)
     p62, s62, how62 = evolved_controller(cfg, out_dir, k62, "6.2", [(100, 100)])
     typ = jax.tree.map(lambda x: x[None], MFACParams.typical())
-    frozen = p63.replace(eta=jnp.zeros_like(p63.eta))
-    mfac = jax.tree.map(lambda *xs: jnp.concatenate(xs), p63, frozen, p62, typ)
-    mstate = jax.tree.map(lambda *xs: jnp.concatenate(xs), s63, s63, s62, initial_state(k_typ, typ))
-    names = ["9-evaluation MFAC (6.3)", "same, learning off (eta = 0)", "single-evaluation MFAC (6.2)",
+    cat = lambda *trees: jax.tree.map(lambda *xs: jnp.concatenate(xs), *trees)
+    mfac = cat(p63, p63, p62, typ)
+    mfac_after = cat(p63, p63.replace(eta=jnp.zeros_like(p63.eta)), p62, typ)
+    mstate = cat(s63, s63, s62, initial_state(k_typ, typ))
+    names = ["9-evaluation MFAC (6.3)", "same, learning off at the damage", "single-evaluation MFAC (6.2)",
              "typical MFAC"]
-    out = _damage_run(mfac, mstate, "mfac", cfg)
+    out = _damage_run(mfac, mstate, "mfac", cfg, mfac_after)
     pid, _ = pid_baseline(float(cfg["duration"]), segments=int(cfg["segments"]))
     pout = _damage_run(pid, jax.vmap(pid_init)(pid), "pid", cfg)
     names.append("PID tuned on the default fin")
@@ -81,7 +82,7 @@ def damage(cfg, out_dir: Path, key):
     return dict(table=table, controllers=dict(nine=how63, single=how62),
                 rows=[dict(quantity="9-evaluation MFAC MAE after damage (cm/s)", fishjax=float(post[0]),
                            dissertation="regains tracking", verdict="-"),
-                      dict(quantity="same network with learning off, after damage (cm/s)", fishjax=float(post[1]),
+                      dict(quantity="same network, learning off from the damage on (cm/s)", fishjax=float(post[1]),
                            dissertation="non-adaptive loses tracking",
                            verdict="reproduced" if adaptive_better else "not"),
                       dict(quantity="single-evaluation MFAC after damage (cm/s)", fishjax=float(post[2]),
