@@ -75,8 +75,9 @@ def report(results_dir="results", write=True) -> str:
              "|---|---|---|---|---|---|---|---|---|"]
     for s in summaries:
         rows = s.get("rows") or [dict(quantity="-", fishjax="-", dissertation="-")]
-        for r in rows:
-            lines.append(f"| {s.get('id', '?')} | {s.get('description', '')} | {s.get('mode', '')} | {s['_dir']} | "
+        for i, r in enumerate(rows):  # the experiment's description on its first row only
+            desc = s.get("description", "") if i == 0 else ""
+            lines.append(f"| {s.get('id', '?')} | {desc} | {s.get('mode', '')} | {s['_dir']} | "
                          f"{r.get('quantity', '')} | {_fmt(r.get('fishjax'))} | {_fmt(r.get('dissertation'))} | "
                          f"{r.get('verdict', '-')} | "
                          f"{_fmt(s.get('wall_s', float('nan')))} |")

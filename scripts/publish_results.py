@@ -34,7 +34,7 @@ def main(argv=None):
             for f in src.glob(pattern):
                 shutil.copy2(f, dest / f.name)
         print(f"published {src} -> {dest}")
-    cli.main(["report", "--results", str(dest_root), "--into", str(Path(args.docs) / "REPRODUCTION.md")])
+    cli.publish(cli.report(dest_root, write=False), Path(args.docs) / "REPRODUCTION.md")
 
 
 if __name__ == "__main__":
