@@ -16,7 +16,7 @@ from fishjax import experiments
 
 ORDER = ["6.6", "6.1", "6.2", "6.3", "6.4", "6.7", "6.5"]
 #: Reduced scale used for the committed results (a 2-core machine; see docs/REPRODUCTION.md).
-REDUCED = {"6.2": dict(runs=2, generations=30), "6.3": dict(runs=1, generations=12),
+REDUCED = {"6.2": dict(runs=2, generations=100), "6.3": dict(runs=1, generations=40),
            "6.5": dict(runs=1, generations=6)}
 
 
