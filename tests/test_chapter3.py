@@ -1,12 +1,12 @@
 """Chapter-3 experiments 3.1, 3.3, 3.4, 3.6-3.9: quick end-to-end runs, gene tables, and
 the chapter's robust trend -- co-evolving control and morphology beats evolving either
 alone. One quick simulation config for all, so each controller type compiles once."""
-import json
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from quick_runs import check_quick_outputs
 
 from fishjax import experiments
 from fishjax.experiments import chapter3 as c3
@@ -26,12 +26,7 @@ def results(tmp_path_factory):
 @pytest.mark.parametrize("eid", IDS)
 def test_quick_run_writes_its_files(results, eid):
     s, d = results[eid]
-    assert json.loads((d / "summary.json").read_text())["id"] == eid
-    assert s["mode"] == "quick" and s["rows"]
-    assert all(r["verdict"] in ("reproduced", "partly", "not") for r in s["rows"])
-    for f in s["files"]:
-        assert (d / f).exists(), f
-    assert any(f.endswith(".png") for f in s["files"])
+    check_quick_outputs(d, eid, verdicts=("reproduced", "partly", "not"))
     with np.load(d / "data.npz") as z:
         assert z.files and all(np.size(z[k]) for k in z.files)
 

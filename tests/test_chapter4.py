@@ -3,12 +3,12 @@
 Every simulation here uses the quick config and batches of exactly the quick population on
 device 0 (as inside the search callback), so the simulator compiles once for the module.
 """
-import json
 
 import numpy as np
 import pytest
+from quick_runs import check_quick_outputs, run_quick
 
-from fishjax import cli, experiments
+from fishjax import experiments
 from fishjax.experiments import e4_1
 from fishjax.units import CM, GPA
 
@@ -29,20 +29,13 @@ def _swim(**genes):
 
 @pytest.fixture(scope="module")
 def results(tmp_path_factory):
-    root = tmp_path_factory.mktemp("ch4")
-    for eid in ("4.1", "4.2", "4.3"):
-        assert cli.main(["run", eid, "--quick", "--no-progress", "--out", str(root / eid)]) == 0
-    return root
+    return run_quick(tmp_path_factory.mktemp("ch4"), ("4.1", "4.2", "4.3"))
 
 
 @pytest.mark.parametrize("eid", ["4.1", "4.2", "4.3"])
 def test_quick_run_outputs(results, eid):
     d = results / eid
-    s = json.loads((d / "summary.json").read_text())
-    assert s["id"] == eid and s["mode"] == "quick" and s["rows"]
-    assert all(r.get("verdict") in ("reproduced", "partly", "not") for r in s["rows"])
-    assert (d / "data.npz").exists() and len(list(d.glob("*.png"))) >= 1
-    assert all((d / f).exists() for f in s["files"])
+    s = check_quick_outputs(d, eid, verdicts=("reproduced", "partly", "not"))
     if eid == "4.1":
         with np.load(d / "data.npz") as z:
             f, feas = z["combined_objectives"], z["final_feasible"]

@@ -2,15 +2,14 @@
 
 Every swim here uses 5.1's quick settings on one device (``e5_1.NSGA_QUICK``), so the
 simulator compiles once for the whole file (and for the quick experiment runs)."""
-import json
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from quick_runs import check_quick_outputs, run_quick
 
 import fishjax as fj
-from fishjax import cli
 from fishjax.control.signals import PWRSquareWave
 from fishjax.experiments import e5_1
 from fishjax.physics.model import ElectromagneticActuator, Fish, Servo
@@ -115,19 +114,14 @@ def test_best_speed_design_gains_little_above_pwr_half(swims):
 
 @pytest.fixture(scope="module")
 def results(tmp_path_factory):
-    root = tmp_path_factory.mktemp("ch5")
-    for eid in ("5.1", "5.2", "5.3"):
-        assert cli.main(["run", eid, "--quick", "--no-progress", "--out", str(root / eid)]) == 0
-    return root
+    return run_quick(tmp_path_factory.mktemp("ch5"), ("5.1", "5.2", "5.3"))
 
 
 @pytest.mark.parametrize("eid", ["5.1", "5.2", "5.3"])
 def test_quick_runs_write_their_outputs(results, eid):
     d = results / eid
-    s = json.loads((d / "summary.json").read_text())
-    assert s["id"] == eid and s["mode"] == "quick" and s["rows"]
-    assert all(r["verdict"] in ("reproduced", "partly", "not") for r in s["rows"])
-    assert all((d / f).exists() for f in s["files"]) and len(list(d.glob("*.png"))) >= 2
+    s = check_quick_outputs(d, eid, verdicts=("reproduced", "partly", "not"))
+    assert len(list(d.glob("*.png"))) >= 2
     with np.load(d / "data.npz") as z:
         assert len(z.files) > 0
     if eid == "5.1":

@@ -8,8 +8,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from quick_runs import check_quick_outputs, run_quick
 
-from fishjax import cli, units
+from fishjax import units
 from fishjax.closed_loop import track
 from fishjax.control.mfac import MFACParams, decode_ch6, mfac_init
 from fishjax.control.response import classify_response, speed_frequency_curve
@@ -90,18 +91,14 @@ def test_mfac_tracks_constant_reference():
 
 @pytest.fixture(scope="module")
 def quick_results(tmp_path_factory):
-    root = tmp_path_factory.mktemp("ch6")
-    for eid in ("6.2", "6.3", "6.7", "6.6"):
-        assert cli.main(["run", eid, "--quick", "--no-progress", "--out", str(root / f"{eid}-quick")]) == 0
-    return root
+    # "-quick" directories: 6.7 finds the 6.2 / 6.3 controllers as a user's quick runs would
+    return run_quick(tmp_path_factory.mktemp("ch6"), ("6.2", "6.3", "6.7", "6.6"), suffix="-quick")
 
 
 @pytest.mark.parametrize("eid", ["6.2", "6.3", "6.7", "6.6"])
 def test_quick_runs_write_outputs(quick_results, eid):
     d = quick_results / f"{eid}-quick"
-    s = json.loads((d / "summary.json").read_text())
-    assert s["id"] == eid and s["rows"] and all("verdict" in r for r in s["rows"])
-    assert (d / "data.npz").exists() and list(d.glob("*.png"))
+    check_quick_outputs(d, eid)
     if eid in ("6.2", "6.3"):
         c = json.loads((d / "controller.json").read_text())
         assert len(c["genes"]) == 5 and all(0 <= g <= 1 for g in c["genes"])

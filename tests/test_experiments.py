@@ -5,6 +5,7 @@ import sys
 
 import numpy as np
 import pytest
+from quick_runs import check_quick_outputs, run_quick
 
 from fishjax import cli, experiments
 
@@ -28,18 +29,13 @@ def test_registry_settings():
 
 @pytest.fixture(scope="module")
 def results(tmp_path_factory):
-    root = tmp_path_factory.mktemp("results")
-    for eid in ("3.2", "3.5"):
-        assert cli.main(["run", eid, "--quick", "--no-progress", "--out", str(root / eid)]) == 0
-    return root
+    return run_quick(tmp_path_factory.mktemp("results"), ("3.2", "3.5"))
 
 
 @pytest.mark.parametrize("eid", ["3.2", "3.5"])
 def test_quick_run_outputs(results, eid):
     d = results / eid
-    s = json.loads((d / "summary.json").read_text())
-    assert s["id"] == eid and s["mode"] == "quick" and s["rows"]
-    assert (d / "data.npz").exists() and list(d.glob("*.png"))
+    s = check_quick_outputs(d, eid)
     md = (d / "summary.md").read_text()
     assert md.startswith(f"# {eid}: ") and md.count("\n| ") == len(s["rows"]) + 1  # header + one line per claim
     with np.load(d / "data.npz") as z:
