@@ -115,3 +115,22 @@ def test_damage_adaptive_beats_frozen(quick_results):
     frozen = table["same, learning off at the damage"]["mae_after_cm_s"]
     assert adaptive < 0.8 * frozen, (adaptive, frozen)
     assert adaptive < 1.5  # cm/s on a 0-13 cm/s reference
+
+
+def test_anti_windup_removes_the_repetition_failure():
+    """A fast-learning MFAC (the kind the 9-evaluation DE found: T_s 5 ms, eta 2.5, N 2)
+    winds up while u sits at 0 Hz during the final deceleration of the chapter-6 reference
+    and then fails the repetition; skipping updates while saturated (anti_windup) keeps the
+    second 60 s as good as the first, and changes nothing before the saturation."""
+    from fishjax.experiments.speed_control import mae_halves
+
+    ps = [MFACParams.create(k_c=0.81, e_b=0.073, eta=2.5, n_inputs=2, t_out=0.005, anti_windup=a)
+          for a in (False, True)]
+    params = jax.tree.map(lambda *x: jnp.stack(x), *ps)
+    state = jax.vmap(lambda p: mfac_init(jax.random.key(0), p))(params)
+    out = run_controllers(params, state, [(100, 100)], "ch6_repeated", 120.0, dt=DT, segments=SEGS)
+    (first, second), (first_aw, second_aw) = (
+        mae_halves({k: v[i, 0] for k, v in out["record"].items()}, 60.0) for i in range(2))
+    assert second > 5 * first, (first, second)  # wound up
+    assert second_aw < 1.5 * first_aw, (first_aw, second_aw)
+    assert abs(first_aw - first) < 0.05 * first  # identical until the saturation

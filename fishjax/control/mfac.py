@@ -76,7 +76,9 @@ class MFACParams:
     eta: learning rate;  n_inputs / n_hidden: active sizes N_I, N_H (int32);
     t_out / t_wt: output / weight update periods [s] (0 = every physics step; chapter 6
     has t_out = t_wt = T_s);  alpha, beta: sensitivity estimator (beta = 0 gives the
-    chapter-6 constant S_f = 1);  f_min, f_max: actuator frequency limits [Hz].
+    chapter-6 constant S_f = 1);  f_min, f_max: actuator frequency limits [Hz];
+    anti_windup: 1.0 skips the weight update while u is saturated and the error pushes it
+    further into the limit (conditional integration; ours, not the dissertation's), 0.0 off.
     """
 
     k_c: jax.Array
@@ -90,6 +92,7 @@ class MFACParams:
     beta: jax.Array
     f_min: jax.Array
     f_max: jax.Array
+    anti_windup: jax.Array
 
     @classmethod
     def create(
@@ -106,6 +109,7 @@ class MFACParams:
         beta=0.0,
         f_min=0.0,
         f_max=3.5,
+        anti_windup=False,
     ) -> "MFACParams":
         """Validated constructor (Python values only; raises ValueError naming the
         parameter and its range).  e_b in m/s.  n_hidden defaults to n_inputs and t_wt
@@ -125,7 +129,7 @@ class MFACParams:
             n_hidden=jnp.asarray(int(vals["n_hidden"]), jnp.int32),
             t_out=_float(vals["t_out"]), t_wt=_float(vals["t_wt"]),
             alpha=_float(vals["alpha"]), beta=_float(vals["beta"]),
-            f_min=_float(f_min), f_max=_float(f_max),
+            f_min=_float(f_min), f_max=_float(f_max), anti_windup=_float(1.0 if anti_windup else 0.0),
         )
 
     @classmethod
@@ -208,8 +212,11 @@ def mfac_step(params: MFACParams, state: MFACState, error, do_output=True,
     p = jnp.sum(state.w * delay[:, None], axis=0) + state.b          # 6.1
     q = jax.nn.sigmoid(p) * mh                                       # 6.2-6.3
     o = jnp.sum(state.h * q) + state.b_o                             # 6.5
-    u_new = jnp.clip(params.k_c * (o + e), params.f_min, params.f_max)  # 6.6 + saturation
+    raw = params.k_c * (o + e)                                       # 6.6
+    u_new = jnp.clip(raw, params.f_min, params.f_max)                # + saturation
     u = jnp.where(do_output, u_new, state.u)
+    winding = ((raw <= params.f_min) & (e < 0)) | ((raw >= params.f_max) & (e > 0))
+    do_weights = do_weights & ~((params.anti_windup > 0) & winding)
 
     # Sensitivity S_f: Hou-style projection estimate of the normalised pseudo-partial
     # derivative dy/du from the last increments; beta = 0 keeps S_f = PHI0 = 1 exactly.
@@ -303,7 +310,7 @@ def decode_ch6(genes, f_max=3.5) -> MFACParams:
         k_c=_lin(g_kc, "k_c"), e_b=_lin(g_eb, "e_b"), eta=_lin(g_eta, "eta"),
         n_inputs=n, n_hidden=n, t_out=_lin(g_ts, "t_out"), t_wt=_lin(g_ts, "t_wt"),
         alpha=_full(g_ts, 1.0), beta=_full(g_ts, 0.0), f_min=_full(g_ts, 0.0),
-        f_max=_full(g_ts, f_max),
+        f_max=_full(g_ts, f_max), anti_windup=_full(g_ts, 0.0),
     )
 
 
@@ -317,4 +324,5 @@ def decode_ch7(genes, f_max=3.5) -> MFACParams:
         n_hidden=_int(g[2], "n_hidden"), e_b=_lin(g[3], "e_b"), eta=_lin(g[4], "eta"),
         t_out=_lin(g[5], "t_out"), t_wt=_lin(g[6], "t_wt"), alpha=_log(g[7], "alpha"),
         beta=_lin(g[8], "beta"), f_min=_full(g[0], 0.0), f_max=_full(g[0], f_max),
+        anti_windup=_full(g[0], 0.0),
     )
