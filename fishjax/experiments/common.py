@@ -137,6 +137,25 @@ def pyplot():
     return plt
 
 
+def plot_speed_vs_modulus(path, layers, reference, title, ylabel="mean speed (cm/s)"):
+    """The chapter-3 'speed vs Young's modulus' figure (Figs 3.4, 3.5): ``layers`` are
+    ``(E [GPa], v [cm/s], matplotlib fmt, keyword dict)``, ``reference`` the dissertation's
+    ``(E, v, label)`` drawn as an open square."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for e, v, fmt, kw in layers:
+        ax.plot(e, v, fmt, **kw)
+    ax.plot(reference[0], reference[1], "ks", mfc="none", ms=10, label=reference[2])
+    ax.set_xlabel("Young's modulus (GPa)")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def checkpoint(cfg, out_dir: Path, tag: str):
     """Keyword arguments of ``search.run`` for checkpoints ``out_dir/checkpoint_<tag>.npz``."""
     return dict(checkpoint_path=str(out_dir / f"checkpoint_{tag}.npz"), checkpoint_every=cfg.get("checkpoint_every", 10),

@@ -11,7 +11,7 @@ from ..batch import evaluate
 from ..units import GPA
 from . import register
 from .chapter3 import SIM_QUICK, sinusoid
-from .common import pyplot, row, trend_row
+from .common import plot_speed_vs_modulus, row, trend_row
 
 MODEL_FULL = dict(points=101, e_max_gpa=5.0, duration=10.0, window_start=5.0, dt=1e-3, record_dt=0.05,
                   frequency_hz=0.9, amplitude_deg=30.0, segments=3)
@@ -47,19 +47,13 @@ def mathematical_model(cfg, out_dir: Path, key):
     k = int(np.argmax(v))
     np.savez(out_dir / "data.npz", modulus_gpa=moduli, thrust_n=thrust, speed_cm_s=v)
 
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(6, 4))
-    ax.plot(moduli, v, "-", label="fishjax: drag-balance speed of the mean thrust")
-    ax.plot(moduli[k], v[k], "r*", ms=10, label=f"peak {v[k]:.2f} cm/s at {moduli[k]:.2f} GPa")
-    ax.plot(0.9, 5.1, "ks", mfc="none", ms=10, label="dissertation peak 5.1 cm/s, 0.9 GPa")
-    ax.set_xlabel("Young's modulus (GPa)")
-    ax.set_ylabel("predicted speed (cm/s)")
-    ax.set_title(f"3.1 anchored, massless fin: {cfg['frequency_hz']:g} Hz, {cfg['amplitude_deg']:g} deg")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out_dir / "model_speed_vs_modulus.png", dpi=120)
-    plt.close(fig)
+    plot_speed_vs_modulus(
+        out_dir / "model_speed_vs_modulus.png",
+        [(moduli, v, "-", dict(label="fishjax: drag-balance speed of the mean thrust")),
+         (moduli[k], v[k], "r*", dict(ms=10, label=f"peak {v[k]:.2f} cm/s at {moduli[k]:.2f} GPa"))],
+        (0.9, 5.1, "dissertation peak 5.1 cm/s, 0.9 GPa"),
+        f"3.1 anchored, massless fin: {cfg['frequency_hz']:g} Hz, {cfg['amplitude_deg']:g} deg",
+        ylabel="predicted speed (cm/s)")
 
     interior = 0 < k < n - 1
     return dict(

@@ -10,7 +10,7 @@ from .. import robots
 from ..search import HillClimber, run
 from ..units import GPA
 from . import register
-from .common import checkpoint, pyplot, speed_problem
+from .common import checkpoint, plot_speed_vs_modulus, speed_problem
 
 HC_FULL = dict(runs=100, evaluations=100, duration=10.0, window_start=0.0, e_max_gpa=5.0,
                step_variance_gpa2=0.1, frequency_hz=0.9, amplitude_deg=30.0, segments=3)
@@ -39,19 +39,12 @@ def hill_climber_modulus(cfg, out_dir: Path, key):
              evaluated_modulus_gpa=res.history_genomes[..., 0, 0] * e_max,
              evaluated_speed_cm_s=res.history_objectives[..., 0, 0] * 100, best_cm_s=res.best[..., 0] * 100)
 
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(6, 4))
-    ax.plot(cloud_e, cloud_v, ".", ms=3, alpha=0.4, label="evaluated")
-    ax.plot(final_e, final_v, "r*", ms=9, label="final (per run)")
-    ax.plot(1.9, 1.4, "ks", mfc="none", ms=10, label="dissertation 1.9 GPa, 1.4 cm/s")
-    ax.set_xlabel("Young's modulus (GPa)")
-    ax.set_ylabel("mean speed (cm/s)")
-    ax.set_title(f"3.2 hill climber: {runs} runs x {evals} evaluations, {cfg['duration']:g} s swims")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out_dir / "modulus_cloud.png", dpi=120)
-    plt.close(fig)
+    plot_speed_vs_modulus(
+        out_dir / "modulus_cloud.png",
+        [(cloud_e, cloud_v, ".", dict(ms=3, alpha=0.4, label="evaluated")),
+         (final_e, final_v, "r*", dict(ms=9, label="final (per run)"))],
+        (1.9, 1.4, "dissertation 1.9 GPa, 1.4 cm/s"),
+        f"3.2 hill climber: {runs} runs x {evals} evaluations, {cfg['duration']:g} s swims")
 
     med_e, med_v = float(np.nanmedian(final_e)), float(np.nanmedian(final_v))
     return dict(

@@ -10,7 +10,7 @@ from ..genes import GeneSpace
 from ..units import GPA
 from . import register
 from .chapter3 import GA_FULL, GA_QUICK, SIM_QUICK, evolve, sinusoid
-from .common import pyplot, row
+from .common import plot_speed_vs_modulus, row
 
 E_MAX = 5.0 * GPA  # Pa, the range of section 3.2.1
 MODULUS_GENES = GeneSpace.create({"modulus": (0.0, E_MAX)})
@@ -33,20 +33,12 @@ def ga_modulus(cfg, out_dir: Path, key):
     np.savez(out_dir / "data.npz", best_modulus_gpa=best_e, best_speed_cm_s=best_v, evaluated_modulus_gpa=cloud_e,
              evaluated_speed_cm_s=cloud_v, best_per_gen_cm_s=res.best[..., 0] * 100)
 
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(6, 4))
-    ax.plot(cloud_e, cloud_v, ".", ms=2, alpha=0.3, label="evaluated")
-    ax.plot(best_e, best_v, "r*", ms=9, label="best (per run)")
-    ax.plot(1.9, 1.4, "ks", mfc="none", ms=10, label="dissertation 1.9 GPa, 1.4 cm/s")
-    ax.set_xlabel("Young's modulus (GPa)")
-    ax.set_ylabel("mean speed (cm/s)")
-    ax.set_title(f"3.3 GA: {cfg['runs']} runs x pop {cfg['population']} x {cfg['generations']} gens, "
-                 f"{cfg['duration']:g} s swims")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out_dir / "modulus_ga.png", dpi=120)
-    plt.close(fig)
+    plot_speed_vs_modulus(
+        out_dir / "modulus_ga.png",
+        [(cloud_e, cloud_v, ".", dict(ms=2, alpha=0.3, label="evaluated")),
+         (best_e, best_v, "r*", dict(ms=9, label="best (per run)"))],
+        (1.9, 1.4, "dissertation 1.9 GPa, 1.4 cm/s"),
+        f"3.3 GA: {cfg['runs']} runs x pop {cfg['population']} x {cfg['generations']} gens, {cfg['duration']:g} s swims")
 
     med_e, med_v = float(np.nanmedian(best_e)), float(np.nanmedian(best_v))
     spread = float(np.nanmax(best_e) - np.nanmin(best_e))
