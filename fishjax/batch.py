@@ -1,19 +1,25 @@
 """One-call batch evaluation: any leaf of the fish or controller may carry a batch axis.
 
-Leaves are broadcast to a common leading batch axis, the batch is split across all host
-devices (``jax.devices()``: the CPU cores when ``XLA_FLAGS`` exposes them, or GPUs), and one
-compiled ``vmap(simulate)`` runs it. Very large batches run in equal chunks so memory stays
-bounded.
+Leaves are broadcast to a common leading batch axis, the batch is split into equal parts,
+one per device (``jax.devices()``: the CPU cores when ``XLA_FLAGS`` exposes them, or GPUs),
+and one compiled ``vmap(simulate)`` runs each part (:func:`across_devices`: one host thread
+per device). Very large batches run in equal chunks so memory stays bounded.
+
+Why threads and not one sharded call: a sharded (``NamedSharding``) call deadlocks in XLA's
+CPU collectives when it is issued from a ``jax.pure_callback`` -- which is how the search
+driver reaches the simulator -- so the searches used to run on one core. Independent
+per-device calls from threads work inside and outside callbacks, give the same numbers,
+and doubled a chapter-6 DE generation on 2 cores (``benchmarks/devices.py``).
 """
 from __future__ import annotations
 
 import dataclasses
 import functools
+from concurrent.futures import ThreadPoolExecutor
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from .metrics import summarize
 from .physics.simulate import DEFAULT_DT, simulate
@@ -74,6 +80,42 @@ def _bucket(n: int) -> int:
     return -(-n // step) * step
 
 
+@functools.lru_cache(maxsize=4)
+def _pool(n_threads: int) -> ThreadPoolExecutor:
+    return ThreadPoolExecutor(n_threads, thread_name_prefix="fishjax-device")
+
+
+def across_devices(run, n: int, devices=None, max_chunk: int = MAX_CHUNK):
+    """Evaluate ``run(index)`` over ``n`` members split across ``devices`` (default all).
+
+    ``index`` is an int array of member indices of one chunk; every chunk has the same
+    length (padded by repeating member n - 1, so one compiled shape serves them all) and
+    runs under ``jax.default_device`` of its device, one host thread per device. ``run``
+    returns a pytree of arrays with the chunk on axis 0. Returns the chunks' outputs as
+    NumPy arrays, concatenated and trimmed to ``n`` members.
+    """
+    devices = list(jax.devices() if devices is None else devices)
+    if int(n) < 1:
+        raise ValueError(f"n must be a positive number of members, got {n!r}")
+    chunk = min(_bucket(-(-n // len(devices))), max_chunk)
+    n_chunks = -(-n // chunk)
+    work = [np.minimum(np.arange(c * chunk, (c + 1) * chunk), n - 1) for c in range(n_chunks)]
+
+    def on_device(d):
+        outs = []
+        for index in work[d::len(devices)]:
+            with jax.default_device(devices[d]):
+                outs.append(jax.tree.map(np.asarray, run(index)))
+        return outs
+
+    if len(devices) == 1 or n_chunks == 1:
+        per_device = [on_device(0)]
+    else:
+        per_device = list(_pool(len(devices)).map(on_device, range(min(len(devices), n_chunks))))
+    ordered = [per_device[c % len(per_device)][c // len(per_device)] for c in range(n_chunks)]
+    return jax.tree.map(lambda *xs: np.concatenate(xs)[:n], *ordered)
+
+
 @functools.lru_cache(maxsize=64)
 def _compiled(**config):
     def run(fish, controller, initial_speed):  # leaves batch-last
@@ -110,17 +152,9 @@ def evaluate(
     (fish, controller, initial_speed), batch, unbatched = broadcast_batch(
         fish, controller, jnp.asarray(initial_speed, float)
     )
-    devices = list(jax.devices() if devices is None else devices)
     fn = _compiled(duration=duration, dt=dt, window_start=window_start, record_dt=record_dt,
                    anchored=anchored, integrator=integrator)
-    chunk = min(_bucket(batch), MAX_CHUNK)
-    chunk = -(-chunk // len(devices)) * len(devices)  # a multiple of the device count
-    n_chunks = -(-batch // chunk)
-    index = jnp.minimum(jnp.arange(n_chunks * chunk), batch - 1)  # pad: repeat the last member
-    # components first, batch last (see physics.model), split across devices on that axis
-    args = jax.tree.map(lambda x: jnp.moveaxis(x[index], 0, -1), (fish, controller, initial_speed))
-    mesh = Mesh(np.array(devices), ("batch",))
-    put = lambda x: jax.device_put(x, NamedSharding(mesh, PartitionSpec(*([None] * (x.ndim - 1)), "batch")))
-    outs = [fn(*jax.tree.map(lambda x: put(x[..., c * chunk : (c + 1) * chunk]), args)) for c in range(n_chunks)]
-    out = jax.tree.map(lambda *xs: jnp.concatenate(xs)[:batch], *outs)
+    # components first, batch last (see physics.model)
+    last = lambda tree, index: jax.tree.map(lambda x: jnp.moveaxis(jnp.asarray(x)[index], 0, -1), tree)
+    out = across_devices(lambda index: fn(*last((fish, controller, initial_speed), index)), batch, devices)
     return jax.tree.map(lambda x: x[0], out) if unbatched else out

@@ -21,7 +21,8 @@ Batching: any leaf of the fish, the controller params, the reference arguments a
 ``switch_time`` may carry a leading batch axis (``fishjax.batch.broadcast_batch``); the
 controller state is batched when its ``step`` leaf has a leading axis. Everything runs
 in one jitted ``lax.scan`` (fish leaves batch-last for ``model.dynamics``; the
-controller stays batch-first and its step is vmapped).
+controller stays batch-first and its step is vmapped), one call per device on its share of
+the batch.
 
 Fin damage: pass ``fish_after`` and ``switch_time`` (s); each step uses
 ``fish_after`` once ``t >= switch_time`` (leaves selected with ``jnp.where``, so both
@@ -38,7 +39,7 @@ import math
 import jax
 import jax.numpy as jnp
 
-from .batch import broadcast_batch
+from .batch import across_devices, broadcast_batch
 from .control.mfac import mfac_control
 from .control.pid import pid_control
 from .physics.model import dynamics
@@ -154,6 +155,7 @@ def track(
     window_start: float = 0.0,
     measure: str = "surge",
     anchored: bool = False,
+    devices=None,
 ):
     """Run the closed speed loop from rest for ``duration`` s (batched, one jitted call).
 
@@ -174,7 +176,8 @@ def track(
     speed < 5 m/s, joint rates < 2e3 rad/s, as in ``simulate``); ``max_speed`` [m/s];
     ``record`` with ``t, r, y, u`` (s, m/s, m/s, Hz) sampled every ``record_dt`` s,
     shape (batch, duration / record_dt); y is the measured speed used by the loop and
-    u the frequency applied over the step that starts at t.
+    u the frequency applied over the step that starts at t. ``devices`` (default all of
+    ``jax.devices()``) share the batch (``fishjax.batch.across_devices``).
     """
     if kind not in _CONTROL:
         raise ValueError(f"kind must be 'mfac' or 'pid', got {kind!r}")
@@ -208,9 +211,14 @@ def track(
     else:
         controller_state = jax.tree.map(
             lambda x: jnp.broadcast_to(jnp.asarray(x), (batch,) + jnp.shape(x)), controller_state)
-    last = lambda tree: jax.tree.map(lambda x: jnp.moveaxis(x, 0, -1), tree)
     fn = _compiled(kind, reference_fn, float(duration), float(dt), float(record_dt),
                    float(window_start), measure, bool(anchored))
-    out = fn(last(fish), last(fish_after), controller_params, controller_params_after, controller_state,
-             ref_args, switch_time, amplitude)
+
+    def run(index):  # one chunk of members; fish leaves batch-last for model.dynamics
+        take = lambda tree, axis: jax.tree.map(lambda x: jnp.moveaxis(jnp.asarray(x)[index], 0, axis), tree)
+        return fn(take(fish, -1), take(fish_after, -1), *take((controller_params, controller_params_after,
+                                                                controller_state, ref_args, switch_time,
+                                                                amplitude), 0))
+
+    out = across_devices(run, batch, devices)
     return jax.tree.map(lambda x: x[0], out) if unbatched else out

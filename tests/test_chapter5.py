@@ -43,7 +43,7 @@ def swims():
     fish = fj.robots.electromagnetic_fish(c[2] / 100, c[3] / 100, c[4])
     ctrl = PWRSquareWave(jnp.asarray(c[0]), jnp.asarray(c[1]))
     m = fj.evaluate(fish, ctrl, CFG["duration"], window_start=CFG["window_start"], dt=CFG["dt"],
-                    record_dt=CFG["record_dt"], devices=[jax.devices()[0]])
+                    record_dt=CFG["record_dt"])
     return jax.tree.map(np.asarray, m)
 
 

@@ -26,10 +26,7 @@ def swim(fins, amplitude=0.35, frequency=2.0):
     """Mean speeds (m/s) of a batch of BATCH fins on the servo prototype, quick settings."""
     fish = Fish(servo_prototype_body(), fins, Servo())
     ctrl = Sinusoid(jnp.full(BATCH, amplitude, jnp.float32), jnp.full(BATCH, frequency, jnp.float32))
-    device = jax.devices()[0]
-    with jax.default_device(device):  # as inside the search's callback: the same compiled swim
-        m = evaluate(fish, ctrl, QUICK["duration"], window_start=QUICK["window_start"], dt=QUICK["dt"],
-                     devices=[device])
+    m = evaluate(fish, ctrl, QUICK["duration"], window_start=QUICK["window_start"], dt=QUICK["dt"])
     assert np.all(np.asarray(m["feasible"]))
     return np.asarray(m["speed"])
 

@@ -50,6 +50,24 @@ def test_batch_equals_single_evaluation():
     np.testing.assert_allclose(np.asarray(one_dev["speed"]), np.asarray(batch["speed"]), rtol=1e-5)
 
 
+def test_across_devices_keeps_member_order_pads_chunks_and_uses_every_device():
+    from fishjax.batch import across_devices
+
+    calls = []
+
+    def run(index):
+        calls.append((len(index), next(iter(jnp.zeros(()).devices()))))
+        return {"twice": jnp.asarray(index) * 2, "pair": jnp.stack([index, -index], axis=1)}
+
+    out = across_devices(run, 37, max_chunk=8)
+    np.testing.assert_array_equal(out["twice"], 2 * np.arange(37))
+    np.testing.assert_array_equal(out["pair"][:, 1], -np.arange(37))
+    assert {n for n, _ in calls} == {8} and len(calls) == 5  # 37 -> 5 equal chunks, last padded
+    assert {d for _, d in calls} == set(jax.devices())
+    with pytest.raises(ValueError, match="n must be a positive"):
+        across_devices(run, 0)
+
+
 def test_float32_agrees_with_float64():
     v32 = float(fj.evaluate(proto(3), CTRL, 4.0, window_start=2.0)["speed"])
     with jax.enable_x64(True):

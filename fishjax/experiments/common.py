@@ -5,9 +5,9 @@ speed, turning rate or any objective; :func:`speed_problem` is its one-gene, fix
 case). The search driver jit-compiles and
 vmaps its generation step over replicates, so the simulator is called from a
 ``jax.pure_callback`` with ``vmap_method="expand_dims"``: the whole population x replicates
-``[R, P, D]`` is decoded and swum in ONE batched :func:`fishjax.evaluate` call. Inside a
-callback the batch runs on one host device (an all-device sharded call deadlocks in XLA's
-CPU collectives when issued from a callback). NaN or infeasible swims -> NaN -> the worst.
+``[R, P, D]`` is decoded and swum in ONE batched :func:`fishjax.evaluate` call, which shares
+it across the host devices (``fishjax.batch.across_devices``). NaN or infeasible swims -> NaN
+-> the worst.
 """
 from __future__ import annotations
 
@@ -37,7 +37,7 @@ def turning_rate(metrics):
 
 def evaluate_designs(space: GeneSpace, design, genomes, *, duration, window_start, dt=DEFAULT_DT,
                      record_dt=0.05, pad_to=None):
-    """Swim the designs of ``genomes [N, D]`` (genes in [0, 1]) on one host device.
+    """Swim the designs of ``genomes [N, D]`` (genes in [0, 1]).
 
     ``design(params) -> (fish, controller)`` builds a batch of N from ``space.decode``'s
     ``{name: [N]}``, or returns ``{swim_name: (fish, controller)}`` for several swims per
@@ -52,18 +52,13 @@ def evaluate_designs(space: GeneSpace, design, genomes, *, duration, window_star
     if size < 1:
         raise ValueError(f"pad_to must be a positive batch size, got {pad_to!r}")
     chunks = []
-    device = jax.devices()[0]
     for lo in range(0, n, size):
         part = genomes[lo:lo + size]
         index = np.minimum(np.arange(size), len(part) - 1)
-        # a pure_callback runs under default_device(cpu:0), which is part of jit's cache
-        # key: set it here too so a re-swim outside the search reuses the same executable
-        with jax.default_device(device):
-            swims = design(space.decode(jnp.asarray(part[index])))
-            many = isinstance(swims, dict)
-            out = {k: evaluate(f, c, duration, window_start=window_start, dt=dt, record_dt=record_dt,
-                               devices=[device])
-                   for k, (f, c) in (swims.items() if many else [("", swims)])}
+        swims = design(space.decode(jnp.asarray(part[index])))
+        many = isinstance(swims, dict)
+        out = {k: evaluate(f, c, duration, window_start=window_start, dt=dt, record_dt=record_dt)
+               for k, (f, c) in (swims.items() if many else [("", swims)])}
         out = jax.tree.map(lambda x: np.asarray(x)[: len(part)], out)
         chunks.append(out if many else out[""])
     return jax.tree.map(lambda *xs: np.concatenate(xs), *chunks)

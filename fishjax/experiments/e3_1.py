@@ -3,7 +3,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import jax
 import numpy as np
 
 from .. import robots
@@ -38,7 +37,7 @@ def mathematical_model(cfg, out_dir: Path, key):
     fish = robots.servo_prototype(segs, modulus=moduli * GPA, density=0.0)
     ctrl = sinusoid({}, amplitude=np.deg2rad(cfg["amplitude_deg"]), frequency=cfg["frequency_hz"])
     m = evaluate(fish, ctrl, float(cfg["duration"]), window_start=float(cfg["window_start"]), dt=float(cfg["dt"]),
-                 record_dt=float(cfg["record_dt"]), anchored=True, devices=[jax.devices()[0]])
+                 record_dt=float(cfg["record_dt"]), anchored=True)
     thrust = np.asarray(m["thrust"], float)
     ok = np.asarray(m["feasible"], bool)
     if not ok.all():

@@ -68,13 +68,13 @@ def make_fish(params: dict, segments: int) -> Fish:
     return Fish(body=servo_prototype_body(), fin=fin, servo=Servo())
 
 
-def swim(params: dict, cfg: dict, devices=None) -> dict:
+def swim(params: dict, cfg: dict) -> dict:
     """Metrics (NumPy, SI) of decoded designs [N]: speed (m/s), efficiency (-), shaft
     ``power``, ``water_power`` and ``effective_power`` (W), ``feasible`` (not diverged)."""
     params = {k: jnp.asarray(v, jnp.float32) for k, v in params.items()}
     ctrl = Sinusoid(amplitude=params["amplitude"], frequency=params["frequency"])
     m = evaluate(make_fish(params, int(cfg["segments"])), ctrl, float(cfg["duration"]),
-                 window_start=float(cfg["window_start"]), dt=float(cfg["dt"]), devices=devices)
+                 window_start=float(cfg["window_start"]), dt=float(cfg["dt"]))
     power = np.asarray(m["actuator_power"], np.float64)
     ok = np.asarray(m["feasible"], bool) & np.isfinite(power)
     eff = np.where(ok & (power > 0), np.asarray(m["effective_power"]) / np.where(power > 0, power, 1.0), np.nan)
@@ -83,9 +83,9 @@ def swim(params: dict, cfg: dict, devices=None) -> dict:
                 water_power=nan_bad("water_power"), effective_power=nan_bad("effective_power"), feasible=ok)
 
 
-def objectives_and_constraints(params: dict, cfg: dict, devices=None):
+def objectives_and_constraints(params: dict, cfg: dict):
     """(objectives [N, 2] = speed, efficiency; constraints [N, 3], g <= 0 feasible)."""
-    m = swim(params, cfg, devices)
+    m = swim(params, cfg)
     pmax = float(cfg["max_power_mw"]) * MW
     length, height = np.asarray(params["length"], np.float64), np.asarray(params["height"], np.float64)
     g = np.stack([3.0 * height / length - 1.0,  # eq. 4.1: length - 3 height >= 0
@@ -103,7 +103,7 @@ def _problem(segments, duration, window_start, dt, max_power_mw) -> Problem:
     def host(x):
         x = np.asarray(x, np.float32)
         flat = x.reshape(-1, x.shape[-1])
-        f, g = objectives_and_constraints(TABLE_4_1.decode(flat), cfg, devices=[jax.devices()[0]])
+        f, g = objectives_and_constraints(TABLE_4_1.decode(flat), cfg)
         return f.astype(np.float32).reshape(x.shape[:-1] + (2,)), g.astype(np.float32).reshape(x.shape[:-1] + (3,))
 
     def fn(x):  # genomes [P, 6] in [0, 1] (Problem bounds 0..1; TABLE_4_1 decodes)
