@@ -1,7 +1,8 @@
 """Run an algorithm on a problem for G generations and R replicates.
 
 One generation = ``ask`` -> ``problem.fitness`` -> ``tell``; the step is ``jit``-compiled
-and ``vmap``-ed over replicates. Generation g of replicate r uses the key
+and ``vmap``-ed over replicates (for a simulator objective behind a ``pure_callback``, as
+three jitted calls, so the simulator gets every core: see ``_compiled_step``). Generation g of replicate r uses the key
 ``fold_in(run_key_r, g)``, so results do not depend on how the run is chunked: a run
 resumed from a checkpoint is bit-identical to an uninterrupted one.
 
@@ -16,6 +17,7 @@ from dataclasses import dataclass
 from typing import Any, Sequence
 
 import jax
+import jax.extend.core as jax_core
 import jax.numpy as jnp
 import numpy as np
 
@@ -71,15 +73,18 @@ def _hv(fit, ref, feasible):
     return jax.pure_callback(cb, jax.ShapeDtypeStruct((), jnp.float32), fit, ref, feasible, vmap_method="sequential")
 
 
-def make_step(algo, problem: Problem, hv_ref=None):
-    """Single-replicate generation: ``step(state, key) -> (state, metrics, batch)``."""
+def _phases(algo, problem: Problem, hv_ref=None):
+    """Single-replicate generation in three parts: ``ask(state, key) -> (genomes, state)``,
+    ``problem.evaluate(genomes) -> (obj, con)``, ``tell(state, genomes, obj, con) ->
+    (state, metrics, batch)``."""
     m = problem.num_objectives
     ref = None if hv_ref is None else problem.to_minimization(jnp.asarray(hv_ref, jnp.float32))
     single = not hasattr(algo, "num_objectives")  # single-objective algorithms take fitness [P]
 
-    def step(state, key):
-        genomes, state = algo.ask(key, state)
-        obj, con = problem.evaluate(genomes)
+    def ask(state, key):
+        return algo.ask(key, state)
+
+    def tell(state, genomes, obj, con):
         fit = sanitize(problem.to_minimization(obj))
         state = algo.tell(state, genomes, fit[:, 0] if single else fit, con)
         pf = state.fitness.reshape(-1, m)
@@ -94,17 +99,56 @@ def make_step(algo, problem: Problem, hv_ref=None):
             metrics["hypervolume"] = _hv(pf, ref, feas)
         return state, metrics, (genomes, obj, con)
 
+    return ask, problem.evaluate, tell
+
+
+def make_step(algo, problem: Problem, hv_ref=None):
+    """Single-replicate generation: ``step(state, key) -> (state, metrics, batch)``."""
+    ask, evaluate, tell = _phases(algo, problem, hv_ref)
+
+    def step(state, key):
+        genomes, state = ask(state, key)
+        return tell(state, genomes, *evaluate(genomes))
+
     return step
+
+
+def _calls_host(fn, *args) -> bool:
+    """Whether ``fn(*args)`` traces to a ``pure_callback`` (e.g. a simulator objective)."""
+
+    def walk(jaxpr):
+        for eqn in jaxpr.eqns:
+            if eqn.primitive.name == "pure_callback":
+                return True
+            for sub in jax_core.jaxprs_in_params(eqn.params):
+                if walk(getattr(sub, "jaxpr", sub)):
+                    return True
+        return False
+
+    return walk(jax.make_jaxpr(fn)(*args).jaxpr)
 
 
 @functools.lru_cache(maxsize=32)
 def _compiled_step(algo, problem, hv_ref):
-    """Jitted replicate-batched step, cached so repeated runs reuse the compilation."""
-    step = jax.vmap(make_step(algo, problem, hv_ref))
+    """Jitted replicate-batched step, cached so repeated runs reuse the compilation.
 
-    @jax.jit
+    A pure-JAX problem runs as one fused computation. A problem that calls the host (a
+    ``pure_callback`` simulator) runs as three: ask, evaluate, tell. Measured: a simulator
+    callback inside the fused step used one core (process CPU / wall = 1.0) whatever the
+    devices, while the same callback as its own small computation used both (1.97) and
+    ran 2.4x faster (Table 5.1 swims, 2 cores; docs/model.md)."""
+    ask, evaluate, tell = (jax.vmap(f) for f in _phases(algo, problem, hv_ref))
+    keys = lambda run_keys, g: jax.vmap(jax.random.fold_in, in_axes=(0, None))(run_keys, g)
+    probe = jnp.zeros((1, algo.population_size, problem.num_dims), jnp.float32)
+    if not _calls_host(evaluate, probe):
+        step = jax.vmap(make_step(algo, problem, hv_ref))
+        return jax.jit(lambda states, run_keys, g: step(states, keys(run_keys, g)))
+    jask = jax.jit(lambda states, run_keys, g: ask(states, keys(run_keys, g)))
+    jevaluate, jtell = jax.jit(evaluate), jax.jit(tell)
+
     def vstep(states, run_keys, g):
-        return step(states, jax.vmap(jax.random.fold_in, in_axes=(0, None))(run_keys, g))
+        genomes, states = jask(states, run_keys, g)
+        return jtell(states, genomes, *jevaluate(genomes))
 
     return vstep
 
