@@ -26,6 +26,7 @@ class Experiment:
     fn: Callable
     full: dict = field(default_factory=dict)
     quick: dict = field(default_factory=dict)
+    requires: tuple = ()  # ids whose results (sibling directories) this experiment reads
 
     def settings(self, quick: bool = False, **overrides) -> dict:
         cfg = dict(self.quick if quick else self.full)
@@ -37,13 +38,15 @@ def _sort_key(eid: str):
     return tuple(int(p) if p.isdigit() else p for p in eid.split("."))
 
 
-def register(eid: str, description: str, *, full: dict | None = None, quick: dict | None = None):
-    """Decorator registering ``fn(config, out_dir, key) -> summary dict`` under ``eid``."""
+def register(eid: str, description: str, *, full: dict | None = None, quick: dict | None = None,
+             requires: tuple = ()):
+    """Decorator registering ``fn(config, out_dir, key) -> summary dict`` under ``eid``.
+    ``requires``: ids whose results this one reads from sibling directories (run first)."""
 
     def deco(fn):
         if eid in _REGISTRY:
             raise ValueError(f"experiment {eid} registered twice")
-        _REGISTRY[eid] = Experiment(eid, description, fn, dict(full or {}), dict(quick or {}))
+        _REGISTRY[eid] = Experiment(eid, description, fn, dict(full or {}), dict(quick or {}), tuple(requires))
         fn.experiment = _REGISTRY[eid]
         return fn
 

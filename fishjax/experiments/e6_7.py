@@ -39,7 +39,8 @@ def _windows(out, t_damage):
     return (err * pre).sum(-1) / pre.sum(-1), (err * post).sum(-1) / post.sum(-1)
 
 
-@register("6.7", "fin damage at 30 s: non-adaptive vs adaptive controllers (Fig. 6.4)", full=FULL, quick=QUICK)
+@register("6.7", "fin damage at 30 s: non-adaptive vs adaptive controllers (Fig. 6.4)", full=FULL, quick=QUICK,
+          requires=("6.2", "6.3"))
 def damage(cfg, out_dir: Path, key):
     """Controllers on the chapter-6 reference with the fin cut and softened at ``damage_time``:
     the best 6.3 (9-evaluation) MFAC, the same MFAC with learning switched off at the damage

@@ -1,0 +1,115 @@
+"""Run the experiments as a resumable queue: cheapest first, prerequisites first.
+
+    python scripts/run_all.py                        # every experiment, dissertation settings
+    python scripts/run_all.py --chapter 6 --reduced  # chapter 6 at the reduced scale below
+    python scripts/run_all.py --only 5.1 5.2 --publish
+    python scripts/run_all.py --quick                # every experiment, smoke settings
+    python scripts/run_all.py --list                 # the queue and what is done
+
+Each experiment writes to ``<out>/<id>`` (``<id>-quick`` with --quick) and checkpoints its
+searches there, so rerunning the same command resumes where it stopped. An experiment is
+skipped when its directory holds a summary of the same mode and overrides that is newer
+than the summaries of the experiments it reads (``register(requires=...)``); ``--force``
+reruns it. A directory holding a finished run of another mode (a reduced run before the
+full one) is moved aside to ``<id>-<mode>`` first; one of the same mode with other
+overrides (more generations, say) is continued in place from its checkpoints. ``--publish`` copies each finished
+full / reduced run into docs/results and regenerates docs/REPRODUCTION.md
+(``scripts/publish_results.py``).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import time
+from pathlib import Path
+
+from fishjax import experiments
+
+#: Cheapest first (estimated full-scale hours on an idle 2-core machine in
+#: docs/REPRODUCTION.md); every experiment after the ones it requires.
+ORDER = ["3.1", "5.3", "6.6", "6.1", "3.2", "5.1", "5.2", "6.2", "3.3", "3.4", "3.6", "3.7", "3.8", "3.9",
+         "3.5", "4.1", "4.2", "4.3", "3.10", "6.3", "6.4", "6.7", "6.5"]
+#: The reduced chapter-6 scale of the committed results (docs/REPRODUCTION.md).
+REDUCED = {"6.2": dict(runs=2, generations=100), "6.3": dict(runs=1, generations=40),
+           "6.5": dict(runs=1, generations=6)}
+
+
+def _summary(directory: Path) -> dict | None:
+    try:
+        return json.loads((directory / "summary.json").read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def status(eid: str, root: Path, mode: str, overrides: dict) -> str:
+    """'done', 'stale' (a prerequisite finished later), 'other settings' (same mode, other
+    overrides: rerun in place, resuming its checkpoints, e.g. more generations), 'other mode'
+    or 'to do'."""
+    d = root / (f"{eid}-quick" if mode == "quick" else eid)
+    s = _summary(d)
+    if s is None:
+        return "to do"
+    if s.get("mode") != mode:
+        return "other mode"
+    if s.get("overrides", {}) != overrides:
+        return "other settings"
+    mine = (d / "summary.json").stat().st_mtime
+    for req in experiments.get(eid).requires:
+        rd = root / (f"{req}-quick" if mode == "quick" else req)
+        if (rd / "summary.json").exists() and (rd / "summary.json").stat().st_mtime > mine:
+            return "stale"
+    return "done"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    mode_group = ap.add_mutually_exclusive_group()
+    mode_group.add_argument("--quick", action="store_true")
+    mode_group.add_argument("--reduced", action="store_true", help="chapter 6 at the REDUCED scale")
+    ap.add_argument("--chapter", type=int, help="only this chapter's experiments")
+    ap.add_argument("--only", nargs="*", help="only these ids (still in queue order)")
+    ap.add_argument("--out", default="results")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--force", action="store_true", help="rerun experiments that are done")
+    ap.add_argument("--publish", action="store_true", help="publish each finished run to docs/")
+    ap.add_argument("--list", action="store_true", help="print the queue and exit")
+    args = ap.parse_args(argv)
+    missing = set(e.id for e in experiments.list_experiments()) ^ set(ORDER)
+    assert not missing, f"ORDER and the registry disagree on {sorted(missing)}"
+    root = Path(args.out)
+    queue = [e for e in ORDER if (args.chapter is None or e.split(".")[0] == str(args.chapter))
+             and (not args.only or e in args.only)]
+    for eid in queue:
+        over = REDUCED.get(eid, {}) if args.reduced else {}
+        mode = "quick" if args.quick else ("reduced" if over else "full")
+        state = status(eid, root, mode, over)
+        if args.list:
+            print(f"{eid:5s} {mode:8s} {state:10s} {experiments.get(eid).description}")
+            continue
+        if state == "done" and not args.force:
+            print(f"[{eid}] done, skipped ({root / eid})", flush=True)
+            continue
+        out = root / (f"{eid}-quick" if args.quick else eid)
+        if state == "other mode":
+            old = _summary(out)["mode"]
+            aside = root / f"{eid}-{old}"
+            if aside.exists():
+                sys.exit(f"[{eid}] {out} holds a {old} run and {aside} exists: move one of them away")
+            shutil.move(str(out), str(aside))
+            print(f"[{eid}] moved the {old} run to {aside}", flush=True)
+        t0 = time.time()
+        s = experiments.run_experiment(eid, out, quick=args.quick, seed=args.seed, resume=True, **over)
+        print(f"[{eid}] {mode} run finished in {time.time() - t0:.0f} s -> {out}", flush=True)
+        for r in s.get("rows", []):
+            print(f"   {r['quantity']}: fishjax {r['fishjax']} | dissertation {r['dissertation']} | "
+                  f"{r.get('verdict', '-')}", flush=True)
+        if args.publish and not args.quick:
+            import publish_results
+
+            publish_results.main(["--results", str(root)])
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,53 @@
+"""The experiment queue (scripts/run_all.py): order, skip / stale logic, moving runs aside."""
+import json
+import os
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
+
+import run_all  # noqa: E402
+
+from fishjax import experiments  # noqa: E402
+
+
+def _write(root, name, mode="full", overrides=None, mtime=None):
+    d = root / name
+    d.mkdir(parents=True, exist_ok=True)
+    (d / "summary.json").write_text(json.dumps(dict(id=name.split("-")[0], mode=mode, overrides=overrides or {})))
+    if mtime is not None:
+        os.utime(d / "summary.json", (mtime, mtime))
+    return d
+
+
+def test_queue_covers_the_registry_and_puts_prerequisites_first():
+    assert sorted(run_all.ORDER) == sorted(e.id for e in experiments.list_experiments())
+    pos = {e: i for i, e in enumerate(run_all.ORDER)}
+    for e in experiments.list_experiments():
+        for req in e.requires:
+            assert pos[req] < pos[e.id], f"{e.id} reads {req}, which comes later"
+    assert set(experiments.get("6.7").requires) == {"6.2", "6.3"}
+
+
+def test_status_done_stale_other_mode(tmp_path):
+    assert run_all.status("6.3", tmp_path, "full", {}) == "to do"
+    _write(tmp_path, "6.3", mtime=1000)
+    _write(tmp_path, "6.4", mtime=2000)
+    assert run_all.status("6.4", tmp_path, "full", {}) == "done"
+    _write(tmp_path, "6.3", mtime=3000)  # the controller 6.4 reads was re-evolved after 6.4 ran
+    assert run_all.status("6.4", tmp_path, "full", {}) == "stale"
+    _write(tmp_path, "6.2", mode="reduced", overrides=dict(runs=2, generations=100))
+    assert run_all.status("6.2", tmp_path, "full", {}) == "other mode"
+    assert run_all.status("6.2", tmp_path, "reduced", dict(runs=2, generations=100)) == "done"
+    assert run_all.status("6.2", tmp_path, "reduced", dict(runs=2, generations=150)) == "other settings"
+    _write(tmp_path, "3.1-quick", mode="quick")
+    assert run_all.status("3.1", tmp_path, "quick", {}) == "done"
+
+
+def test_a_finished_run_is_skipped_and_list_prints_the_queue(tmp_path, capsys):
+    _write(tmp_path, "3.1")
+    run_all.main(["--only", "3.1", "--out", str(tmp_path)])
+    assert "done, skipped" in capsys.readouterr().out
+    run_all.main(["--list", "--chapter", "5", "--out", str(tmp_path)])
+    lines = capsys.readouterr().out.splitlines()
+    assert [ln.split()[0] for ln in lines] == ["5.3", "5.1", "5.2"] and all("to do" in ln for ln in lines)
