@@ -4,7 +4,9 @@ The chapter-6 DE objective (``speed_control.tracking_problem``: population x Tab
 fins, closed loop on the chapter-6 reference) and a chapter-4 swim objective, each called as
 the search driver calls it: from a ``jax.pure_callback`` inside a jitted step (the chapter-4
 case swims fixed designs of Table 4.1; the genomes only set the batch). Medians of
-repeats, one device and all devices side by side in one run. Writes
+repeats, one device and all devices side by side in one run. Then one whole NSGA-II
+generation with the step fused into one jitted call (the callback inside it) vs the
+driver's split ask / evaluate / tell (``search.driver._compiled_step``). Writes
 benchmarks/results/devices.json. ``--duration`` shortens the simulated window (s)."""
 import argparse
 import json
@@ -18,8 +20,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from fishjax import Sinusoid, evaluate
-from fishjax.experiments import e4_1, speed_control
-from fishjax.search import Problem
+from fishjax.experiments import e4_1, e5_1, speed_control
+from fishjax.search import NSGA2, Problem, make_step
+from fishjax.search.driver import _compiled_step, _init_states, _raw_keys
 
 REPEATS = 3
 
@@ -33,6 +36,32 @@ def seconds_per_call(problem, genomes):
         out = jax.block_until_ready(fn(genomes))
         reps.append(time.perf_counter() - t)
     return float(np.median(reps)), np.asarray(out[0])
+
+
+def driver_generation(duration):
+    """Seconds and process CPU / wall of one NSGA-II generation on Table 5.1 swims (8 x 64
+    designs): the step fused into one jitted call vs the driver's ask / evaluate / tell."""
+    cfg = dict(e5_1.NSGA_FULL, runs=8, duration=duration, window_start=duration / 2)
+    prob, algo = e5_1.chapter5_problem(cfg), NSGA2(64, 5, 2)
+    states, run_keys = _init_states(algo, _raw_keys(jax.random.PRNGKey(0), 8), algo.chapter5_params())
+    keys = lambda k, g: jax.vmap(jax.random.fold_in, in_axes=(0, None))(k, g)
+    fused_step = jax.vmap(make_step(algo, prob))
+    steps = {"fused": jax.jit(lambda s, k, g: fused_step(s, keys(k, g))), "split": _compiled_step(algo, prob, None)}
+    out = {}
+    for name, step in steps.items():
+        st = states
+        for g in range(2):  # compile: the first generation and the later ones
+            st = jax.block_until_ready(step(st, run_keys, jnp.int32(g))[0])
+        walls, cpus = [], []
+        for g in range(2, 2 + REPEATS):
+            t0, w = os.times(), time.perf_counter()
+            st = jax.block_until_ready(step(st, run_keys, jnp.int32(g))[0])
+            w = time.perf_counter() - w
+            walls.append(w)
+            cpus.append((os.times().user - t0.user) / w)
+        out[name] = dict(seconds=float(np.median(walls)), cpu_per_wall=float(np.median(cpus)))
+    out["speedup_split_over_fused"] = out["fused"]["seconds"] / out["split"]["seconds"]
+    return out
 
 
 def _max_rel(a, b):
@@ -78,6 +107,7 @@ def main():
         "seconds": {k: v[0] for k, v in cases.items()},
         "speedup_all_over_one": {name: cases[f"{name}/1"][0] / cases[f"{name}/{n}"][0]
                                  for name in ("ch6_de_objective", "ch4_swim_objective")},
+        "ch5_nsga2_generation": driver_generation(args.duration),
         "max_relative_difference": {name: _max_rel(cases[f"{name}/1"][1], cases[f"{name}/{n}"][1])
                                     for name in ("ch6_de_objective", "ch4_swim_objective")},
     }

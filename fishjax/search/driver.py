@@ -133,10 +133,10 @@ def _compiled_step(algo, problem, hv_ref):
     """Jitted replicate-batched step, cached so repeated runs reuse the compilation.
 
     A pure-JAX problem runs as one fused computation. A problem that calls the host (a
-    ``pure_callback`` simulator) runs as three: ask, evaluate, tell. Measured: a simulator
-    callback inside the fused step used one core (process CPU / wall = 1.0) whatever the
-    devices, while the same callback as its own small computation used both (1.97) and
-    ran 2.4x faster (Table 5.1 swims, 2 cores; docs/model.md)."""
+    ``pure_callback`` simulator) runs as three: ask, evaluate, tell. Measured on 2 cores
+    (``benchmarks/devices.py``): inside the fused step the simulator callback used one core
+    (process CPU / wall 1.00) however many devices it split the swims over; split, the
+    same NSGA-II generation on Table 5.1 swims used 1.46 and ran 1.29x faster."""
     ask, evaluate, tell = (jax.vmap(f) for f in _phases(algo, problem, hv_ref))
     keys = lambda run_keys, g: jax.vmap(jax.random.fold_in, in_axes=(0, None))(run_keys, g)
     probe = jnp.zeros((1, algo.population_size, problem.num_dims), jnp.float32)
