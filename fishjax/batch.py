@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import threading
 from concurrent.futures import ThreadPoolExecutor
 
 import jax
@@ -80,9 +81,12 @@ def _bucket(n: int) -> int:
     return -(-n // step) * step
 
 
+_THREAD_PREFIX = "fishjax-device"
+
+
 @functools.lru_cache(maxsize=4)
 def _pool(n_threads: int) -> ThreadPoolExecutor:
-    return ThreadPoolExecutor(n_threads, thread_name_prefix="fishjax-device")
+    return ThreadPoolExecutor(n_threads, thread_name_prefix=_THREAD_PREFIX)
 
 
 def across_devices(run, n: int, devices=None, max_chunk: int = MAX_CHUNK):
@@ -108,6 +112,9 @@ def across_devices(run, n: int, devices=None, max_chunk: int = MAX_CHUNK):
                 outs.append(jax.tree.map(np.asarray, run(index)))
         return outs
 
+    if threading.current_thread().name.startswith(_THREAD_PREFIX):
+        # called from a device thread (a nested call): stay on its device, no pool-in-pool deadlock
+        devices = [jax.config.jax_default_device or devices[0]]
     if len(devices) == 1 or n_chunks == 1:
         per_device = [on_device(0)]
     else:

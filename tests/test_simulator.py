@@ -66,6 +66,10 @@ def test_across_devices_keeps_member_order_pads_chunks_and_uses_every_device():
     assert {d for _, d in calls} == set(jax.devices())
     with pytest.raises(ValueError, match="n must be a positive"):
         across_devices(run, 0)
+    # a nested call from a device thread stays on that thread's device (no deadlock)
+    nested = across_devices(lambda index: across_devices(lambda j: 10 * jnp.asarray(index)[j], len(index),
+                                                          max_chunk=1), 4, max_chunk=2)
+    np.testing.assert_array_equal(nested, 10 * np.arange(4))
 
 
 def test_float32_agrees_with_float64():
