@@ -157,7 +157,7 @@ def track(
     anchored: bool = False,
     devices=None,
 ):
-    """Run the closed speed loop from rest for ``duration`` s (batched, one jitted call).
+    """Run the closed speed loop from rest for ``duration`` s (batched: one compiled call per device).
 
     fish: ``model.Fish`` (leaves optionally with a leading batch axis).
     controller_params / controller_state: ``MFACParams`` / ``MFACState`` (kind="mfac",
