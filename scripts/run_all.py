@@ -15,6 +15,12 @@ full one) is moved aside to ``<id>-<mode>`` first; one of the same mode with oth
 overrides (more generations, say) is continued in place from its checkpoints. ``--publish`` copies each finished
 full / reduced run into docs/results and regenerates docs/REPRODUCTION.md
 (``scripts/publish_results.py``).
+
+Runs outlive a session through git: ``--save-progress`` copies the search checkpoints of
+every unfinished run in the queue into ``checkpoints/<id>-<mode>/`` (a few MB; commit
+them), and a later run of that experiment whose directory holds no checkpoint starts from
+them, so a fresh clone resumes where the last machine stopped. Publishing a finished run
+removes its saved checkpoints (docs/results keeps the final ones).
 """
 from __future__ import annotations
 
@@ -32,6 +38,8 @@ from fishjax import experiments
 ORDER = ["3.1", "5.3", "6.6", "6.1", "3.2", "5.1", "5.2", "6.2", "3.3", "3.4", "3.6", "3.7", "3.8", "3.9",
          "3.5", "4.1", "4.2", "4.3", "3.10", "6.3", "6.4", "6.7", "6.5"]
 #: The reduced chapter-6 scale of the committed results (docs/REPRODUCTION.md).
+#: Committed search checkpoints of unfinished runs (``--save-progress``).
+SAVED = Path(__file__).resolve().parents[1] / "checkpoints"
 REDUCED = {"6.2": dict(runs=2, generations=100), "6.3": dict(runs=1, generations=40),
            "6.5": dict(runs=1, generations=6)}
 
@@ -63,6 +71,35 @@ def status(eid: str, root: Path, mode: str, overrides: dict) -> str:
     return "done"
 
 
+def saved_dir(eid: str, mode: str) -> Path:
+    return SAVED / f"{eid}-{mode}"
+
+
+def save_progress(eid: str, out: Path, mode: str) -> int:
+    """Copy the checkpoints of an unfinished run (no summary yet) to ``saved_dir``;
+    returns how many were copied."""
+    files = sorted(out.glob("checkpoint_*.npz"))
+    if _summary(out) is not None or not files:
+        return 0
+    dest = saved_dir(eid, mode)
+    dest.mkdir(parents=True, exist_ok=True)
+    for f in files:
+        shutil.copy2(f, dest / f.name)
+    return len(files)
+
+
+def restore_progress(eid: str, out: Path, mode: str) -> int:
+    """Start a run without checkpoints from the saved ones; returns how many were copied."""
+    src = saved_dir(eid, mode)
+    if any(out.glob("checkpoint_*.npz")) or not src.is_dir():
+        return 0
+    out.mkdir(parents=True, exist_ok=True)
+    files = sorted(src.glob("checkpoint_*.npz"))
+    for f in files:
+        shutil.copy2(f, out / f.name)
+    return len(files)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     mode_group = ap.add_mutually_exclusive_group()
@@ -75,6 +112,8 @@ def main(argv=None):
     ap.add_argument("--force", action="store_true", help="rerun experiments that are done")
     ap.add_argument("--publish", action="store_true", help="publish each finished run to docs/")
     ap.add_argument("--list", action="store_true", help="print the queue and exit")
+    ap.add_argument("--save-progress", action="store_true",
+                    help=f"copy the checkpoints of unfinished runs to {SAVED.name}/ (commit them) and exit")
     args = ap.parse_args(argv)
     missing = set(e.id for e in experiments.list_experiments()) ^ set(ORDER)
     assert not missing, f"ORDER and the registry disagree on {sorted(missing)}"
@@ -85,13 +124,17 @@ def main(argv=None):
         over = REDUCED.get(eid, {}) if args.reduced else {}
         mode = "quick" if args.quick else ("reduced" if over else "full")
         state = status(eid, root, mode, over)
+        out = root / (f"{eid}-quick" if args.quick else eid)
+        if args.save_progress:
+            if n := save_progress(eid, out, mode):
+                print(f"[{eid}] saved {n} checkpoint(s) of the unfinished {mode} run to {saved_dir(eid, mode)}")
+            continue
         if args.list:
             print(f"{eid:5s} {mode:8s} {state:10s} {experiments.get(eid).description}")
             continue
         if state == "done" and not args.force:
             print(f"[{eid}] done, skipped ({root / eid})", flush=True)
             continue
-        out = root / (f"{eid}-quick" if args.quick else eid)
         if state == "other mode":
             old = _summary(out)["mode"]
             aside = root / f"{eid}-{old}"
@@ -99,6 +142,8 @@ def main(argv=None):
                 sys.exit(f"[{eid}] {out} holds a {old} run and {aside} exists: move one of them away")
             shutil.move(str(out), str(aside))
             print(f"[{eid}] moved the {old} run to {aside}", flush=True)
+        if n := restore_progress(eid, out, mode):
+            print(f"[{eid}] resuming from {n} saved checkpoint(s) in {saved_dir(eid, mode)}", flush=True)
         t0 = time.time()
         s = experiments.run_experiment(eid, out, quick=args.quick, seed=args.seed, resume=True, **over)
         print(f"[{eid}] {mode} run finished in {time.time() - t0:.0f} s -> {out}", flush=True)
@@ -109,6 +154,7 @@ def main(argv=None):
             import publish_results
 
             publish_results.main(["--results", str(root)])
+            shutil.rmtree(saved_dir(eid, mode), ignore_errors=True)
 
 
 if __name__ == "__main__":

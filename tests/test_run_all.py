@@ -51,3 +51,22 @@ def test_a_finished_run_is_skipped_and_list_prints_the_queue(tmp_path, capsys):
     run_all.main(["--list", "--chapter", "5", "--out", str(tmp_path)])
     lines = capsys.readouterr().out.splitlines()
     assert [ln.split()[0] for ln in lines] == ["5.3", "5.1", "5.2"] and all("to do" in ln for ln in lines)
+
+
+def test_unfinished_checkpoints_are_saved_and_seed_a_fresh_results_dir(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(run_all, "SAVED", tmp_path / "checkpoints")
+    old, fresh = tmp_path / "old", tmp_path / "fresh"
+    unfinished = old / "3.3"
+    unfinished.mkdir(parents=True)
+    (unfinished / "checkpoint_modulus.npz").write_bytes(b"generation 40")
+    finished = _write(old, "3.4")
+    (finished / "checkpoint_shape.npz").write_bytes(b"generation 100")
+    run_all.main(["--save-progress", "--chapter", "3", "--out", str(old)])
+    assert "[3.3] saved 1 checkpoint" in capsys.readouterr().out
+    assert [p.name for p in (tmp_path / "checkpoints").iterdir()] == ["3.3-full"]  # the finished 3.4 is not saved
+    assert run_all.restore_progress("3.3", fresh / "3.3", "quick") == 0  # another mode's checkpoints are not used
+    assert run_all.restore_progress("3.3", fresh / "3.3", "full") == 1
+    assert (fresh / "3.3" / "checkpoint_modulus.npz").read_bytes() == b"generation 40"
+    (fresh / "3.3" / "checkpoint_modulus.npz").write_bytes(b"generation 60")
+    assert run_all.restore_progress("3.3", fresh / "3.3", "full") == 0  # never overwrites a newer local run
+    assert (fresh / "3.3" / "checkpoint_modulus.npz").read_bytes() == b"generation 60"
