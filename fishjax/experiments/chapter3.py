@@ -45,6 +45,14 @@ SPRING_GENES = GeneSpace.create({"spring": SPRING})
 # experiment so JAX compiles each controller type once.
 GA_FULL = dict(runs=30, population=125, generations=100)
 GA_QUICK = dict(runs=2, population=16, generations=3)
+# Integration steps of the full searches (RK4; benchmarks/timestep.py, 256 random genomes plus
+# the box corners per gene space, fitness against dt = 1 ms; docs/chapter3.md). A fixed
+# 30-degree sinusoid at <= 0.9 Hz (3.3-3.5) is smooth: 5 ms moves no fitness by more than 1e-5
+# of the best and runs 5-6x faster. Evolved commands (3.6-3.9: up to 720 degrees and 20 Hz,
+# the servo saturating in angle and rate) are not: 5 ms misranks them (errors up to 31 % of
+# the best fitness), 2 ms keeps the ranking (Spearman >= 0.998, the same best genome) at 2x.
+FIXED_GAIT_DT = 5e-3  # s
+EVOLVED_GAIT_DT = 2e-3  # s
 SIM_QUICK = dict(duration=3.0, window_start=1.0, dt=2e-3, record_dt=0.02)
 RECORD_DT = 0.02  # s: 25 Hz Nyquist covers the 20 Hz frequency gene (Fig. 3.11 spectra)
 

@@ -92,13 +92,13 @@ def swim_problem(name, space: GeneSpace, design, objective=speed, *, duration, w
                    info=dict(space=space, design=design))
 
 
-def speed_problem(name, make_fish, frequency_hz, amplitude_deg, duration, window_start, lower, upper):
+def speed_problem(name, make_fish, frequency_hz, amplitude_deg, duration, window_start, lower, upper, dt=DEFAULT_DT):
     """Maximise mean speed (m/s) of one gene in [lower, upper] under a fixed sinusoid.
     ``make_fish(values [N]) -> Fish`` batch of N."""
     ctrl = Sinusoid(amplitude=units.deg(amplitude_deg), frequency=frequency_hz)
     space = GeneSpace.create({"value": (lower, upper)})
     return swim_problem(name, space, lambda p: (make_fish(p["value"]), ctrl), speed,
-                        duration=duration, window_start=window_start)
+                        duration=duration, window_start=window_start, dt=dt)
 
 
 def row(quantity, fishjax, dissertation, rtol=0.3, verdict=None):

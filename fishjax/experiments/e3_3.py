@@ -9,12 +9,12 @@ from .. import robots
 from ..genes import GeneSpace
 from ..units import GPA
 from . import register
-from .chapter3 import GA_FULL, GA_QUICK, SIM_QUICK, evolve, sinusoid
+from .chapter3 import FIXED_GAIT_DT, GA_FULL, GA_QUICK, SIM_QUICK, evolve, sinusoid
 from .common import plot_speed_vs_modulus, row
 
 E_MAX = 5.0 * GPA  # Pa, the range of section 3.2.1
 MODULUS_GENES = GeneSpace.create({"modulus": (0.0, E_MAX)})
-GA_E_FULL = dict(GA_FULL, duration=10.0, window_start=0.0, frequency_hz=0.9, amplitude_deg=30.0, segments=3)
+GA_E_FULL = dict(GA_FULL, duration=10.0, window_start=0.0, dt=FIXED_GAIT_DT, frequency_hz=0.9, amplitude_deg=30.0, segments=3)
 GA_E_QUICK = dict(GA_E_FULL, **GA_QUICK, **SIM_QUICK)
 
 

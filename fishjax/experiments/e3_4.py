@@ -11,13 +11,13 @@ from ..physics.fin import rectangular_fin, spring_coefficient
 from ..physics.model import Fish, Servo
 from ..units import CM, GPA
 from . import register
-from .chapter3 import GA_FULL, GA_QUICK, SIM_QUICK, evolve, sinusoid
+from .chapter3 import FIXED_GAIT_DT, GA_FULL, GA_QUICK, SIM_QUICK, evolve, sinusoid
 from .common import pyplot, row, trend_row
 
 AREA = 8.0 * CM * 2.5 * CM  # m^2, the prototype fin's length x height face, held fixed
 E_MAX = 10.0 * GPA  # Pa: ours (the chapter gives no range; its optimum is 7.55 GPa)
 SHAPE_GENES = GeneSpace.create({"modulus": (0.0, E_MAX), "length": (4.0 * CM, 14.0 * CM)})
-SHAPE_FULL = dict(GA_FULL, duration=10.0, window_start=0.0, frequency_hz=0.9, amplitude_deg=30.0, segments=3)
+SHAPE_FULL = dict(GA_FULL, duration=10.0, window_start=0.0, dt=FIXED_GAIT_DT, frequency_hz=0.9, amplitude_deg=30.0, segments=3)
 SHAPE_QUICK = dict(SHAPE_FULL, **GA_QUICK, **SIM_QUICK)
 
 

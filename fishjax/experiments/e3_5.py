@@ -9,10 +9,11 @@ import numpy as np
 from .. import robots
 from ..search import GA, run
 from . import register
+from .chapter3 import FIXED_GAIT_DT
 from .common import checkpoint, pyplot, speed_problem
 
 TABLE_3_1 = {0.3: (3.58e-4, 0.92), 0.6: (7.80e-4, 2.37), 0.9: (1.38e-3, 3.02)}  # N m, cm/s
-SPRING_FULL = dict(runs=30, population=125, generations=100, duration=15.0, window_start=5.0,
+SPRING_FULL = dict(runs=30, population=125, generations=100, duration=15.0, window_start=5.0, dt=FIXED_GAIT_DT,
                    s_max=1.8e-2, frequencies=[0.3, 0.6, 0.9], amplitude_deg=30.0, segments=3)
 SPRING_QUICK = dict(SPRING_FULL, runs=1, population=8, generations=3, duration=4.0, window_start=5.0 * 4.0 / 15.0)
 
@@ -29,7 +30,8 @@ def evolved_spring(cfg, out_dir: Path, key):
     for i, f in enumerate(cfg["frequencies"]):
         f = float(f)
         prob = speed_problem(f"spring@{f:g}Hz", lambda s: robots.servo_prototype(segs, stiffness=s), f,
-                             cfg["amplitude_deg"], float(cfg["duration"]), float(cfg["window_start"]), 0.0, s_max)
+                             cfg["amplitude_deg"], float(cfg["duration"]), float(cfg["window_start"]), 0.0, s_max,
+                             dt=float(cfg["dt"]))
         res = run(algo, prob, jax.random.fold_in(key, i), gens, runs, **checkpoint(cfg, out_dir, f"{f:g}Hz"))
         best_s = np.asarray(res.state.best_genome)[:, 0] * s_max
         best_v = -np.asarray(res.state.best_fitness) * 100

@@ -7,10 +7,10 @@ import numpy as np
 
 from ..units import to_deg
 from . import register
-from .chapter3 import GA_FULL, GA_QUICK, PROTOTYPE_SPRING, SIM_QUICK, command_spectra, evolve_controllers
+from .chapter3 import EVOLVED_GAIT_DT, GA_FULL, GA_QUICK, PROTOTYPE_SPRING, SIM_QUICK, command_spectra, evolve_controllers
 from .common import pyplot, row, trend_row
 
-CONTROL_FULL = dict(GA_FULL, duration=15.0, window_start=5.0, spring=PROTOTYPE_SPRING, segments=3)
+CONTROL_FULL = dict(GA_FULL, dt=EVOLVED_GAIT_DT, duration=15.0, window_start=5.0, spring=PROTOTYPE_SPRING, segments=3)
 CONTROL_QUICK = dict(CONTROL_FULL, **GA_QUICK, **SIM_QUICK)
 
 

@@ -7,11 +7,11 @@ import numpy as np
 
 from ..units import to_deg
 from . import register
-from .chapter3 import (GA_FULL, GA_QUICK, PROTOTYPE_SPRING, SIM_QUICK, SPRING_GENES, controller_designs,
+from .chapter3 import (EVOLVED_GAIT_DT, GA_FULL, GA_QUICK, PROTOTYPE_SPRING, SIM_QUICK, SPRING_GENES, controller_designs,
                        evolve_controllers, plot_path, prototype, sim, sinusoid)
 from .common import evaluate_designs, pyplot, row, trend_row
 
-COEVOLVE_FULL = dict(GA_FULL, duration=15.0, window_start=5.0, segments=3, spring=PROTOTYPE_SPRING,
+COEVOLVE_FULL = dict(GA_FULL, dt=EVOLVED_GAIT_DT, duration=15.0, window_start=5.0, segments=3, spring=PROTOTYPE_SPRING,
                      reference_frequency_hz=0.9, reference_amplitude_deg=30.0,
                      grid_amplitudes=10, grid_frequencies=40, grid_springs=40)
 COEVOLVE_QUICK = dict(COEVOLVE_FULL, **GA_QUICK, **SIM_QUICK, grid_amplitudes=3, grid_frequencies=8, grid_springs=8)

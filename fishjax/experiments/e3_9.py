@@ -7,12 +7,12 @@ import numpy as np
 
 from ..units import to_deg
 from . import register
-from .chapter3 import (GA_FULL, GA_QUICK, SIM_QUICK, SINUSOID_GENES, SPRING_GENES, TURNING_SINUSOID_GENES, evolve,
+from .chapter3 import (EVOLVED_GAIT_DT, GA_FULL, GA_QUICK, SIM_QUICK, SINUSOID_GENES, SPRING_GENES, TURNING_SINUSOID_GENES, evolve,
                        join, plot_path, prototype, sinusoid)
 from .common import pyplot, row, speed, turning_rate
 
 DUAL_GENES = join(SINUSOID_GENES, TURNING_SINUSOID_GENES, SPRING_GENES, prefixes=["swim_", "turn_", ""])
-DUAL_FULL = dict(GA_FULL, duration=20.0, window_start=5.0, segments=3)
+DUAL_FULL = dict(GA_FULL, dt=EVOLVED_GAIT_DT, duration=20.0, window_start=5.0, segments=3)
 DUAL_QUICK = dict(DUAL_FULL, **GA_QUICK, **SIM_QUICK)
 
 
