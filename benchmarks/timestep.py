@@ -26,7 +26,7 @@ import numpy as np
 from scipy.stats import spearmanr
 
 from fishjax import robots
-from fishjax.experiments import chapter3, e3_3, e3_4, e3_5, e3_8, e3_9, e4_1
+from fishjax.experiments import chapter3, e3_3, e3_4, e3_5, e3_7, e3_8, e3_9, e4_1
 from fishjax.experiments.common import evaluate_designs, speed, turning_rate
 
 
@@ -42,8 +42,8 @@ def families():
                                 speed, e3_4.SHAPE_FULL),
         "3.5 spring, 30 deg at 0.9 Hz": (chapter3.SPRING_GENES, lambda p: (chapter3.prototype(p, segs), ctrl), speed,
                                          e3_5.SPRING_FULL),
-        "3.6/3.7 sinusoid + spring": (*c37["sinusoid"], speed, e3_3.GA_E_FULL | dict(duration=15.0, window_start=5.0)),
-        "3.6/3.7 Matsuoka + spring": (*c37["mno"], speed, e3_3.GA_E_FULL | dict(duration=15.0, window_start=5.0)),
+        "3.6/3.7 sinusoid + spring": (*c37["sinusoid"], speed, e3_7.COEVOLVE_FULL),
+        "3.6/3.7 Matsuoka + spring": (*c37["mno"], speed, e3_7.COEVOLVE_FULL),
         "3.8 turning": (e3_8.TURN_GENES, lambda p: (chapter3.prototype(p, segs), chapter3.sinusoid(p)), turning_rate,
                         e3_8.TURN_FULL),
         "3.9 swim and turn": (e3_9.DUAL_GENES, e3_9.dual_design(segs), e3_9.speed_times_turning, e3_9.DUAL_FULL),

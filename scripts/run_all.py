@@ -37,9 +37,9 @@ from fishjax import experiments
 #: docs/REPRODUCTION.md); every experiment after the ones it requires.
 ORDER = ["3.1", "5.3", "6.6", "6.1", "3.2", "5.1", "5.2", "6.2", "3.3", "3.4", "3.6", "3.7", "3.8", "3.9",
          "3.5", "4.1", "4.2", "4.3", "3.10", "6.3", "6.4", "6.7", "6.5"]
-#: The reduced chapter-6 scale of the committed results (docs/REPRODUCTION.md).
 #: Committed search checkpoints of unfinished runs (``--save-progress``).
 SAVED = Path(__file__).resolve().parents[1] / "checkpoints"
+#: The reduced chapter-6 scale of the committed results (docs/REPRODUCTION.md).
 REDUCED = {"6.2": dict(runs=2, generations=100), "6.3": dict(runs=1, generations=40),
            "6.5": dict(runs=1, generations=6)}
 
@@ -75,29 +75,24 @@ def saved_dir(eid: str, mode: str) -> Path:
     return SAVED / f"{eid}-{mode}"
 
 
-def save_progress(eid: str, out: Path, mode: str) -> int:
-    """Copy the checkpoints of an unfinished run (no summary yet) to ``saved_dir``;
-    returns how many were copied."""
-    files = sorted(out.glob("checkpoint_*.npz"))
-    if _summary(out) is not None or not files:
-        return 0
-    dest = saved_dir(eid, mode)
-    dest.mkdir(parents=True, exist_ok=True)
+def _copy_checkpoints(src: Path, dest: Path) -> int:
+    files = sorted(src.glob("checkpoint_*.npz"))
+    if files:
+        dest.mkdir(parents=True, exist_ok=True)
     for f in files:
         shutil.copy2(f, dest / f.name)
     return len(files)
 
 
+def save_progress(eid: str, out: Path, mode: str) -> int:
+    """Copy the checkpoints of an unfinished run (no summary yet) to ``saved_dir``;
+    returns how many were copied."""
+    return 0 if _summary(out) is not None else _copy_checkpoints(out, saved_dir(eid, mode))
+
+
 def restore_progress(eid: str, out: Path, mode: str) -> int:
     """Start a run without checkpoints from the saved ones; returns how many were copied."""
-    src = saved_dir(eid, mode)
-    if any(out.glob("checkpoint_*.npz")) or not src.is_dir():
-        return 0
-    out.mkdir(parents=True, exist_ok=True)
-    files = sorted(src.glob("checkpoint_*.npz"))
-    for f in files:
-        shutil.copy2(f, out / f.name)
-    return len(files)
+    return 0 if any(out.glob("checkpoint_*.npz")) else _copy_checkpoints(saved_dir(eid, mode), out)
 
 
 def main(argv=None):
