@@ -7,6 +7,7 @@ import pytest
 import fishjax as fj
 from fishjax.physics.fin import segment_fin
 from fishjax.physics.model import Body, Fish, Servo, dynamics
+from fishjax.validate import unchecked
 
 DEG = np.pi / 180
 
@@ -43,9 +44,11 @@ def test_mirror_symmetry_of_bias_and_amplitude_sign():
 
 
 def conservative_fish(n):
-    """No water, no drag, no damping, a free hinge: mechanical energy must be conserved."""
-    body = Body(surge_mass=0.2, sway_mass=0.2, yaw_inertia=3e-4, wetted_area=0.0, drag_coefficient=0.0,
-                lift_coefficient=0.0, yaw_drag=0.0, hinge_offset=0.05, water_density=0.0)
+    """No water, no drag, no damping, a free hinge: mechanical energy must be conserved.
+    (A vacuum is outside the swimming model's valid range: built with ``unchecked``.)"""
+    with unchecked():
+        body = Body(surge_mass=0.2, sway_mass=0.2, yaw_inertia=3e-4, wetted_area=0.0, drag_coefficient=0.0,
+                    lift_coefficient=0.0, yaw_drag=0.0, hinge_offset=0.05, water_density=0.0)
     rng = np.random.default_rng(n)
     fin = segment_fin(rng.uniform(0.02, 0.03, n), rng.uniform(0.005, 0.01, n), rng.uniform(1e-3, 3e-3, n - 1),
                       density=1200.0, thickness=2e-3, damping=0.0, water_density=0.0, min_aspect=0)

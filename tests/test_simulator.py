@@ -7,6 +7,7 @@ from scipy.integrate import solve_ivp
 
 import fishjax as fj
 from fishjax.physics.model import dynamics
+from fishjax.validate import unchecked
 
 DEG = np.pi / 180
 CTRL = fj.Sinusoid(30 * DEG, 0.9)
@@ -142,7 +143,11 @@ def test_diverging_simulation_is_flagged_not_returned():
 
 
 def test_nan_parameter_inside_a_batch_is_infeasible():
-    m = fj.evaluate(proto(3, modulus=jnp.array([1e9, 2e9])), fj.Sinusoid(jnp.array([0.5, jnp.nan]), 1.0), 2.0)
+    with pytest.raises(ValueError, match="Sinusoid.amplitude"):  # concrete: rejected at once
+        fj.Sinusoid(jnp.array([0.5, jnp.nan]), 1.0)
+    with unchecked():  # past the constructor: the simulator must flag it
+        ctrl = fj.Sinusoid(jnp.array([0.5, jnp.nan]), 1.0)
+    m = fj.evaluate(proto(3, modulus=jnp.array([1e9, 2e9])), ctrl, 2.0)
     assert list(np.asarray(m["feasible"])) == [True, False]
 
 

@@ -13,16 +13,28 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from ..physics.model import check_concrete
+from .. import validate
+from ..validate import nonnegative, positive, real
 
 
 @struct.dataclass
 class Sinusoid:
-    """theta(t) = amplitude sin(2 pi frequency t) + bias (eq. 3.4). rad, Hz, rad."""
+    """theta(t) = amplitude sin(2 pi frequency t) + bias (eq. 3.4). rad, Hz, rad.
+
+    Valid ranges (checked on construction): amplitude and bias in [-pi, pi] rad (a
+    negative amplitude is the half-period phase shift; the servo clips the command to
+    its angle limit); frequency >= 0 Hz (0: the constant command ``bias``). All finite.
+    """
+
+    _limits = dict(amplitude=real("rad", -np.pi, np.pi), frequency=nonnegative("Hz"),
+                   bias=real("rad", -np.pi, np.pi))
 
     amplitude: float
     frequency: float
     bias: float = 0.0
+
+    def __post_init__(self):
+        validate.check_fields(self, self._limits)
 
     def init_state(self):
         return jnp.zeros((0,))
@@ -42,7 +54,15 @@ class Matsuoka:
     for neuron 2; the command is ``gain * (y1 - y2)`` rad. It oscillates for
     1 + tau/T < a < 1 + b. Time constants in s. The state starts at x1 = 0.1 so the
     symmetric equilibrium is left (chapter 3: the MNO has a start-up transient).
+
+    Valid ranges (checked on construction): a, b, c >= 0 (inhibition, adaptation and
+    tonic input are non-negative in Matsuoka's model; c = 0 is the silent oscillator);
+    tau, T > 0 s (they divide the derivatives); gain any finite rad per unit (a negative
+    gain mirrors the command). All finite.
     """
+
+    _limits = dict(a=nonnegative("-"), b=nonnegative("-"), c=nonnegative("-"), tau=positive("s"),
+                   T=positive("s"), gain=real("rad"))
 
     a: float  # mutual inhibition, -
     b: float  # adaptation, -
@@ -50,6 +70,9 @@ class Matsuoka:
     tau: float  # rising time constant, s
     T: float  # adaptation time constant, s
     gain: float = 1.0  # rad per unit output
+
+    def __post_init__(self):
+        validate.check_fields(self, self._limits)
 
     def init_state(self):
         return jnp.array([0.1, 0.0, 0.0, 0.0])
@@ -75,16 +98,19 @@ class PWRSquareWave:
     until half the period, then -voltage for the same time, then 0 V: PWR is the fraction
     of the time the coil is driven (0: constant 0 V; 1: a full square wave). Drives an
     ``ElectromagneticActuator``, whose mean electrical power is P_max x PWR (eq. 5.3).
+
+    Valid ranges (checked on construction): frequency > 0 Hz (it sets the period);
+    pwr in [0, 1]; voltage >= 0 V. All finite.
     """
+
+    _limits = dict(frequency=positive("Hz"), pwr=nonnegative("-", 1.0), voltage=nonnegative("V"))
 
     frequency: float  # Hz
     pwr: float  # pulse-width ratio, -, in [0, 1]
     voltage: float = 3.3  # V (section 5.1.5)
 
     def __post_init__(self):
-        check_concrete("PWRSquareWave", [("frequency (Hz)", self.frequency, 0.0, np.inf),
-                                          ("pwr (-)", self.pwr, 0.0, 1.0),
-                                          ("voltage (V)", self.voltage, 0.0, np.inf)])
+        validate.check_fields(self, self._limits)
 
     def init_state(self):
         return jnp.zeros((0,))

@@ -28,12 +28,41 @@ import jax
 import numpy as np
 from flax import struct
 
+from .. import validate
+from ..validate import nonnegative, positive
+
 # ----------------------------------------------------------------------------- parameters
+#
+# Every parameter class validates concrete values in ``__post_init__`` against its
+# ``_limits`` table ({field: validate.Range}): a bad value raises at once, naming the field,
+# its unit and range; ``validate.within`` evaluates the same table on traced values.
+
+MAX_SEGMENTS = 15  # fin segments N = 1..15: the right-hand side is unrolled over N (its
+# compiled size grows ~N^3: N = 100 took minutes and ~5 GB before it was killed)
 
 
 @struct.dataclass
 class Body:
-    """Rigid body with added mass (model-notes §1). SI units."""
+    """Rigid body with added mass (model-notes §1). SI units.
+
+    Valid ranges (checked on construction): the masses and the yaw inertia > 0 (the mass
+    matrix must be positive definite); wetted area, drag, lift and yaw-drag coefficients
+    and the hinge offset >= 0 (0: that term is absent; a negative one would feed energy
+    in); water density > 0 (kg/m^3; Lighthill's forces and the drag scale with it).
+    All finite.
+    """
+
+    _limits = dict(
+        surge_mass=positive("kg"),
+        sway_mass=positive("kg"),
+        yaw_inertia=positive("kg m^2"),
+        wetted_area=nonnegative("m^2"),
+        drag_coefficient=nonnegative("-"),
+        lift_coefficient=nonnegative("1/rad"),
+        yaw_drag=nonnegative("kg m^2"),
+        hinge_offset=nonnegative("m"),
+        water_density=positive("kg/m^3"),
+    )
 
     surge_mass: float  # m1 = body mass + surge added mass, kg
     sway_mass: float  # m2 = body mass + sway added mass, kg
@@ -45,14 +74,31 @@ class Body:
     hinge_offset: float  # distance from centre of mass back to the fin hinge, m
     water_density: float = 1000.0  # rho, kg/m^3
 
+    def __post_init__(self):
+        validate.check_fields(self, self._limits)
+
 
 @struct.dataclass
 class Fin:
     """Caudal fin of N rigid segments joined by N-1 torsional springs and dampers.
 
     Segment arrays have a trailing axis of length N (segment 0 at the body), joint arrays of
-    length N-1 (joint k joins segment k to segment k+1).
+    length N-1 (joint k joins segment k to segment k+1); N = 1..MAX_SEGMENTS (15).
+
+    Valid ranges (checked on construction): segment lengths, depths and the thickness
+    > 0 (m); material density >= 0 (kg/m^3, 0 = massless fin); joint stiffness
+    (N m/rad) and damping (N m s/rad) >= 0. All finite. Build fins with
+    ``rectangular_fin``, ``segment_fin`` or ``irregular_fin``.
     """
+
+    _limits = dict(
+        segment_length=positive("m"),
+        segment_depth=positive("m"),
+        thickness=positive("m"),
+        density=nonnegative("kg/m^3"),
+        joint_stiffness=nonnegative("N m/rad"),
+        joint_damping=nonnegative("N m s/rad"),
+    )
 
     segment_length: np.ndarray = struct.field(metadata={"rank": 1})  # l_i, m, shape (N,)
     segment_depth: np.ndarray = struct.field(metadata={"rank": 1})  # d_i (fin height), m, (N,)
@@ -60,6 +106,26 @@ class Fin:
     density: float  # fin material density, kg/m^3 (0 = massless fin)
     joint_stiffness: np.ndarray = struct.field(metadata={"rank": 1})  # K_k, N m/rad, (N-1,)
     joint_damping: np.ndarray = struct.field(metadata={"rank": 1})  # c_k, N m s/rad, (N-1,)
+
+    def __post_init__(self):
+        if validate.rebuilt():
+            return
+        shape = lambda name: np.shape(getattr(self, name))
+        seg = shape("segment_length")
+        if len(seg) < 1 or not 1 <= seg[-1] <= MAX_SEGMENTS:
+            raise validate.ParameterError(
+                f"Fin.segment_length (m) needs a trailing axis of N = 1..{MAX_SEGMENTS} segments, got shape {seg}")
+        n = seg[-1]
+        if shape("segment_depth")[-1:] != (n,):
+            raise validate.ParameterError(
+                f"Fin.segment_depth (m) needs a trailing axis of {n} entries (one per segment), "
+                f"got shape {shape('segment_depth')}")
+        for name in ("joint_stiffness", "joint_damping"):
+            if shape(name)[-1:] != (n - 1,) and not (n == 1 and int(np.prod(shape(name))) == 0):
+                raise validate.ParameterError(
+                    f"Fin.{name} needs a trailing axis of {n - 1} entries (one per joint), got shape {shape(name)}")
+        for name, rng in self._limits.items():
+            validate.check(f"Fin.{name}", getattr(self, name), rng)
 
 
 @struct.dataclass
@@ -70,24 +136,37 @@ class Servo:
     ``clip((clip(command, +-angle_limit) - phi_0) / position_time_constant, +-rate_limit)``
     by prescribing the hinge acceleration (``model.servo_acceleration``); the two loops
     form a second-order system with zeta = sqrt(tau_p / tau_v) / 2 = 0.71 by default.
+
+    Valid ranges (checked on construction): angle limit in (0, pi/2] rad (the fin hinge
+    cannot swing past the body's side); rate limit > 0 rad/s; both time constants > 0 s.
+    All finite.
     """
+
+    _limits = dict(
+        angle_limit=positive("rad", np.pi / 2),
+        rate_limit=positive("rad/s"),
+        velocity_time_constant=positive("s"),
+        position_time_constant=positive("s"),
+    )
 
     angle_limit: float = float(np.deg2rad(55.0))  # rad (±55 degrees, chapter 3.1.2)
     rate_limit: float = float(2 * np.pi)  # rad/s (1 rev/s, chapter 3.1.2)
     velocity_time_constant: float = 0.005  # s (ours: a fast hobby servo)
     position_time_constant: float = 0.010  # s (ours: 2x the velocity loop, zeta = 0.71)
 
+    def __post_init__(self):
+        validate.check_fields(self, self._limits)
+
 
 def check_concrete(owner: str, checks):
-    """Reject concrete bad parameters (Python numbers or NumPy arrays) with the parameter's
-    name and valid range; JAX arrays, tracers and the placeholder leaves JAX unflattens
-    with are left alone (a bad traced value shows up in the simulator's feasible flag)."""
+    """Reject concrete bad parameters (Python numbers, NumPy or concrete JAX arrays) with
+    the parameter's name and valid range ``[low, high]``: ``checks`` holds
+    ``(name, value, low, high)``. Tracers are left alone (``validate.within`` flags them);
+    prefer ``validate.check_fields`` with a ``_limits`` table."""
+    if validate.rebuilt():
+        return
     for name, value, low, high in checks:
-        if not isinstance(value, (int, float, np.ndarray, np.generic)):
-            continue
-        arr = np.asarray(value, dtype=float)
-        if np.any(~np.isfinite(arr) | (arr < low) | (arr > high)):
-            raise ValueError(f"{owner}.{name} must be finite and in [{low:g}, {high:g}], got {value!r}")
+        validate.check(f"{owner}.{name}", value, validate.Range("", low, high))
 
 
 @struct.dataclass
@@ -100,7 +179,22 @@ class ElectromagneticActuator:
     centering magnet adds ``-centering_stiffness * phi_0``; a hard stop holds
     ``|phi_0| <= amplitude_limit``. Mean electrical power is ``max_power * PWR`` (eq. 5.3).
     Sources and the choices made where the dissertation is silent: docs/chapter5.md.
+
+    Valid ranges (checked on construction): stall torque (N m), supply voltage (V), max
+    power (W) and stop frequency (rad/s) > 0 (the last three are divided by or set the
+    stop's time scale); centering stiffness (N m/rad) and rotor inertia (kg m^2) >= 0;
+    amplitude limit in (0, pi/2] rad. All finite.
     """
+
+    _limits = dict(
+        stall_torque=positive("N m"),
+        supply_voltage=positive("V"),
+        max_power=positive("W"),
+        centering_stiffness=nonnegative("N m/rad"),
+        rotor_inertia=nonnegative("kg m^2"),
+        amplitude_limit=positive("rad", np.pi / 2),
+        stop_frequency=positive("rad/s"),
+    )
 
     stall_torque: float = 500e-6  # N m at supply_voltage ("roughly 500 uN m", 5.1.4)
     supply_voltage: float = 3.3  # V (+-3.3 V drive, 5.1.5)
@@ -111,15 +205,7 @@ class ElectromagneticActuator:
     stop_frequency: float = 1500.0  # rad/s (ours: contact time scale of the hard stop; needs dt <= 1 ms)
 
     def __post_init__(self):
-        check_concrete("ElectromagneticActuator", [
-            ("stall_torque (N m)", self.stall_torque, 0.0, np.inf),
-            ("supply_voltage (V)", self.supply_voltage, 0.0, np.inf),
-            ("max_power (W)", self.max_power, 0.0, np.inf),
-            ("centering_stiffness (N m/rad)", self.centering_stiffness, 0.0, np.inf),
-            ("rotor_inertia (kg m^2)", self.rotor_inertia, 0.0, np.inf),
-            ("amplitude_limit (rad)", self.amplitude_limit, 0.0, np.pi / 2),
-            ("stop_frequency (rad/s)", self.stop_frequency, 0.0, np.inf),
-        ])
+        validate.check_fields(self, self._limits)
 
     @property
     def coil_damping(self):
@@ -147,6 +233,12 @@ class Fish:
             actuator = servo
         if actuator is None:
             raise TypeError("Fish needs an actuator: a Servo or an ElectromagneticActuator")
+        if not validate.rebuilt():
+            for name, value, kinds in (("body", body, (Body,)), ("fin", fin, (Fin,)),
+                                       ("actuator", actuator, (Servo, ElectromagneticActuator))):
+                if not isinstance(value, kinds):
+                    raise validate.ParameterTypeError(
+                        f"Fish.{name} must be a {' or '.join(k.__name__ for k in kinds)}, got {type(value).__name__}")
         object.__setattr__(self, "body", body)
         object.__setattr__(self, "fin", fin)
         object.__setattr__(self, "actuator", actuator)

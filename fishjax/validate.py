@@ -1,0 +1,280 @@
+"""Input validation shared by every public constructor: no bad input becomes data.
+
+One rule everywhere: a *concrete* value (Python number, NumPy array or scalar, concrete JAX
+array, list of numbers) that is not a finite real number in its parameter's valid range is
+rejected at once, with an error naming the parameter, its unit and the range:
+
+    Body.surge_mass (kg) must be finite and in (0, inf), got -0.25
+
+A value of the wrong kind (string, complex, bool, None, an arbitrary object, a ragged list)
+raises :class:`ParameterTypeError` (a ``TypeError`` that is also a ``ValueError``, so either
+``except`` catches it) naming the parameter; a complex value is never silently cast to its
+real part. Out-of-range values raise :class:`ParameterError` (a ``ValueError``).
+
+Left alone, because they are not user input:
+
+- JAX tracers (values under ``jit``/``vmap``/``grad``): a traced bad value cannot be seen
+  here; :func:`within` computes the same checks as a traced boolean per batch member, so a
+  simulator can flag such members infeasible;
+- instances that JAX or flax *rebuild* (``tree_unflatten`` behind ``jax.tree.map``, ``jit``
+  outputs, ``grad`` cotangents, ``eval_shape`` and ``ShapeDtypeStruct`` leaves, placeholder
+  ``object()`` leaves, rank trees of ``fishjax.batch``): :func:`rebuilt` recognises them
+  from the caller, so a gradient or a tree of shapes with "bad" numbers is still a valid
+  pytree;
+- anything built inside ``with unchecked():`` -- for deliberate out-of-model cases such as
+  a vacuum (``water_density = 0``) energy-conservation check.
+"""
+from __future__ import annotations
+
+import contextlib
+import contextvars
+import dataclasses
+import math
+import operator
+import sys
+from typing import NamedTuple
+
+import jax
+import numpy as np
+
+
+class ParameterError(ValueError):
+    """A parameter value outside its valid range (the message names it, its unit and range)."""
+
+
+class ParameterTypeError(TypeError, ValueError):
+    """A parameter of the wrong kind (string, complex, bool, None, object, ragged sequence)."""
+
+
+def _num(x) -> str:
+    return "inf" if x == math.inf else "-inf" if x == -math.inf else f"{x:g}"
+
+
+class Range(NamedTuple):
+    """Valid values of one parameter: ``unit`` (for the message), bounds, open or closed,
+    and whether only integers are allowed. Every value must also be finite."""
+
+    unit: str = ""
+    low: float = -math.inf
+    high: float = math.inf
+    low_open: bool = False
+    high_open: bool = False
+    integer: bool = False
+
+    def text(self) -> str:
+        lo = "(" if self.low_open or self.low == -math.inf else "["
+        hi = ")" if self.high_open or self.high == math.inf else "]"
+        return f"{lo}{_num(self.low)}, {_num(self.high)}{hi}"
+
+    def holds(self, x, xp=np):
+        """Elementwise: finite, inside the bounds (and integral if ``integer``). Works on
+        NumPy and (traced) JAX arrays alike (``xp`` = numpy or jax.numpy)."""
+        ok = xp.isfinite(x)
+        ok = ok & ((x > self.low) if self.low_open else (x >= self.low))
+        ok = ok & ((x < self.high) if self.high_open else (x <= self.high))
+        if self.integer:
+            ok = ok & (x == xp.round(x))
+        return ok
+
+
+def positive(unit: str, high: float = math.inf) -> Range:
+    """(0, high]: masses, lengths, time constants, densities."""
+    return Range(unit, 0.0, high, low_open=True)
+
+
+def nonnegative(unit: str, high: float = math.inf) -> Range:
+    """[0, high]: coefficients and stiffnesses where 0 means "none"."""
+    return Range(unit, 0.0, high)
+
+
+def real(unit: str, low: float = -math.inf, high: float = math.inf) -> Range:
+    """Any finite real in [low, high]."""
+    return Range(unit, low, high)
+
+
+# ------------------------------------------------------------------ rebuilt by JAX?
+
+_UNCHECKED = contextvars.ContextVar("fishjax_validate_unchecked", default=False)
+
+
+@contextlib.contextmanager
+def unchecked():
+    """Build parameter objects without validation (this thread/context only), for cases
+    deliberately outside the model's valid range, e.g. a vacuum energy-conservation test.
+    Nothing here makes such a value meaningful: the simulator may still flag it."""
+    token = _UNCHECKED.set(True)
+    try:
+        yield
+    finally:
+        _UNCHECKED.reset(token)
+
+
+# Frames that only pass the construction through: this module, dataclass-generated
+# __init__ ("<string>"), dataclasses.replace, flax's replace, our classes' own
+# __init__/__post_init__.
+_THROUGH_MODULES = {__name__, "dataclasses", "flax.struct"}
+_THROUGH_FUNCTIONS = {"__init__", "__post_init__", "replace"}
+# Callers that rebuild pytrees rather than take user input. ``fishjax.batch`` builds trees
+# of core ranks (ints, e.g. 0 for a mass) with ``.replace`` in ``_leaf_ranks``.
+_REBUILDERS = ("jax", "jaxlib", "flax", "fishjax.batch")
+
+
+def rebuilt() -> bool:
+    """True when the object under construction is being rebuilt by JAX/flax machinery
+    (``tree_unflatten`` and friends) or inside :func:`unchecked`, not built by a user."""
+    if _UNCHECKED.get():
+        return True
+    frame = sys._getframe(1)
+    while frame is not None:
+        module = frame.f_globals.get("__name__", "")
+        code = frame.f_code
+        through = (module in _THROUGH_MODULES or code.co_filename.startswith("<")
+                   or (code.co_name in _THROUGH_FUNCTIONS and module.startswith("fishjax.")))
+        if not through:
+            return any(module == p or module.startswith(p + ".") for p in _REBUILDERS)
+        frame = frame.f_back
+    return False
+
+
+# ------------------------------------------------------------------ concrete checks
+
+
+def _abstract(value) -> bool:
+    """A tracer or an abstract value (ShapedArray, ShapeDtypeStruct): nothing to check."""
+    if isinstance(value, jax.core.Tracer):
+        return True
+    return (not isinstance(value, (np.ndarray, np.generic, jax.Array))
+            and hasattr(value, "shape") and hasattr(value, "dtype"))
+
+
+def _kind(value) -> str:
+    return type(value).__name__
+
+
+def _show(value, arr, bad) -> str:
+    """The offending value for the message: the value itself, or its first bad entry."""
+    if arr.ndim == 0:
+        return repr(value) if isinstance(value, (int, float)) else repr(arr.item())
+    index = tuple(int(i) for i in np.argwhere(bad)[0])
+    return f"{arr[index].item()!r} at index {list(index)} of an array of shape {arr.shape}"
+
+
+def as_real(label: str, value, unit: str = ""):
+    """``value`` as a float NumPy array, or None when it is a tracer or abstract value.
+
+    Raises :class:`ParameterTypeError` naming ``label`` for strings, complex values (the
+    imaginary part would be dropped), bools, None, objects and ragged sequences."""
+    if _abstract(value):
+        return None
+    name = f"{label} ({unit})" if unit else label
+    if isinstance(value, (str, bytes)):
+        raise ParameterTypeError(f"{name} must be a real number, got the {_kind(value)} {value!r}")
+    if value is None:
+        raise ParameterTypeError(f"{name} must be a real number, got None")
+    try:
+        arr = np.asarray(value)
+    except Exception as exc:  # ragged lists, objects NumPy cannot convert
+        raise ParameterTypeError(f"{name} must be a real number or an array of them, got "
+                                 f"{_kind(value)} {value!r:.80}") from exc
+    if arr.dtype.kind == "c":
+        raise ParameterTypeError(f"{name} must be real, got {value!r:.80} ({_kind(value)} of complex dtype: "
+                                 "its imaginary part would be dropped)")
+    if arr.dtype.kind == "b":
+        raise ParameterTypeError(f"{name} must be a real number, got the bool {value!r:.80}")
+    if arr.dtype.kind not in "iuf" and not jax.numpy.issubdtype(arr.dtype, jax.numpy.floating):
+        raise ParameterTypeError(f"{name} must be a real number or an array of them, got "
+                                 f"{_kind(value)} {value!r:.80} (dtype {arr.dtype})")
+    return arr.astype(float)
+
+
+def check(label: str, value, rng: Range, *, scalar: bool = False):
+    """Validate one concrete parameter; returns it as a float NumPy array (None for a
+    tracer or abstract value, which is left to :func:`within`).
+
+    ``label`` names the parameter (``"Body.surge_mass"``); ``rng`` gives unit and range;
+    ``scalar`` also requires a single value."""
+    arr = as_real(label, value, rng.unit)
+    if arr is None:
+        return None
+    name = f"{label} ({rng.unit})" if rng.unit else label
+    if scalar and arr.size != 1:
+        raise ParameterError(f"{name} must be a single number, got an array of shape {arr.shape}")
+    bad = ~rng.holds(arr)
+    if np.any(bad):
+        kind = "an integer" if rng.integer else "finite"
+        raise ParameterError(f"{name} must be {kind} and in {rng.text()}, got {_show(value, arr, bad)}")
+    return arr
+
+
+def count(label: str, value, low: int = 1, high: int = sys.maxsize) -> int:
+    """An integer count (segments, generations...) in [low, high]; bools, floats and
+    arrays of more than one value are rejected with ``label`` and the range."""
+    try:
+        if isinstance(value, (bool, np.bool_)) or _abstract(value):
+            raise TypeError
+        n = operator.index(value)
+    except TypeError as exc:
+        raise ParameterTypeError(f"{label} must be an integer in [{low}, {high}], got "
+                                 f"{_kind(value)} {value!r:.80}") from exc
+    if not low <= n <= high:
+        raise ParameterError(f"{label} must be an integer in [{low}, {high}], got {n}")
+    return n
+
+
+def check_fields(obj, limits: dict) -> None:
+    """``__post_init__`` helper: check every field of ``obj`` named in ``limits``
+    ({field: Range}); skipped when JAX rebuilds the object (see :func:`rebuilt`)."""
+    if rebuilt():
+        return
+    owner = type(obj).__name__
+    for name, rng in limits.items():
+        check(f"{owner}.{name}", getattr(obj, name), rng)
+
+
+# ------------------------------------------------------------------ traced checks
+
+
+def within(tree, *, batch_last: bool = True):
+    """Traced feasibility of the parameters: a boolean array over the batch, False for a
+    member with any parameter outside its ``Range`` (NaN and inf included).
+
+    ``tree``: a parameter object with a ``_limits`` table (``Body``, ``Fin``, ``Servo``,
+    ``ElectromagneticActuator``, the signals), a ``Fish``, or a tuple/list of them.
+    Leaves may be tracers. ``batch_last``: leaves laid out components first, batch last
+    (the simulator's layout: a Fin segment array is (N, *batch)); else batch first
+    ((*batch, N), the layout ``fishjax.evaluate`` takes). Fields declared with
+    ``metadata={"rank": k}`` have k core axes; the others are scalars per member."""
+    import jax.numpy as jnp
+
+    masks = []
+
+    def visit(node):
+        if isinstance(node, (tuple, list)):
+            for n in node:
+                visit(n)
+            return
+        if not dataclasses.is_dataclass(node):
+            return
+        limits = getattr(type(node), "_limits", {})
+        for f in dataclasses.fields(node):
+            value = getattr(node, f.name)
+            if dataclasses.is_dataclass(value):
+                visit(value)
+                continue
+            if f.name not in limits:
+                continue
+            x = jnp.asarray(value)
+            ok = limits[f.name].holds(x, jnp)
+            rank = f.metadata.get("rank", 0)
+            if rank:
+                axes = tuple(range(rank)) if batch_last else tuple(range(x.ndim - rank, x.ndim))
+                ok = jnp.all(ok, axis=axes)
+            masks.append(ok)
+
+    visit(tree)
+    if not masks:
+        return jnp.asarray(True)
+    out = masks[0]
+    for m in masks[1:]:
+        out = out & m
+    return out
