@@ -10,10 +10,10 @@ C_D calibrated so the dissertation's headline speeds come out in range (docs/mod
 from __future__ import annotations
 
 import jax.numpy as jnp
-import numpy as np
 
+from . import validate
 from .physics.fin import FIN_DENSITY, WATER_DENSITY, rectangular_fin
-from .physics.model import Body, ElectromagneticActuator, Fish, Servo
+from .physics.model import MAX_SEGMENTS, Body, ElectromagneticActuator, Fish, Servo
 from .units import CM, GPA
 
 
@@ -37,6 +37,7 @@ def servo_prototype(n_segments: int = 3, modulus: float = 1.9 * GPA, **fin_kwarg
 
     Default modulus 1.9 GPa (the simulator optimum reported in section 3.2.1); 3 segments
     as in the chapter-3 simulator. Pass ``stiffness=`` (N m/rad) instead of ``modulus``.
+    ``n_segments``: 1..MAX_SEGMENTS (15).
     """
     if "stiffness" in fin_kwargs:
         modulus = None
@@ -103,17 +104,11 @@ def electromagnetic_fish(length=3.4e-2, height=1.0e-2, spring=5e-5, n_segments: 
     Any leaf may be an array (a batch). The surface area should stay below about 5 cm^2
     (section 5.1.5); the Table 5.1 ranges with length >= 3 height keep it below 5.2 cm^2.
     """
-    if not (isinstance(n_segments, (int, np.integer)) and n_segments >= 1):
-        raise ValueError(f"n_segments must be an integer >= 1, got {n_segments!r}")
-    if not (isinstance(max_joint_hz, (int, float)) and max_joint_hz > 0):
-        raise ValueError(f"max_joint_hz must be a positive number of Hz, got {max_joint_hz!r}")
-    for name, value in (("length (m)", length), ("height (m)", height), ("spring (N m/rad)", spring)):
-        try:
-            arr = np.asarray(value, dtype=float)
-        except Exception:  # traced: left to the simulator's feasible flag
-            continue
-        if np.any(~np.isfinite(arr) | (arr <= 0)):
-            raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+    n_segments = validate.count("n_segments", n_segments, 1, MAX_SEGMENTS)
+    if validate.check("max_joint_hz", max_joint_hz, validate.positive("Hz"), scalar=True) is None:
+        raise validate.ParameterTypeError(f"max_joint_hz must be a concrete number of Hz, got {max_joint_hz!r}")
+    for name, value, unit in (("length", length, "m"), ("height", height, "m"), ("spring", spring, "N m/rad")):
+        validate.check(name, value, validate.positive(unit))  # a traced value: left to validate.within
     length, height, spring = (jnp.asarray(v, float) for v in (length, height, spring))
     if n_segments > 1:  # cap: (N-1) s <= I_seg (2 pi f_max)^2, I_seg of one segment about its joint
         thickness = fin_kwargs.get("thickness", 1e-3)

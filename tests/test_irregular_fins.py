@@ -73,9 +73,9 @@ def test_equal_segments_reproduce_rectangular_fin_arrays():
 def test_bad_input_names_the_parameter_and_range():
     l5, l = jnp.full(5, 1.6 * CM), np.full(5, 1.6 * CM)
     cases = [
-        (dict(segment_lengths=np.r_[l[:4], -0.01], segment_depths=0.02, moduli=1e9), r"segment_lengths \(m\).*\(0\.0"),
+        (dict(segment_lengths=np.r_[l[:4], -0.01], segment_depths=0.02, moduli=1e9), r"segment_lengths \(m\).*\(0, inf\)"),
         (dict(segment_lengths=l, segment_depths=np.r_[0.02, np.nan, 0.02, 0.02, 0.02], moduli=1e9), r"segment_depths \(m\)"),
-        (dict(segment_lengths=l, segment_depths=0.02, moduli=np.array([1e9, -1.0, 1e9, 1e9])), r"moduli \(Pa\).*\[0\.0"),
+        (dict(segment_lengths=l, segment_depths=0.02, moduli=np.array([1e9, -1.0, 1e9, 1e9])), r"moduli \(Pa\).*\[0, inf\)"),
         (dict(segment_lengths=l, segment_depths=0.02, stiffnesses=-1e-3), r"stiffnesses \(N m/rad\)"),
         (dict(segment_lengths=l5, segment_depths=0.02, moduli=jnp.ones(5) * 1e9), r"moduli \(Pa\) needs a trailing axis of 4"),
         (dict(segment_lengths=l5, segment_depths=jnp.ones(4) * 0.02, moduli=1e9), r"segment_depths \(m\) needs .* 5"),

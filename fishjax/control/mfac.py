@@ -25,7 +25,10 @@ import math
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
+
+from .. import validate
 
 CM = 0.01  # m per cm
 
@@ -47,7 +50,7 @@ RANGES = {
     "alpha": (1e-4, 1.0),
     "beta": (0.0, 1.0),
 }
-_UNITS = {"e_b": "m/s", "t_out": "s", "t_wt": "s"}
+_UNITS = {"k_c": "Hz per m/s", "e_b": "m/s", "t_out": "s", "t_wt": "s", "f_min": "Hz", "f_max": "Hz"}
 
 
 def _float(x):
@@ -55,17 +58,13 @@ def _float(x):
 
 
 def _check(name, value, lo, hi, integer=False):
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a number, got {value!r}") from exc
-    unit = _UNITS.get(name, "")
-    if not math.isfinite(v) or not (lo <= v <= hi) or (integer and v != round(v)):
-        kind = "an integer" if integer else "a value"
-        raise ValueError(
-            f"{name} must be {kind} in [{lo}, {hi}] {unit}".rstrip() + f", got {value!r}"
-        )
-    return v
+    """One concrete scalar in [lo, hi] (an integer if ``integer``), as a float; raises a
+    ValueError naming ``name``, its unit and the range (``fishjax.validate``)."""
+    rng = validate.Range(_UNITS.get(name, ""), lo, hi, integer=integer)
+    arr = validate.check(name, value, rng, scalar=True)
+    if arr is None:
+        raise validate.ParameterTypeError(f"{name} must be a concrete number (a Python value), got {value!r}")
+    return float(arr.reshape(()))
 
 
 @struct.dataclass
@@ -123,6 +122,8 @@ class MFACParams:
             vals[name] = _check(name, v, lo, hi, integer=name.startswith("n_"))
         f_max = _check("f_max", f_max, 1e-6, 1e3)
         f_min = _check("f_min", f_min, 0.0, f_max)
+        if not isinstance(anti_windup, (bool, np.bool_)) and anti_windup not in (0, 1):
+            raise validate.ParameterTypeError(f"anti_windup must be True or False, got {anti_windup!r}")
         return cls(
             k_c=_float(vals["k_c"]), e_b=_float(vals["e_b"]), eta=_float(vals["eta"]),
             n_inputs=jnp.asarray(int(vals["n_inputs"]), jnp.int32),

@@ -21,12 +21,12 @@ integrator's worst case); ``damping`` overrides it (N m s/rad).
 """
 from __future__ import annotations
 
-import math
-
 import jax.numpy as jnp
 import numpy as np
 
-from .model import Fin
+from .. import validate
+from ..validate import nonnegative, positive
+from .model import MAX_SEGMENTS, Fin
 
 BENDING_THICKNESS = 0.30e-3  # m, fitted to the dissertation's (E, s) pairs; see above
 FIN_DENSITY = 1170.0  # kg/m^3, 3D-printed photopolymer / ABS (VeroWhite data sheet 1.17-1.18)
@@ -35,20 +35,23 @@ WATER_DENSITY = 1000.0  # kg/m^3
 
 
 def spring_coefficient(modulus, length, depth, bending_thickness=BENDING_THICKNESS):
-    """Eq. 3.3: s = E d h^3 / (12 L), N m/rad (E in Pa, lengths in m)."""
+    """Eq. 3.3: s = E d h^3 / (12 L), N m/rad (E in Pa >= 0, lengths in m > 0)."""
+    _check("modulus", modulus, nonnegative("Pa"))
+    _check("length", length, positive("m"))
+    _check("depth", depth, positive("m"))
+    _check("bending_thickness", bending_thickness, positive("m"))
     return modulus * depth * bending_thickness**3 / (12.0 * length)
 
 
-def _check(name, value, low=0.0, low_open=True, high=math.inf):
-    """Reject concrete bad input with the parameter name and its valid range."""
-    try:
-        arr = np.asarray(value, dtype=float)
-    except Exception:  # traced values are checked by the simulator's feasible flag instead
-        return
-    bad = ~np.isfinite(arr) | (arr <= low if low_open else arr < low) | (arr > high)
-    if np.any(bad):
-        bracket = "(" if low_open else "["
-        raise ValueError(f"{name} must be finite and in {bracket}{low}, {high}], got {value!r}")
+def _check(name, value, rng):
+    """Reject concrete bad input with the parameter name, unit and valid range (a traced
+    value is left to ``validate.within``); returns the value as a NumPy array or None."""
+    return validate.check(name, value, rng)
+
+
+def _segments(name, n):
+    if not 1 <= n <= MAX_SEGMENTS:
+        raise validate.ParameterError(f"{name} must give N = 1..{MAX_SEGMENTS} segments, got {n}")
 
 
 def segment_fin(
@@ -69,28 +72,31 @@ def segment_fin(
     Concrete inputs are validated here; traced inputs are left to the feasible flag.
     ``min_aspect``: the model holds for length >= 3 x height (Lighthill's slender-body
     theory, section 3.4); pass 0 to skip the check.
+    Segment counts N = 1..MAX_SEGMENTS (15).
     """
+    length_np = _check("segment_length", segment_length, positive("m"))
+    depth_np = _check("segment_depth", segment_depth, positive("m"))
+    _check("joint_stiffness", joint_stiffness, nonnegative("N m/rad"))
+    _check("thickness", thickness, positive("m"))
+    _check("density", density, nonnegative("kg/m^3"))
+    _check("damping_ratio", damping_ratio, nonnegative("-"))
+    _check("min_aspect", min_aspect, nonnegative("-"))
+    _check("water_density", water_density, nonnegative("kg/m^3"))
     seg_l, seg_d = jnp.asarray(segment_length), jnp.asarray(segment_depth)
     if seg_l.ndim < 1 or seg_l.shape[-1] < 1:
-        raise ValueError(f"segment count must be >= 1, got segment_length of shape {seg_l.shape}")
+        raise validate.ParameterError(f"segment_length must have N = 1..{MAX_SEGMENTS} entries (one per "
+                                      f"segment), got shape {seg_l.shape}")
     n = seg_l.shape[-1]
+    _segments("segment_length (one entry per segment)", n)
     K = jnp.asarray(joint_stiffness)
     if seg_d.shape[-1:] != (n,):
         raise ValueError(f"segment_depth must have {n} entries (one per segment), got shape {seg_d.shape}")
     if K.shape[-1:] != (n - 1,) and not (n == 1 and K.size == 0):
         raise ValueError(f"joint_stiffness must have {n - 1} entries (one per joint), got shape {K.shape}")
-    _check("segment_length (m)", segment_length, 0.0)
-    _check("segment_depth (m)", segment_depth, 0.0)
-    _check("joint_stiffness (N m/rad)", joint_stiffness, 0.0, low_open=False)
-    _check("thickness (m)", thickness, 0.0)
-    _check("density (kg/m^3)", density, 0.0, low_open=False)
-    if min_aspect:
-        try:
-            total = np.sum(np.asarray(segment_length, float), axis=-1)
-            height = np.max(np.asarray(segment_depth, float), axis=-1)
-        except Exception:
-            total = height = None
-        if total is not None and np.any(total < min_aspect * height):
+    if min_aspect and length_np is not None and depth_np is not None:
+        total = np.sum(length_np, axis=-1)
+        height = np.max(depth_np, axis=-1)
+        if np.any(total < min_aspect * height):
             raise ValueError(
                 f"fin length {np.round(total, 5)} m must be >= {min_aspect:g} x height "
                 f"{np.round(height, 5)} m "
@@ -102,7 +108,7 @@ def segment_fin(
     if damping is None:
         c = 2.0 * damping_ratio * jnp.sqrt(K * inertia)
     else:
-        _check("damping (N m s/rad)", damping, 0.0, low_open=False)
+        _check("damping", damping, nonnegative("N m s/rad"))
         c = jnp.broadcast_to(jnp.asarray(damping, K.dtype), K.shape)
     dtype = jnp.result_type(seg_l, float)
     return Fin(
@@ -129,19 +135,19 @@ def rectangular_fin(
 
     Flexibility from Young's ``modulus`` (Pa, via eq. 3.3) or directly from the spring
     coefficient ``stiffness`` s (N m/rad, the chapter-3 gene); joints get (N-1) s each.
-    Other keywords go to ``segment_fin``.
+    Other keywords go to ``segment_fin``. ``n_segments``: an integer 1..MAX_SEGMENTS (15).
     """
-    if not isinstance(n_segments, (int, np.integer)) or n_segments < 1:
-        raise ValueError(f"n_segments must be an integer >= 1, got {n_segments!r}")
+    n_segments = validate.count("n_segments", n_segments, 1, MAX_SEGMENTS)
     if (modulus is None) == (stiffness is None):
         raise ValueError("give exactly one of modulus (Pa) or stiffness (N m/rad)")
-    _check("length (m)", length, 0.0)
-    _check("depth (m)", depth, 0.0)
+    _check("length", length, positive("m"))
+    _check("depth", depth, positive("m"))
     if modulus is not None:
-        _check("modulus (Pa)", modulus, 0.0, low_open=False)
+        _check("modulus", modulus, nonnegative("Pa"))
+        _check("bending_thickness", bending_thickness, positive("m"))
         stiffness = spring_coefficient(modulus, length, depth, bending_thickness)
     else:
-        _check("stiffness (N m/rad)", stiffness, 0.0, low_open=False)
+        _check("stiffness", stiffness, nonnegative("N m/rad"))
     length, depth, stiffness = (jnp.asarray(a, float) for a in (length, depth, stiffness))
     ones = jnp.ones(n_segments)
     seg_l = (length / n_segments)[..., None] * ones
@@ -210,19 +216,20 @@ def irregular_fin(
     """
     if (moduli is None) == (stiffnesses is None):
         raise ValueError("give exactly one of moduli (Pa, one per joint) or stiffnesses (N m/rad, one per joint)")
+    _check("segment_lengths", segment_lengths, positive("m"))
+    _check("segment_depths", segment_depths, positive("m"))
+    _check("bending_thickness", bending_thickness, positive("m"))
     seg_l = jnp.asarray(segment_lengths, float)
     if seg_l.ndim < 1 or seg_l.shape[-1] < 2:
         raise ValueError(f"segment_lengths (m) needs a trailing axis of >= 2 segments, got shape {seg_l.shape}")
     n = seg_l.shape[-1]
-    _check("segment_lengths (m)", segment_lengths, 0.0)
-    _check("segment_depths (m)", segment_depths, 0.0)
-    _check("bending_thickness (m)", bending_thickness, 0.0)
+    _segments("segment_lengths (one entry per segment)", n)
     seg_d = _per("segment_depths", segment_depths, n, "m")
     if moduli is not None:
-        _check("moduli (Pa)", moduli, 0.0, low_open=False)
+        _check("moduli", moduli, nonnegative("Pa"))
         flex = _per("moduli", moduli, n - 1, "Pa")
     else:
-        _check("stiffnesses (N m/rad)", stiffnesses, 0.0, low_open=False)
+        _check("stiffnesses", stiffnesses, nonnegative("N m/rad"))
         flex = _per("stiffnesses", stiffnesses, n - 1, "N m/rad")
     batch = jnp.broadcast_shapes(seg_l.shape[:-1], seg_d.shape[:-1], flex.shape[:-1])
     seg_l, seg_d = jnp.broadcast_to(seg_l, batch + (n,)), jnp.broadcast_to(seg_d, batch + (n,))
