@@ -2,8 +2,9 @@
 
 Leaves are broadcast to a common leading batch axis, the batch is split into equal parts,
 one per device (``jax.devices()``: the CPU cores when ``XLA_FLAGS`` exposes them, or GPUs),
-and one compiled ``vmap(simulate)`` runs each part (:func:`across_devices`: one host thread
-per device). Very large batches run in equal chunks so memory stays bounded.
+and one compiled call runs each part (:func:`across_devices`: one host thread per device) --
+on the JAX path; the C-kernel path (``fishjax.engine``) runs the whole batch in one call
+threaded over the cores. Very large batches run in equal chunks so memory stays bounded.
 
 Why threads and not one sharded call: a sharded (``NamedSharding``) call deadlocks in XLA's
 CPU collectives when it is issued from a ``jax.pure_callback`` -- which is how the search
@@ -22,8 +23,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .metrics import summarize
-from .physics.simulate import DEFAULT_DT, simulate
+from . import engine
+from .physics.simulate import DEFAULT_DT, swim_loop
 
 MAX_CHUNK = 16384  # members per compiled call; larger batches run in chunks
 
@@ -123,17 +124,14 @@ def across_devices(run, n: int, devices=None, max_chunk: int = MAX_CHUNK):
     return jax.tree.map(lambda *xs: np.concatenate(xs)[:n], *ordered)
 
 
-@functools.lru_cache(maxsize=64)
-def _compiled(**config):
-    def run(fish, controller, initial_speed):  # leaves batch-last
-        result = simulate(fish, controller, initial_speed=initial_speed, **config)
-        out = summarize(result)
-        record = result["record"]
-        record["t"] = jnp.broadcast_to(record["t"][:, None], record["x"].shape)
-        out["record"] = {k: v.T for k, v in record.items()}
-        return out
-
-    return jax.jit(run)
+def seconds(name, value) -> float:
+    """A time argument (s) as a Python float, so it keys compile caches by value (a NumPy
+    or 0-d JAX scalar of the same value is the same key). Raises naming ``name``."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating, np.ndarray, jax.Array)):
+        raise ValueError(f"{name} must be a positive finite number of seconds, got {value!r}")
+    if np.ndim(value) != 0 or not np.isrealobj(value):
+        raise ValueError(f"{name} must be a positive finite real scalar (s), got {value!r}")
+    return float(value)
 
 
 def evaluate(
@@ -148,20 +146,22 @@ def evaluate(
     anchored: bool = False,
     integrator: str = "rk4",
     devices=None,
+    backend: str | None = None,
 ):
     """Metrics for every member of a batch of robots x controllers, in one compiled call.
 
     Any leaf may carry a leading batch axis. Returns a dict of arrays with that leading
     batch axis (none if nothing was batched): the metrics of ``fishjax.metrics`` plus
     ``record``, the trajectory every ``record_dt`` s, shape (batch, samples).
-    ``devices`` (default all of ``jax.devices()``) share the batch.
+    ``backend``: "auto" (default, or ``$FISHJAX_BACKEND``), "cpu-kernel" or "jax" (see
+    ``fishjax.engine``); on the JAX path ``devices`` (default all of ``jax.devices()``)
+    share the batch.
     """
     (fish, controller, initial_speed), batch, unbatched = broadcast_batch(
         fish, controller, jnp.asarray(initial_speed, float)
     )
-    fn = _compiled(duration=duration, dt=dt, window_start=window_start, record_dt=record_dt,
-                   anchored=anchored, integrator=integrator)
-    # components first, batch last (see physics.model)
-    last = lambda tree, index: jax.tree.map(lambda x: jnp.moveaxis(jnp.asarray(x)[index], 0, -1), tree)
-    out = across_devices(lambda index: fn(*last((fish, controller, initial_speed), index)), batch, devices)
+    loop = swim_loop(seconds("duration", duration), seconds("dt", dt),
+                     None if window_start is None else seconds("window_start", window_start),
+                     seconds("record_dt", record_dt), bool(anchored), integrator)
+    out = engine.run(loop, (fish, controller, initial_speed), batch, backend, devices)
     return jax.tree.map(lambda x: x[0], out) if unbatched else out

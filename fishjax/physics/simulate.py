@@ -7,11 +7,14 @@ as in ``model.dynamics``); ``fishjax.evaluate`` arranges that from a leading bat
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import jax
 import jax.numpy as jnp
 
+from ..engine import Loop, scan
+from ..metrics import summarize
 from .model import Fish, dynamics
 
 DEFAULT_DT = 1e-3  # s; chosen by the convergence study in docs/model.md
@@ -56,6 +59,131 @@ def _steps(duration: float, dt: float, record_dt: float):
     return n_records, per_record
 
 
+def _window(duration, dt, window_start):
+    if window_start is None:
+        window_start = 0.5 * duration
+    if not 0.0 <= window_start < duration:
+        raise ValueError(f"window_start must lie in [0, duration={duration}) s, got {window_start}")
+    return round(window_start / dt)
+
+
+@functools.lru_cache(maxsize=64)
+def swim_loop(duration: float, dt: float, window_start, record_dt: float, anchored: bool, integrator: str):
+    """The open-loop swim as an ``engine.Loop`` over params ``(fish, controller,
+    initial_speed)`` (batch-first; the functions see them batch-last). ``finish`` gives
+    ``metrics.summarize`` of the raw result plus ``record`` (batch, samples)."""
+    n_records, per_record = _steps(duration, dt, record_dt)
+    start_step = _window(duration, dt, window_start)
+    if integrator not in ("rk4", "euler"):
+        raise ValueError(f"integrator must be 'rk4' or 'euler', got {integrator!r}")
+    return Loop(
+        init=functools.partial(_init),
+        step=functools.partial(_step, dt=dt, start_step=start_step, anchored=anchored, integrator=integrator),
+        sample=functools.partial(_sample, dt=dt, per_record=per_record),
+        finish=functools.partial(_finish, window=duration - start_step * dt),
+        n_records=n_records,
+        per_record=per_record,
+        layout=batch_last,
+    )
+
+
+def batch_last(tree):
+    """Move every leaf's leading batch axis to the end (the layout of ``model.dynamics``)."""
+    return jax.tree.map(lambda x: jnp.moveaxis(jnp.asarray(x), 0, -1), tree)
+
+
+def _init(params):
+    fish, controller, initial_speed = params
+    N = fish.n_segments
+    batch = fish.fin.segment_length.shape[1:]
+    dtype = jnp.result_type(fish.fin.segment_length)
+    q0 = jnp.zeros((3 + N,) + batch, dtype)
+    qd0 = q0.at[0].set(jnp.broadcast_to(jnp.asarray(initial_speed, dtype), batch))
+    c0 = controller.init_state().astype(dtype)
+    c0 = jnp.broadcast_to(c0.reshape(c0.shape + (1,) * len(batch)), c0.shape + batch)
+    zero = jnp.zeros(batch, dtype)
+    sums0 = dict(
+        path_length=zero,
+        water_work=zero,
+        actuator_work=zero,
+        actuator_abs_work=zero,
+        force_velocity=jnp.zeros((2, 2) + batch, dtype),  # integral of F_fin V^T, N m
+        fin_impulse=jnp.zeros((2,) + batch, dtype),  # integral of the fin force, N s
+        max_speed=zero,
+        max_rate=zero,
+    )
+    return (q0, qd0, c0), sums0, jnp.zeros((3,) + batch, dtype)
+
+
+def _step(params, carry, k, *, dt, start_step, anchored, integrator):
+    fish, controller, _ = params
+    y, sums, pose_start = carry
+    dtype = y[0].dtype
+    t = k * dt
+
+    def rhs(t, y):
+        q, qd, c = y
+        qdd, aux = dynamics(fish, q, qd, controller.command(t, c), jnp, anchored)
+        return (qd, qdd, controller.state_derivative(t, c)), aux
+
+    if integrator == "rk4":
+        y_next, aux = rk4_step(rhs, t, y, dt)
+    else:  # semi-implicit Euler: velocities first, then positions
+        k1, aux = rhs(t, y)
+        qd = y[1] + dt * k1[1]
+        y_next = (y[0] + dt * qd, qd, y[2] + dt * k1[2])
+    q, qd, c = y
+    w = (k >= start_step).astype(dtype) * dt
+    speed = jnp.sqrt(qd[0] ** 2 + qd[1] ** 2)
+    F = aux["fin_force"]
+    sums = dict(
+        path_length=sums["path_length"] + w * speed,
+        water_work=sums["water_work"] + w * aux["water_power"],
+        actuator_work=sums["actuator_work"] + w * aux["actuator_power"],
+        actuator_abs_work=sums["actuator_abs_work"] + w * jnp.abs(aux["actuator_power"]),
+        force_velocity=sums["force_velocity"] + w * F[:, None] * qd[None, :2],
+        fin_impulse=sums["fin_impulse"] + w * F,
+        max_speed=jnp.maximum(sums["max_speed"], speed),
+        max_rate=jnp.maximum(sums["max_rate"], jnp.max(jnp.abs(qd[3:]), axis=0)),
+    )
+    pose_start = jnp.where(k == start_step, q[:3], pose_start)
+    return y_next, sums, pose_start
+
+
+def _sample(params, carry, j, *, dt, per_record):
+    _, controller, _ = params
+    q, qd, c = carry[0]
+    t = j * per_record * dt
+    return dict(t=t, x=q[0], y=q[1], psi=q[2], hinge=q[3], command=controller.command(t, c), tip=q[3:].sum(0))
+
+
+def _raw(carry, record, window):
+    """The raw result of a swim (see ``simulate``) from the final carry and the records."""
+    y_end, sums, pose_start = carry
+    q_end = y_end[0]
+    batch = q_end.shape[1:]
+    finite = jnp.all(jnp.isfinite(q_end), axis=0) & jnp.all(jnp.isfinite(y_end[1]), axis=0)
+    for value in sums.values():
+        finite &= jnp.all(jnp.isfinite(value).reshape((-1,) + batch), axis=0)
+    diverged = ~finite | (sums["max_speed"] > MAX_SPEED) | (sums["max_rate"] > MAX_RATE)
+    return dict(
+        sums=sums,
+        pose_start=pose_start,
+        pose_end=q_end[:3],
+        window=jnp.full(batch, window, q_end.dtype),
+        record=record,
+        diverged=diverged,
+    )
+
+
+def _finish(params, carry, record, *, window):
+    out = summarize(_raw(carry, record, window))
+    record = dict(record)
+    record["t"] = jnp.broadcast_to(jnp.reshape(record["t"], (-1, 1)), record["x"].shape)
+    out["record"] = {k: v.T for k, v in record.items()}
+    return out
+
+
 def simulate(
     fish: Fish,
     controller,
@@ -68,7 +196,8 @@ def simulate(
     anchored: bool = False,
     integrator: str = "rk4",
 ):
-    """Simulate one robot for ``duration`` s from rest at the origin, heading +x.
+    """Simulate one robot (or a batch-last batch) for ``duration`` s from rest at the origin,
+    heading +x, with ``lax.scan`` (the JAX path; ``fishjax.evaluate`` is the batched entry).
 
     ``window_start`` (s, default ``duration / 2``) opens the evaluation window over which
     the running metrics are accumulated; ``initial_speed`` (m/s) is an initial surge speed.
@@ -76,99 +205,8 @@ def simulate(
     sampled every ``record_dt`` s and a ``diverged`` flag; ``fishjax.metrics.summarize``
     turns it into speeds, powers, radii.
     """
-    n_records, per_record = _steps(duration, dt, record_dt)
-    if window_start is None:
-        window_start = 0.5 * duration
-    if not 0.0 <= window_start < duration:
-        raise ValueError(f"window_start must lie in [0, duration={duration}) s, got {window_start}")
-    if integrator not in ("rk4", "euler"):
-        raise ValueError(f"integrator must be 'rk4' or 'euler', got {integrator!r}")
-    start_step = round(window_start / dt)
-    N = fish.n_segments
-    batch = fish.fin.segment_length.shape[1:]
-    dtype = jnp.result_type(fish.fin.segment_length)
-    q0 = jnp.zeros((3 + N,) + batch, dtype)
-    qd0 = q0.at[0].set(initial_speed)
-
-    def rhs(t, y):
-        q, qd, c = y
-        qdd, aux = dynamics(fish, q, qd, controller.command(t, c), jnp, anchored)
-        return (qd, qdd, controller.state_derivative(t, c)), aux
-
-    def step(t, y):
-        if integrator == "rk4":
-            return rk4_step(rhs, t, y, dt)
-        k1, aux = rhs(t, y)  # semi-implicit Euler: velocities first, then positions
-        qd = y[1] + dt * k1[1]
-        return (y[0] + dt * qd, qd, y[2] + dt * k1[2]), aux
-
-    zero = jnp.zeros(batch, dtype)
-    sums0 = dict(
-        path_length=zero,
-        water_work=zero,
-        actuator_work=zero,
-        actuator_abs_work=zero,
-        force_velocity=jnp.zeros((2, 2) + batch, dtype),  # integral of F_fin V^T, N m
-        fin_impulse=jnp.zeros((2,) + batch, dtype),  # integral of the fin force, N s
-        max_speed=zero,
-        max_rate=zero,
-    )
-    pose0 = jnp.zeros((3,) + batch, dtype)
-
-    def one_step(carry, k):
-        y, sums, pose_start = carry
-        t = k * dt
-        y_next, aux = step(t, y)
-        q, qd, c = y
-        in_window = (k >= start_step).astype(dtype)
-        speed = jnp.sqrt(qd[0] ** 2 + qd[1] ** 2)
-        F = aux["fin_force"]
-        w = in_window * dt
-        sums = dict(
-            path_length=sums["path_length"] + w * speed,
-            water_work=sums["water_work"] + w * aux["water_power"],
-            actuator_work=sums["actuator_work"] + w * aux["actuator_power"],
-            actuator_abs_work=sums["actuator_abs_work"] + w * jnp.abs(aux["actuator_power"]),
-            force_velocity=sums["force_velocity"] + w * F[:, None] * qd[None, :2],
-            fin_impulse=sums["fin_impulse"] + w * F,
-            max_speed=jnp.maximum(sums["max_speed"], speed),
-            max_rate=jnp.maximum(sums["max_rate"], jnp.max(jnp.abs(qd[3:]), axis=0)),
-        )
-        pose_start = jnp.where(k == start_step, q[:3], pose_start)
-        return (y_next, sums, pose_start), None
-
-    def one_record(carry, j):
-        y = carry[0]
-        q, qd, c = y
-        t = j * per_record * dt
-        sample = dict(
-            t=t,
-            x=q[0],
-            y=q[1],
-            psi=q[2],
-            hinge=q[3],
-            command=controller.command(t, c),
-            tip=q[3:].sum(0),
-        )
-        ks = j * per_record + jnp.arange(per_record)
-        carry, _ = jax.lax.scan(one_step, carry, ks)
-        return carry, sample
-
-    c0 = controller.init_state().astype(dtype)
-    y0 = (q0, qd0, jnp.broadcast_to(c0.reshape(c0.shape + (1,) * len(batch)), c0.shape + batch))
-    (y_end, sums, pose_start), record = jax.lax.scan(
-        one_record, (y0, sums0, pose0), jnp.arange(n_records)
-    )
-    q_end = y_end[0]
-    finite = jnp.all(jnp.isfinite(q_end), axis=0) & jnp.all(jnp.isfinite(y_end[1]), axis=0)
-    for value in sums.values():
-        finite &= jnp.all(jnp.isfinite(value).reshape((-1,) + batch), axis=0)
-    diverged = ~finite | (sums["max_speed"] > MAX_SPEED) | (sums["max_rate"] > MAX_RATE)
-    return dict(
-        sums=sums,
-        pose_start=pose_start,
-        pose_end=q_end[:3],
-        window=jnp.full(batch, duration - start_step * dt, dtype),
-        record=record,
-        diverged=diverged,
-    )
+    loop = swim_loop(duration, dt, window_start, record_dt, anchored, integrator)
+    batch = jnp.shape(fish.fin.segment_length)[1:]
+    p = (fish, controller, jnp.broadcast_to(jnp.asarray(initial_speed, jnp.result_type(fish.fin.segment_length)), batch))
+    carry, record = scan(loop, p)
+    return _raw(carry, record, duration - _window(duration, dt, window_start) * dt)

@@ -1,0 +1,242 @@
+"""One fixed-step loop, two executions: ``lax.scan`` (JAX: GPU, gradients) or a C kernel (CPU).
+
+A :class:`Loop` is the whole definition of a simulation: ``init`` (the carry at t = 0),
+``step`` (one integrator step), ``sample`` (one record) and ``finish`` (metrics from the
+final carry and the records), all pure JAX functions of batch-first parameters. ``run``
+executes it for a batch:
+
+- ``backend="jax"``: ``lax.scan`` over records and steps inside one ``jax.jit``, the batch
+  split over ``jax.devices()`` (``batch.across_devices``);
+- ``backend="cpu-kernel"``: the jaxprs of one member's ``step`` and ``sample`` are lowered
+  to C (``fishjax.kernel``), so the C kernel runs exactly the JAX definition: members in
+  SIMD lanes, the whole swim per block in one call, OpenMP over the cores; ``init`` and
+  ``finish`` stay in JAX;
+- ``backend="auto"`` (default, or ``$FISHJAX_BACKEND``): the kernel when the default device
+  is a CPU and a C compiler is found, else JAX (with a one-line warning on CPU).
+
+The two agree to float32 rounding (tests/test_kernel.py); a loop that uses a primitive the
+lowering does not know runs on JAX with a warning naming it.
+"""
+from __future__ import annotations
+
+import dataclasses
+import functools
+import os
+import threading
+import warnings
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+BACKENDS = ("auto", "cpu-kernel", "jax")
+KERNEL_CHUNK = 1 << 16  # members per kernel call: bounds the host buffers of huge batches
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Loop:
+    """A fixed-step simulation. Every function takes the parameters in ``layout(params)``
+    form (``params``: pytree of batch-first leaves); ``k`` and ``j`` are int32 step and
+    record indices; records are stacked on a new leading axis by ``run``."""
+
+    init: Callable  # params -> carry
+    step: Callable  # (params, carry, k) -> carry
+    sample: Callable  # (params, carry, j) -> record sample (pytree)
+    finish: Callable  # (params, carry, records) -> outputs, batch-first
+    n_records: int
+    per_record: int
+    layout: Callable = lambda params: params  # batch-first params -> the functions' layout
+
+
+def resolve_backend(backend=None) -> str:
+    """``backend`` or ``$FISHJAX_BACKEND`` or auto, resolved to 'cpu-kernel' or 'jax'."""
+    backend = backend or os.environ.get("FISHJAX_BACKEND") or "auto"
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if backend != "auto":
+        return backend
+    if jax.default_backend() != "cpu":
+        return "jax"
+    from .kernel.build import compiler
+
+    if compiler() is None:
+        _warn_once("no C compiler found: fishjax runs the pure-JAX simulator (slower on CPU); install gcc or set CC")
+        return "jax"
+    return "cpu-kernel"
+
+
+_warned = set()
+
+
+def _warn_once(message):
+    if message not in _warned:
+        _warned.add(message)
+        warnings.warn(message, RuntimeWarning, stacklevel=3)
+
+
+def run(loop: Loop, params, batch: int, backend=None, devices=None):
+    """Outputs of ``loop.finish`` for ``batch`` members (params leaves batch-first)."""
+    if resolve_backend(backend) == "cpu-kernel":
+        try:
+            return run_kernel(loop, params, batch)
+        except NotImplementedError as exc:  # a primitive without a C lowering
+            if backend == "cpu-kernel":
+                raise
+            _warn_once(f"C kernel unavailable for this loop ({exc}); running it on JAX")
+    return run_jax(loop, params, batch, devices)
+
+
+# ----------------------------------------------------------------------------- JAX
+@functools.lru_cache(maxsize=64)
+def _jax_program(loop: Loop):
+    def program(params):
+        p = loop.layout(params)
+        return loop.finish(p, *scan(loop, p))
+
+    return jax.jit(program)
+
+
+def scan(loop: Loop, p):
+    """``(final carry, records)`` of ``loop`` by ``lax.scan`` (``p`` in the loop's layout)."""
+
+    def record(carry, j):
+        sample = loop.sample(p, carry, j)
+        steps = j * loop.per_record + jnp.arange(loop.per_record, dtype=jnp.int32)
+        carry, _ = jax.lax.scan(lambda c, k: (loop.step(p, c, k), None), carry, steps)
+        return carry, sample
+
+    return jax.lax.scan(record, loop.init(p), jnp.arange(loop.n_records, dtype=jnp.int32))
+
+
+def run_jax(loop: Loop, params, batch: int, devices=None):
+    from .batch import across_devices
+
+    fn = _jax_program(loop)
+    return across_devices(lambda index: fn(jax.tree.map(lambda x: jnp.asarray(x)[index], params)), batch, devices)
+
+
+# ----------------------------------------------------------------------------- kernel
+def _batch_axes(fn, params, leaf_count=None):
+    """Per output leaf, the axis that carries the batch (None: not batched), found by
+    evaluating the shapes of ``fn`` at batch sizes 2 and 3."""
+    def at(b):
+        p = jax.tree.map(lambda x: jax.ShapeDtypeStruct((b,) + x.shape[1:], x.dtype), params)
+        return jax.tree.leaves(jax.eval_shape(fn, p))
+
+    axes = []
+    for a, b in zip(at(2), at(3)):
+        diff = [i for i, (x, y) in enumerate(zip(a.shape, b.shape)) if x != y]
+        axes.append(diff[0] if diff else None)
+    return axes
+
+
+class _Kernel:
+    """The compiled C loop of one ``Loop`` at one parameter structure."""
+
+    def __init__(self, loop: Loop, params):
+        from .kernel.build import LANES, Slots, load, loop_source
+
+        self.loop, self.lanes = loop, LANES
+        member = jax.tree.map(lambda x: jax.ShapeDtypeStruct((1,) + x.shape[1:], x.dtype), params)
+        init = lambda p: loop.init(loop.layout(p))
+        carry1 = jax.eval_shape(init, member)
+        self.carry_tree = jax.tree.structure(carry1)
+        self.carry_axes = _batch_axes(init, params)
+        sample_fn = lambda p: loop.sample(loop.layout(p), init(p), jnp.int32(0))
+        sample1 = jax.eval_shape(sample_fn, member)
+        self.sample_tree = jax.tree.structure(sample1)
+        self.sample_axes = _batch_axes(sample_fn, params)
+        k = jax.ShapeDtypeStruct((), jnp.int32)
+        step_jaxpr = jax.make_jaxpr(lambda p, c, k: jax.tree.leaves(loop.step(loop.layout(p), c, k)))(member, carry1, k)
+        sample_jaxpr = jax.make_jaxpr(lambda p, c, j: jax.tree.leaves(loop.sample(loop.layout(p), c, j)))(member, carry1, k)
+        self.p_slots = Slots(jax.tree.leaves(member))
+        self.c_slots = Slots(jax.tree.leaves(carry1))
+        self.r_slots = Slots(jax.tree.leaves(sample1))
+        floats = {np.dtype(a.dtype) for s in (self.p_slots, self.c_slots, self.r_slots) for a in s.avals
+                  if np.dtype(a.dtype).kind == "f"}
+        if len(floats) > 1:
+            raise NotImplementedError(f"mixed float dtypes {sorted(map(str, floats))} in one loop")
+        self.real = floats.pop() if floats else np.dtype(np.float32)
+        source = loop_source(step_jaxpr, sample_jaxpr, self.p_slots, self.c_slots, self.r_slots,
+                             "double" if self.real == np.float64 else "float")
+        self.fn, self._lib = load(source)
+        self.init = jax.jit(init)
+        self.finish = jax.jit(lambda p, c, r: loop.finish(loop.layout(p), c, r))
+
+    def _soa(self, leaves, axes, slots, n):
+        """Leaves -> (real [n_f, n], int64 [n_i, n]) structure-of-arrays buffers."""
+        f = np.empty((max(slots.n_f, 1), n), self.real)
+        i = np.empty((max(slots.n_i, 1), n), np.int64)
+        for leaf, axis, leaf_slots in zip(leaves, axes, slots.slots):
+            if not leaf_slots:
+                continue
+            x = np.asarray(leaf)
+            x = np.moveaxis(x, axis, -1) if axis is not None else np.broadcast_to(x[..., None], x.shape + (n,))
+            x = x.reshape(-1, x.shape[-1])
+            if x.shape[-1] < n:  # pad by repeating the last member
+                x = np.concatenate([x, np.repeat(x[:, -1:], n - x.shape[-1], axis=1)], axis=1)
+            kind, start = leaf_slots[0]
+            (f if kind == "f" else i)[start:start + len(leaf_slots)] = x
+        return f, i
+
+    def _unsoa(self, f, i, avals, axes, slots, tree, n, lead=()):
+        leaves = []
+        for aval, axis, leaf_slots in zip(avals, axes, slots.slots):
+            core = aval.shape if axis is None else aval.shape[:axis] + aval.shape[axis + 1:]
+            if not leaf_slots:
+                shape = core if axis is None else core[:axis] + (n,) + core[axis:]
+                leaves.append(np.zeros(lead + shape, aval.dtype))
+                continue
+            kind, start = leaf_slots[0]
+            buf = f if kind == "f" else i
+            x = buf[..., start:start + len(leaf_slots), :n].reshape(lead + core + (n,)).astype(aval.dtype)
+            if axis is None:
+                x = x[..., 0]
+            else:
+                x = np.moveaxis(x, -1, len(lead) + axis)
+            leaves.append(x)
+        return jax.tree.unflatten(tree, leaves)
+
+    def __call__(self, params, batch):
+        n = -(-batch // self.lanes) * self.lanes
+        carry = self.init(params)
+        cf, ci = self._soa(jax.tree.leaves(carry), self.carry_axes, self.c_slots, n)
+        pf, pi = self._soa(jax.tree.leaves(params), [0] * len(jax.tree.leaves(params)), self.p_slots, n)
+        loop = self.loop
+        rf = np.empty((loop.n_records, max(self.r_slots.n_f, 1), n), self.real)
+        ri = np.empty((loop.n_records, max(self.r_slots.n_i, 1), n), np.int64)
+        ptr = lambda a: a.ctypes.data
+        self.fn(n, ptr(pf), ptr(pi), ptr(cf), ptr(ci), ptr(rf), ptr(ri), loop.n_records, loop.per_record)
+        carry_avals = [jax.ShapeDtypeStruct(np.shape(x), np.asarray(x).dtype) for x in jax.tree.leaves(carry)]
+        carry_end = self._unsoa(cf, ci, carry_avals, self.carry_axes, self.c_slots, self.carry_tree, batch)
+        sample_avals = self.r_slots.avals
+        # sample avals are of one member (batch 1): rebuild with the batch axis dropped
+        sample_avals = [jax.ShapeDtypeStruct(a.shape, a.dtype) for a in sample_avals]
+        records = self._unsoa(rf, ri, sample_avals, self.sample_axes, self.r_slots, self.sample_tree, batch,
+                              lead=(loop.n_records,))
+        return self.finish(params, carry_end, records)
+
+
+_kernels = {}
+_kernels_lock = threading.Lock()
+
+
+def _kernel(loop: Loop, params):
+    key = (loop, jax.tree.structure(params), tuple((x.shape[1:], np.dtype(x.dtype)) for x in jax.tree.leaves(params)))
+    with _kernels_lock:
+        if key not in _kernels:
+            _kernels[key] = _Kernel(loop, params)
+        return _kernels[key]
+
+
+def run_kernel(loop: Loop, params, batch: int, chunk: int = KERNEL_CHUNK):
+    """``loop`` for ``batch`` members on the C kernel, in chunks of at most ``chunk``."""
+    params = jax.tree.map(np.asarray, params)
+    kernel = _kernel(loop, params)
+    outs = []
+    for start in range(0, batch, chunk):
+        stop = min(batch, start + chunk)
+        part = jax.tree.map(lambda x: x[start:stop], params)
+        outs.append(jax.tree.map(np.asarray, kernel(part, stop - start)))
+    return outs[0] if len(outs) == 1 else jax.tree.map(lambda *xs: np.concatenate(xs), *outs)
