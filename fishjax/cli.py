@@ -4,6 +4,11 @@
     fishjax run 3.2 [--quick] [--replicates R] [--seed S] [--out DIR] [--resume] [--set KEY=VALUE ...]
     fishjax report [--results results]
 
+Errors (a bad setting, an unknown id, bad input found while running) print one line to
+stderr, ``fishjax: error: ...``, and exit with 2 (the command line itself is wrong) or 1
+(the run failed); ``--debug`` shows the full traceback instead. ``--set KEY=VALUE`` values
+must match the kind of the setting's default (an integer setting takes an integer, ...).
+
 ``run`` writes ``summary.json``, ``data.npz`` and a PNG into ``--out`` (default
 ``results/<id>`` or ``results/<id>-quick``); search progress bars come from the search
 driver; ``--resume`` continues from the driver checkpoints in that directory. ``report``
@@ -14,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import sys
 from pathlib import Path
 
@@ -88,11 +94,31 @@ def report(results_dir="results", write=True) -> str:
     return text
 
 
+class UsageError(Exception):
+    """A command line that parsed but asks for something that does not exist (exit 2)."""
+
+
+def _error_line(err: BaseException) -> str:
+    """One line for an error: its type (unless a plain usage error) and message."""
+    text = str(err.args[0]) if isinstance(err, KeyError) and err.args else str(err)
+    lines = [line.strip() for line in text.splitlines() if line.strip()]
+    if "Traceback (most recent call last)" in text and lines:
+        return lines[-1]  # an error re-raised by JAX (e.g. from a pure_callback): its last line
+    text = " ".join(text.split()) or "(no message)"
+    return text if isinstance(err, UsageError) else f"{type(err).__name__}: {text}"
+
+
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="fishjax", description="Reproduce the dissertation's experiments.")
+    """Run the command line ``argv`` (default ``sys.argv[1:]``); returns the exit code.
+    Errors after parsing print one line (the traceback only with ``--debug``)."""
+    debug = argparse.ArgumentParser(add_help=False)
+    debug.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                       help="on an error, show the full traceback instead of one line")
+    ap = argparse.ArgumentParser(prog="fishjax", description="Reproduce the dissertation's experiments.",
+                                 parents=[debug])
     sub = ap.add_subparsers(dest="cmd", required=True)
-    sub.add_parser("list", help="registered experiments")
-    rp = sub.add_parser("run", help="run one experiment")
+    sub.add_parser("list", help="registered experiments", parents=[debug])
+    rp = sub.add_parser("run", help="run one experiment", parents=[debug])
     rp.add_argument("id")
     rp.add_argument("--quick", action="store_true", help="small settings (seconds to minutes)")
     rp.add_argument("--replicates", type=int, default=None, help="independent runs (overrides the setting)")
@@ -101,13 +127,37 @@ def main(argv=None):
     rp.add_argument("--resume", action="store_true", help="continue from checkpoints in the output directory")
     rp.add_argument("--no-progress", action="store_true")
     rp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                    help="override one setting, e.g. --set generations=30 (value parsed as JSON, else text)")
-    pp = sub.add_parser("report", help="collect results/**/summary.json into a markdown table")
+                    help="override one setting, e.g. --set generations=30: parsed as JSON (a text setting "
+                         "takes it as is) and checked against the kind of the setting's default")
+    pp = sub.add_parser("report", help="collect results/**/summary.json into a markdown table", parents=[debug])
     pp.add_argument("--results", default="results")
     pp.add_argument("--into", default=None, metavar="FILE",
                     help="also write the table into FILE between the report markers (e.g. docs/REPRODUCTION.md)")
     args = ap.parse_args(argv)
+    quiet = [] if getattr(args, "debug", False) else [logging.getLogger("jax._src.callback")]
+    levels = [lg.level for lg in quiet]
+    for lg in quiet:  # JAX logs the traceback of a failed pure_callback before re-raising it
+        lg.setLevel(logging.CRITICAL + 1)
+    try:
+        return _main(args)
+    except KeyboardInterrupt:
+        if getattr(args, "debug", False):
+            raise
+        print(f"fishjax {args.cmd}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as err:  # noqa: BLE001 - every error becomes one line unless --debug
+        if getattr(args, "debug", False):
+            raise
+        code = 2 if isinstance(err, UsageError) else 1
+        hint = "" if code == 2 else " (--debug for the traceback)"
+        print(f"fishjax {args.cmd}: error: {_error_line(err)}{hint}", file=sys.stderr)
+        return code
+    finally:
+        for lg, level in zip(quiet, levels):
+            lg.setLevel(level)
 
+
+def _main(args):
     if args.cmd == "report":
         text = report(args.results)
         if args.into:
@@ -122,21 +172,21 @@ def main(argv=None):
             print(f"{e.id:6s} {e.description}")
         return 0
     try:
-        experiments.get(args.id)
+        exp = experiments.get(args.id)
     except KeyError as err:
-        ap.error(str(err.args[0]))
+        raise UsageError(err.args[0]) from None
     out = args.out or f"results/{args.id}{'-quick' if args.quick else ''}"
     overrides = dict(runs=args.replicates)
     for item in args.set:
         k, sep, v = item.partition("=")
         if not sep or not k:
-            ap.error(f"--set expects KEY=VALUE, got {item!r}")
-        if k not in experiments.get(args.id).full:
-            ap.error(f"--set {k}: not a setting of {args.id}; settings: {', '.join(experiments.get(args.id).full)}")
+            raise UsageError(f"--set expects KEY=VALUE, got {item!r}")
         try:
-            overrides[k] = json.loads(v)
-        except ValueError:
-            overrides[k] = v
+            overrides[k] = exp.parse_setting(k, v)
+        except ValueError as err:
+            raise UsageError(f"--set {item}: {err}") from err
+    if args.replicates is not None and args.replicates < 1:
+        raise UsageError(f"--replicates must be >= 1, got {args.replicates}")
     s = experiments.run_experiment(args.id, out, quick=args.quick, seed=args.seed, resume=args.resume,
                                    progress=not args.no_progress, **overrides)
     for r in s.get("rows", []):

@@ -11,6 +11,7 @@ shared helpers live in ``common.py``. Run them from the shell with ``fishjax run
 from __future__ import annotations
 
 import json
+import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,6 +33,73 @@ class Experiment:
         cfg = dict(self.quick if quick else self.full)
         cfg.update({k: v for k, v in overrides.items() if v is not None})
         return cfg
+
+    def check_setting(self, key: str, value):
+        """``value`` checked against the kind of setting ``key``'s full/quick defaults, and
+        normalised (an integral float for an integer setting becomes an int, an int for a
+        float setting a float). Integer settings are counts (>= 0); numbers must be finite;
+        a list takes the kind of its default's elements. Raises ValueError naming the
+        setting. Keys without a default pass unchanged."""
+        defaults = [d[key] for d in (self.full, self.quick) if key in d]
+        kinds = {type(d) for d in defaults if d is not None}
+        if not kinds or (value is None and len(kinds) < len(defaults)):
+            return value  # no default to go by, or None where a default is None
+        shown = ", ".join(f"{mode} {d[key]!r}" for mode, d in (("full", self.full), ("quick", self.quick)) if key in d)
+        where = f"setting {key!r} of {self.id} (default: {shown})"
+        if kinds <= {bool}:
+            if isinstance(value, bool):
+                return value
+            raise ValueError(f"{where} is true or false, got {value!r}")
+        if kinds <= {int}:
+            if isinstance(value, float) and math.isfinite(value) and value == int(value):
+                value = int(value)
+            if not isinstance(value, int) or isinstance(value, bool):
+                raise ValueError(f"{where} is an integer, got {value!r}")
+            if value < 0:
+                raise ValueError(f"{where} is a count (an integer >= 0), got {value!r}")
+            return value
+        if kinds <= {int, float}:
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ValueError(f"{where} is a finite number, got {value!r}")
+            return float(value)
+        if kinds <= {str}:
+            if not isinstance(value, str):
+                raise ValueError(f"{where} is a text, got {value!r}")
+            return value
+        if kinds <= {list, tuple}:
+            if not isinstance(value, (list, tuple)):
+                raise ValueError(f"{where} is a list, e.g. [1, 2], got {value!r}")
+            items = [x for d in defaults for x in d]
+            if items and all(isinstance(x, str) for x in items):
+                bad = [x for x in value if not isinstance(x, str)]
+            elif items and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in items):
+                bad = [x for x in value if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x)]
+            else:
+                bad = []
+            if bad:
+                kind = "texts" if isinstance(items[0], str) else "finite numbers"
+                raise ValueError(f"{where} is a list of {kind}, got {value!r}")
+            return list(value)
+        if not isinstance(value, tuple(kinds)):
+            raise ValueError(f"{where} is a {' or '.join(sorted(k.__name__ for k in kinds))}, got {value!r}")
+        return value
+
+    def parse_setting(self, key: str, text: str):
+        """The value of ``--set key=text``: a text setting takes ``text`` as it is; any
+        other is parsed as JSON (e.g. ``30``, ``2.5``, ``true``, ``[0.3, 0.6]``) and checked
+        by :meth:`check_setting`. Raises ValueError naming the setting."""
+        if key not in self.full:
+            raise ValueError(f"{key!r} is not a setting of {self.id}; settings: {', '.join(self.full)}")
+        kinds = {type(d[key]) for d in (self.full, self.quick) if key in d and d[key] is not None}
+        if kinds == {str}:
+            return text
+        try:
+            value = json.loads(text)
+        except ValueError:
+            if not kinds:
+                return text  # no typed default: free text
+            value = text
+        return self.check_setting(key, value)
 
 
 def _sort_key(eid: str):
@@ -73,6 +141,7 @@ def run_experiment(eid: str, out_dir, *, quick: bool = False, seed: int = 0, res
     from ..cli import markdown_summary
 
     exp = get(eid)
+    overrides = {k: exp.check_setting(k, v) if v is not None else v for k, v in overrides.items()}
     cfg = exp.settings(quick, **overrides)
     changed = {k: v for k, v in overrides.items() if v is not None and exp.full.get(k) != v}
     cfg.setdefault("resume", resume)
