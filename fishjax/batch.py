@@ -24,7 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import engine
-from .physics.simulate import DEFAULT_DT, swim_loop
+from .physics.simulate import DEFAULT_DT, clock_leaves, swim_loop
 
 MAX_CHUNK = 16384  # members per compiled call; larger batches run in chunks
 
@@ -160,8 +160,9 @@ def evaluate(
     (fish, controller, initial_speed), batch, unbatched = broadcast_batch(
         fish, controller, jnp.asarray(initial_speed, float)
     )
-    loop = swim_loop(seconds("duration", duration), seconds("dt", dt),
-                     None if window_start is None else seconds("window_start", window_start),
-                     seconds("record_dt", record_dt), bool(anchored), integrator)
-    out = engine.run(loop, (fish, controller, initial_speed), batch, backend, devices)
+    loop, clock = swim_loop(seconds("duration", duration), seconds("dt", dt),
+                            None if window_start is None else seconds("window_start", window_start),
+                            seconds("record_dt", record_dt), bool(anchored), integrator)
+    clock = clock_leaves(clock, (batch,), jnp.result_type(fish.fin.segment_length))
+    out = engine.run(loop, (fish, controller, initial_speed, clock), batch, backend, devices)
     return jax.tree.map(lambda x: x[0], out) if unbatched else out

@@ -39,11 +39,13 @@ import math
 import jax
 import jax.numpy as jnp
 
-from .batch import across_devices, broadcast_batch
+from . import engine
+from .batch import broadcast_batch, seconds
 from .control.mfac import mfac_control
 from .control.pid import pid_control
+from .engine import Loop
 from .physics.model import dynamics
-from .physics.simulate import MAX_RATE, MAX_SPEED, _steps, rk4_step
+from .physics.simulate import MAX_RATE, MAX_SPEED, _steps, batch_last, clock_leaves, rk4_step
 
 DEFAULT_AMPLITUDE = math.radians(20.0)  # rad, fixed tail amplitude of the speed loop
 _CONTROL = {"mfac": mfac_control, "pid": pid_control}
@@ -62,79 +64,87 @@ def measured_speed(q, qd, measure: str = "surge"):
     raise ValueError(f"measure must be 'surge' or 'speed', got {measure!r}")
 
 
+def _fish_last(params):
+    """Closed-loop params (batch-first) with the fish leaves moved batch-last for ``dynamics``."""
+    fish, fish_after, *rest = params
+    return (batch_last(fish), batch_last(fish_after), *rest)
+
+
 @functools.lru_cache(maxsize=32)
-def _compiled(kind, reference_fn, duration, dt, record_dt, window_start, measure, anchored):
-    n_records, per_record = _steps(duration, dt, record_dt)
-    start_step = round(window_start / dt)
-    control = jax.vmap(_CONTROL[kind], in_axes=(0, 0, 0, None))
+def _tracking_loop(kind, reference_fn, measure, anchored, n_records, per_record):
+    """The closed speed loop as an ``engine.Loop`` over params ``(fish, fish_after, params,
+    params_after, cstate, ref_args, switch_time, amplitude, clock)``: fish leaves batch-last,
+    the rest batch-first (the controller's step is vmapped over members)."""
+    control = jax.vmap(_CONTROL[kind], in_axes=(0, 0, 0, 0))
 
-    def run(fish, fish_after, params, params_after, cstate, ref_args, switch_time, amplitude):
-        # fish leaves (core..., B); params, cstate, ref_args, switch_time, amplitude (B, ...)
-        N = fish.n_segments
-        B = switch_time.shape[0]
+    def reference(p, t):  # one member per call: a reference may be any scalar function of (t, its args)
+        return jax.vmap(lambda ti, args: jnp.asarray(reference_fn(ti, args), t.dtype).reshape(()))(t, p[5])
+
+    def controller(p, carry, k):
+        """(state, u, e, y, r, damaged) at step k from the carry (no side effects)."""
+        fish, fish_after, params, params_after, _, _, switch_time, _, clock = p
+        y_, cs, _, _ = carry
+        q, qd, _ = y_
+        t = k * clock["dt"]
+        speed = measured_speed(q, qd, measure)
+        r = reference(p, t)
+        e = r - speed
+        damaged = t >= switch_time
+        pick = lambda after, before: jax.tree.map(
+            lambda x, z: jnp.where(damaged.reshape(damaged.shape + (1,) * (x.ndim - 1)), x, z), after, before)
+        cs, u = control(pick(params_after, params), cs, e, clock["dt"])
+        return cs, u.astype(speed.dtype), e, speed, r, t, damaged
+
+    def init(p):
+        fish, _, _, _, cstate, _, switch_time, _, _ = p
+        N, B = fish.n_segments, switch_time.shape[0]
         dtype = jnp.result_type(fish.fin.segment_length)
+        zero = jnp.zeros((B,), dtype)
+        q0 = jnp.zeros((3 + N, B), dtype)
+        return (q0, q0, zero), cstate, zero, dict(abs_error=zero, max_speed=zero, max_rate=zero)
 
-        def reference(t):
-            return jnp.broadcast_to(jnp.asarray(reference_fn(t, ref_args), dtype), (B,))
+    def step(p, carry, k):
+        fish, fish_after, _, _, _, _, _, amplitude, clock = p
+        y, _, _, sums = carry
+        cs, u, e, _, _, _, damaged = controller(p, carry, k)
+        f = jax.tree.map(lambda a, b: jnp.where(damaged, a, b), fish_after, fish)
+        dt = clock["dt"]
 
-        def rhs(f, y, u):
-            q, qd, phase = y
+        def rhs(t, z):
+            q, qd, phase = z
             qdd, aux = dynamics(f, q, qd, amplitude * jnp.sin(phase), jnp, anchored)
             return (qd, qdd, 2 * jnp.pi * u), aux
 
-        def rk4(f, y, u):
-            return rk4_step(lambda t, z: rhs(f, z, u), 0.0, y, dt)[0]
+        y_next = rk4_step(rhs, 0.0, y, dt)[0]
+        q, qd, _ = y
+        w = (k >= clock["start_step"]).astype(dt.dtype) * dt
+        speed = jnp.sqrt(qd[0] ** 2 + qd[1] ** 2)
+        sums = dict(
+            abs_error=sums["abs_error"] + w * jnp.abs(e),
+            max_speed=jnp.maximum(sums["max_speed"], speed),
+            max_rate=jnp.maximum(sums["max_rate"], jnp.max(jnp.abs(qd[3:]), axis=0)),
+        )
+        return y_next, cs, u, sums
 
-        def one_step(carry, k):
-            y, cs, u_prev, sums = carry
-            t = k * dt
-            q, qd, _ = y
-            speed_meas = measured_speed(q, qd, measure)
-            r = reference(t)
-            e = r - speed_meas
-            damaged = t >= switch_time
-            pick = lambda after, before: jax.tree.map(
-                lambda a, b: jnp.where(damaged.reshape(damaged.shape + (1,) * (a.ndim - 1)), a, b), after, before)
-            cs, u = control(pick(params_after, params), cs, e, dt)
-            u = u.astype(dtype)
-            f = jax.tree.map(lambda a, b: jnp.where(damaged, a, b), fish_after, fish)
-            y_next = rk4(f, y, u)
-            w = (k >= start_step).astype(dtype) * dt
-            speed = jnp.sqrt(qd[0] ** 2 + qd[1] ** 2)
-            sums = dict(
-                abs_error=sums["abs_error"] + w * jnp.abs(e),
-                max_speed=jnp.maximum(sums["max_speed"], speed),
-                max_rate=jnp.maximum(sums["max_rate"], jnp.max(jnp.abs(qd[3:]), axis=0)),
-            )
-            return (y_next, cs, u, sums), dict(t=t, r=r, y=speed_meas, u=u)
+    def sample(p, carry, j):
+        """The loop's signals at t = j record_dt: u is what the step starting at t applies."""
+        _, u, _, y, r, t, _ = controller(p, carry, j * p[8]["per_record"])
+        return dict(t=t, r=r, y=y, u=u)
 
-        def one_record(carry, j):
-            ks = j * per_record + jnp.arange(per_record)
-            carry, out = jax.lax.scan(one_step, carry, ks)
-            first = jax.tree.map(lambda x: x[0], out)  # the sample at t = j record_dt
-            return carry, first
-
-        zero = jnp.zeros((B,), dtype)
-        q0 = jnp.zeros((3 + N, B), dtype)
-        sums0 = dict(abs_error=zero, max_speed=zero, max_rate=zero)
-        u0 = zero
-        carry0 = ((q0, q0, zero), cstate, u0, sums0)
-        (y_end, _, _, sums), rec = jax.lax.scan(one_record, carry0, jnp.arange(n_records))
+    def finish(p, carry, rec):
+        y_end, _, _, sums = carry
         q_end, qd_end, phase_end = y_end
         finite = (jnp.all(jnp.isfinite(q_end), axis=0) & jnp.all(jnp.isfinite(qd_end), axis=0)
                   & jnp.isfinite(phase_end))
         for v in sums.values():
             finite &= jnp.isfinite(v)
         feasible = finite & (sums["max_speed"] < MAX_SPEED) & (sums["max_rate"] < MAX_RATE)
-        window = duration - start_step * dt
-        record = dict(
-            t=jnp.broadcast_to(rec["t"][:, None], rec["r"].shape).T,
-            r=rec["r"].T, y=rec["y"].T, u=rec["u"].T,
-        )
-        return dict(mae=sums["abs_error"] / window, feasible=feasible,
+        record = {k: v.T for k, v in rec.items()}
+        return dict(mae=sums["abs_error"] / p[8]["window"], feasible=feasible,
                     max_speed=sums["max_speed"], record=record)
 
-    return jax.jit(run)
+    return Loop(init=init, step=step, sample=sample, finish=finish, n_records=n_records,
+                per_record=per_record, layout=_fish_last)
 
 
 def track(
@@ -156,6 +166,7 @@ def track(
     measure: str = "surge",
     anchored: bool = False,
     devices=None,
+    backend: str | None = None,
 ):
     """Run the closed speed loop from rest for ``duration`` s (batched: one compiled call per device).
 
@@ -176,8 +187,9 @@ def track(
     speed < 5 m/s, joint rates < 2e3 rad/s, as in ``simulate``); ``max_speed`` [m/s];
     ``record`` with ``t, r, y, u`` (s, m/s, m/s, Hz) sampled every ``record_dt`` s,
     shape (batch, duration / record_dt); y is the measured speed used by the loop and
-    u the frequency applied over the step that starts at t. ``devices`` (default all of
-    ``jax.devices()``) share the batch (``fishjax.batch.across_devices``).
+    u the frequency applied over the step that starts at t. ``backend``: "auto" (default),
+    "cpu-kernel" or "jax" (``fishjax.engine``); on the JAX path ``devices`` (default all
+    of ``jax.devices()``) share the batch.
     """
     if kind not in _CONTROL:
         raise ValueError(f"kind must be 'mfac' or 'pid', got {kind!r}")
@@ -211,14 +223,13 @@ def track(
     else:
         controller_state = jax.tree.map(
             lambda x: jnp.broadcast_to(jnp.asarray(x), (batch,) + jnp.shape(x)), controller_state)
-    fn = _compiled(kind, reference_fn, float(duration), float(dt), float(record_dt),
-                   float(window_start), measure, bool(anchored))
-
-    def run(index):  # one chunk of members; fish leaves batch-last for model.dynamics
-        take = lambda tree, axis: jax.tree.map(lambda x: jnp.moveaxis(jnp.asarray(x)[index], 0, axis), tree)
-        return fn(take(fish, -1), take(fish_after, -1), *take((controller_params, controller_params_after,
-                                                                controller_state, ref_args, switch_time,
-                                                                amplitude), 0))
-
-    out = across_devices(run, batch, devices)
+    duration, dt, record_dt = seconds("duration", duration), seconds("dt", dt), seconds("record_dt", record_dt)
+    n_records, per_record = _steps(duration, dt, record_dt)
+    start_step = round(seconds("window_start", window_start) / dt)
+    loop = _tracking_loop(kind, reference_fn, measure, bool(anchored), n_records, per_record)
+    clock = clock_leaves(dict(dt=dt, start_step=start_step, per_record=per_record, window=duration - start_step * dt),
+                         (batch,), dtype)
+    params = (fish, fish_after, controller_params, controller_params_after, controller_state, ref_args,
+              switch_time, amplitude, clock)
+    out = engine.run(loop, params, batch, backend, devices)
     return jax.tree.map(lambda x: x[0], out) if unbatched else out

@@ -137,7 +137,6 @@ class _Kernel:
     def __init__(self, loop: Loop, params):
         from .kernel.build import LANES, Slots, load, loop_source
 
-        self.loop, self.lanes = loop, LANES
         member = jax.tree.map(lambda x: jax.ShapeDtypeStruct((1,) + x.shape[1:], x.dtype), params)
         init = lambda p: loop.init(loop.layout(p))
         carry1 = jax.eval_shape(init, member)
@@ -161,8 +160,10 @@ class _Kernel:
         source = loop_source(step_jaxpr, sample_jaxpr, self.p_slots, self.c_slots, self.r_slots,
                              "double" if self.real == np.float64 else "float")
         self.fn, self._lib = load(source)
-        self.init = jax.jit(init)
-        self.finish = jax.jit(lambda p, c, r: loop.finish(loop.layout(p), c, r))
+        self.lanes = LANES["double" if self.real == np.float64 else "float"]
+        # init and finish run eagerly: a few dozen array ops, cheaper than a compile per shape
+        self.init = init
+        self.finish = lambda p, c, r: loop.finish(loop.layout(p), c, r)
 
     def _soa(self, leaves, axes, slots, n):
         """Leaves -> (real [n_f, n], int64 [n_i, n]) structure-of-arrays buffers."""
@@ -198,12 +199,11 @@ class _Kernel:
             leaves.append(x)
         return jax.tree.unflatten(tree, leaves)
 
-    def __call__(self, params, batch):
+    def __call__(self, loop, params, batch):
         n = -(-batch // self.lanes) * self.lanes
         carry = self.init(params)
         cf, ci = self._soa(jax.tree.leaves(carry), self.carry_axes, self.c_slots, n)
         pf, pi = self._soa(jax.tree.leaves(params), [0] * len(jax.tree.leaves(params)), self.p_slots, n)
-        loop = self.loop
         rf = np.empty((loop.n_records, max(self.r_slots.n_f, 1), n), self.real)
         ri = np.empty((loop.n_records, max(self.r_slots.n_i, 1), n), np.int64)
         ptr = lambda a: a.ctypes.data
@@ -223,7 +223,9 @@ _kernels_lock = threading.Lock()
 
 
 def _kernel(loop: Loop, params):
-    key = (loop, jax.tree.structure(params), tuple((x.shape[1:], np.dtype(x.dtype)) for x in jax.tree.leaves(params)))
+    """The kernel of ``loop``'s functions at this parameter structure (loops that differ
+    only in their lengths share one)."""
+    key = (loop.init, loop.step, loop.sample, loop.finish, loop.layout, jax.tree.structure(params), tuple((x.shape[1:], np.dtype(x.dtype)) for x in jax.tree.leaves(params)))
     with _kernels_lock:
         if key not in _kernels:
             _kernels[key] = _Kernel(loop, params)
@@ -238,5 +240,5 @@ def run_kernel(loop: Loop, params, batch: int, chunk: int = KERNEL_CHUNK):
     for start in range(0, batch, chunk):
         stop = min(batch, start + chunk)
         part = jax.tree.map(lambda x: x[start:stop], params)
-        outs.append(jax.tree.map(np.asarray, kernel(part, stop - start)))
+        outs.append(jax.tree.map(np.asarray, kernel(loop, part, stop - start)))
     return outs[0] if len(outs) == 1 else jax.tree.map(lambda *xs: np.concatenate(xs), *outs)

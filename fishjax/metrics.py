@@ -32,6 +32,12 @@ def _circle_radius(x, y, weight):
     return jnp.sqrt(uc**2 + vc**2 + (suu + svv) / sw)
 
 
+def record_times(record):
+    """The record's sample times (s) broadcast to the shape of its other leaves."""
+    t, x = record["t"], record["x"]
+    return jnp.broadcast_to(jnp.reshape(t, jnp.shape(t) + (1,) * (x.ndim - jnp.ndim(t))), x.shape)
+
+
 def summarize(result):
     """Metrics dict from the output of ``physics.simulate`` (components first, batch last)."""
     sums, T = result["sums"], result["window"]
@@ -40,10 +46,9 @@ def summarize(result):
     dist = jnp.sqrt((disp**2).sum(0))
     d = disp / jnp.maximum(dist, 1e-12)
     rec = result["record"]
-    t = rec["t"]
+    t = record_times(rec)
     duration = t[-1] + (t[1] - t[0]) if t.shape[0] > 1 else t[-1]
-    in_window = (t >= duration - T.max() - 1e-9).astype(rec["x"].dtype)
-    in_window = in_window.reshape((-1,) + (1,) * (rec["x"].ndim - 1))
+    in_window = (t >= duration - T - 1e-9).astype(rec["x"].dtype)
     water = sums["water_work"] / T
     effective = (d[:, None] * sums["force_velocity"] * d[None, :]).sum((0, 1)) / T
     thrust = sums["fin_impulse"][0] * jnp.cos(start[2]) + sums["fin_impulse"][1] * jnp.sin(start[2])

@@ -30,7 +30,7 @@ import numpy as np
 
 from .lower import MATH_FUNCTIONS, Lowering, ctype, tag
 
-LANES = 16  # members per block: one C vector of every value (an AVX-512 register of float32)
+LANES = {"float": 16, "double": 8}  # members per block: one 64-byte C vector (an AVX-512 register)
 FLAGS = ["-O3", "-march=native", "-fopenmp", "-fno-math-errno", "-fno-trapping-math", "-fPIC", "-shared", "-w"]
 LIBS = ["-lm"]
 
@@ -43,7 +43,7 @@ def _prelude(real: str) -> str:
     lines = [
         "#include <math.h>",
         "#include <stdint.h>",
-        f"#define LANES {LANES}",
+        f"#define LANES {LANES[real]}",
         f"typedef {real} real;",
         "typedef real vf __attribute__((vector_size(LANES * sizeof(real))));",
         "typedef int32_t vi __attribute__((vector_size(LANES * 4)));",

@@ -17,6 +17,7 @@ with no rule raises ``NotImplementedError`` naming it (the caller then falls bac
 """
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -27,6 +28,7 @@ _TAGS = {
     np.dtype("float64"): "f",
     np.dtype("int32"): "i",
     np.dtype("int64"): "l",
+    np.dtype("uint32"): "i",  # counters and indices (< 2^31): int32 arithmetic is exact
     np.dtype("bool"): "b",
 }
 VTYPES = {"f": "vf", "i": "vi", "l": "vl", "b": "vm"}  # C vector types (build._PRELUDE)
@@ -165,6 +167,13 @@ for _name, _op in {"add": "+", "sub": "-", "mul": "*", "div": "/", "and": "&", "
     _RULES[_name] = _arith(_op)
 for _name, _op in {"lt": "<", "le": "<=", "gt": ">", "ge": ">=", "eq": "==", "ne": "!="}.items():
     _RULES[_name] = _compare(_op)
+    _RULES[_name + "_to"] = _compare(_op)  # total order: differs only for NaN (flagged anyway)
+
+
+@_rule("shift_left", "shift_right_arithmetic", "shift_right_logical")
+def _shift(L, eqn, a, b):
+    op = "<<" if eqn.primitive.name == "shift_left" else ">>"
+    return L.elementwise(_out_dtype(eqn), "{} " + op + " {}", a, b)
 
 
 @_rule("not")
@@ -376,27 +385,117 @@ def _iota(L, eqn):
     return L.const_array(np.indices(shape)[dim], d)
 
 
-def _static_index(L, arr, what):
-    """The integer value of a constant index (a traced index has no C lowering)."""
+def _index(L, arr, low, high):
+    """A start index clamped to [low, high] as XLA does: an int, or a C name if traced."""
     name = np.asarray(arr).reshape(-1)[0]
-    if name not in L.constants:
-        raise NotImplementedError(f"{what} with a dynamic (traced) index has no C lowering")
-    return int(L.constants[name])
+    if name in L.constants:
+        return int(np.clip(int(L.constants[name]), low, high))
+    return name
+
+
+def _take(L, eqn, a, starts, sizes):
+    """``a[starts : starts + sizes]`` for constant or traced starts: a traced start selects
+    among every valid position (arrays here are small)."""
+    idx_dtype = eqn.invars[1].aval.dtype if len(eqn.invars) > 1 else np.int32
+    st = [_index(L, s, 0, n - k) for s, n, k in zip(starts, a.shape, sizes)]
+    if all(isinstance(v, int) for v in st):
+        return a[tuple(slice(v, v + k) for v, k in zip(st, sizes))]
+    d = eqn.outvars[0].aval.dtype
+    out = np.empty(tuple(sizes), dtype=object)
+    ranges = [[v] if isinstance(v, int) else list(range(n - k + 1)) for v, n, k in zip(st, a.shape, sizes)]
+    clamped = [v if isinstance(v, int) else L.emit(idx_dtype, f"fj_min_{tag(idx_dtype)}(fj_max_{tag(idx_dtype)}("
+                                                   f"{v}, {L.const(0, idx_dtype)}), {L.const(n - k, idx_dtype)})")
+               for v, n, k in zip(st, a.shape, sizes)]
+    for pos in np.ndindex(*sizes):
+        value = None
+        for combo in itertools.product(*ranges):
+            elem = a[tuple(c + p for c, p in zip(combo, pos))]
+            if value is None:
+                value = elem
+                continue
+            cond = None
+            for c, v in zip(combo, clamped):
+                if isinstance(v, int):
+                    continue
+                test = L.emit(np.bool_, f"fj_cmp_{tag(idx_dtype)}({v} == {L.const(c, idx_dtype)})")
+                cond = test if cond is None else L.emit(np.bool_, f"{cond} & {test}")
+            value = L.emit(d, f"fj_sel_{tag(d)}({cond}, {elem}, {value})")
+        out[pos] = value
+    return out
+
+
+def _select_position(L, d, array, axes_starts, fixed):
+    """``array[fixed + starts]`` where ``axes_starts`` maps axis -> (traced C name of the
+    clamped start, its dtype, the number of valid starts); one select per candidate."""
+    axes = list(axes_starts)
+    value = None
+    for combo in itertools.product(*[range(axes_starts[a][2]) for a in axes]):
+        index = list(fixed)
+        for a, c in zip(axes, combo):
+            index[a] += c
+        elem = array[tuple(index)]
+        if value is None:
+            value = elem
+            continue
+        cond = None
+        for a, c in zip(axes, combo):
+            name, idt, _ = axes_starts[a]
+            test = L.emit(np.bool_, f"fj_cmp_{tag(idt)}({name} == {L.const(c, idt)})")
+            cond = test if cond is None else L.emit(np.bool_, f"{cond} & {test}")
+        value = L.emit(d, f"fj_sel_{tag(d)}({cond}, {elem}, {value})")
+    return value
+
+
+@_rule("gather")
+def _gather(L, eqn, operand, indices):
+    """XLA gather (CLIP / PROMISE_IN_BOUNDS modes), elementwise: a traced start index
+    selects among every valid start (the operands here are small tables)."""
+    p = eqn.params
+    dn, sizes = p["dimension_numbers"], p["slice_sizes"]
+    if "FILL" in str(p["mode"]):
+        if not all(n in L.constants for n in indices.reshape(-1)):
+            raise NotImplementedError("gather in FILL_OR_DROP mode with traced indices has no C lowering")
+    d, idt = eqn.outvars[0].aval.dtype, eqn.invars[1].aval.dtype
+    out_shape = eqn.outvars[0].aval.shape
+    offset_dims = tuple(dn.offset_dims)
+    skip = set(dn.collapsed_slice_dims) | set(dn.operand_batching_dims)
+    window_dims = [a for a in range(operand.ndim) if a not in skip]
+    out = np.empty(out_shape, dtype=object)
+    for pos in np.ndindex(*out_shape):
+        batch_pos = tuple(v for i, v in enumerate(pos) if i not in offset_dims)
+        offsets = [pos[i] for i in offset_dims]
+        starts = indices[batch_pos]  # (len(start_index_map),)
+        fixed, traced = [0] * operand.ndim, {}
+        for k, a in enumerate(dn.start_index_map):
+            hi = operand.shape[a] - sizes[a]
+            name = starts[k]
+            if name in L.constants:
+                fixed[a] = int(np.clip(int(L.constants[name]), 0, hi))
+            elif hi > 0:
+                clamped = L.emit(idt, f"fj_min_{tag(idt)}(fj_max_{tag(idt)}({name}, {L.const(0, idt)}), "
+                                      f"{L.const(hi, idt)})")
+                traced[a] = (clamped, idt, hi + 1)
+        for ob, ib in zip(dn.operand_batching_dims, dn.start_indices_batching_dims):
+            batch_axes = [i for i in range(indices.ndim - 1)]
+            fixed[ob] = batch_pos[batch_axes.index(ib)]
+        for a, o in zip(window_dims, offsets):
+            fixed[a] += o
+        out[pos] = _select_position(L, d, operand, traced, fixed)
+    return out
 
 
 @_rule("dynamic_slice")
 def _dynamic_slice(L, eqn, a, *starts):
-    sizes = eqn.params["slice_sizes"]
-    st = [int(np.clip(_static_index(L, s, "dynamic_slice"), 0, n - k)) for s, n, k in zip(starts, a.shape, sizes)]
-    return a[tuple(slice(s, s + k) for s, k in zip(st, sizes))]
+    return _take(L, eqn, a, starts, eqn.params["slice_sizes"])
 
 
 @_rule("dynamic_update_slice")
 def _dynamic_update_slice(L, eqn, a, update, *starts):
-    st = [int(np.clip(_static_index(L, s, "dynamic_update_slice"), 0, n - k))
-          for s, n, k in zip(starts, a.shape, update.shape)]
+    st = [_index(L, s, 0, n - k) for s, n, k in zip(starts, a.shape, update.shape)]
+    if not all(isinstance(v, int) for v in st):
+        raise NotImplementedError("dynamic_update_slice with a traced index has no C lowering")
     out = a.copy()
-    out[tuple(slice(s, s + k) for s, k in zip(st, update.shape))] = update
+    out[tuple(slice(v, v + k) for v, k in zip(st, update.shape))] = update
     return out
 
 

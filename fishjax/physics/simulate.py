@@ -14,7 +14,7 @@ import jax
 import jax.numpy as jnp
 
 from ..engine import Loop, scan
-from ..metrics import summarize
+from ..metrics import record_times, summarize
 from .model import Fish, dynamics
 
 DEFAULT_DT = 1e-3  # s; chosen by the convergence study in docs/model.md
@@ -67,24 +67,31 @@ def _window(duration, dt, window_start):
     return round(window_start / dt)
 
 
-@functools.lru_cache(maxsize=64)
 def swim_loop(duration: float, dt: float, window_start, record_dt: float, anchored: bool, integrator: str):
-    """The open-loop swim as an ``engine.Loop`` over params ``(fish, controller,
-    initial_speed)`` (batch-first; the functions see them batch-last). ``finish`` gives
-    ``metrics.summarize`` of the raw result plus ``record`` (batch, samples)."""
+    """The open-loop swim as an ``engine.Loop`` and its clock: returns ``(loop, clock)``.
+
+    The loop runs over params ``(fish, controller, initial_speed, clock)`` (batch-first;
+    the functions see them batch-last); ``clock`` holds the time step ``dt`` (s), the
+    window's first step and the window length (s), so swims of any duration share one
+    compiled step. ``finish`` gives ``metrics.summarize`` of the raw result plus ``record``
+    (batch, samples)."""
     n_records, per_record = _steps(duration, dt, record_dt)
     start_step = _window(duration, dt, window_start)
+    clock = dict(dt=dt, start_step=start_step, per_record=per_record, window=duration - start_step * dt)
+    return _swim_loop(n_records, per_record, anchored, integrator), clock
+
+
+@functools.lru_cache(maxsize=64)
+def _swim_loop(n_records, per_record, anchored, integrator):
     if integrator not in ("rk4", "euler"):
         raise ValueError(f"integrator must be 'rk4' or 'euler', got {integrator!r}")
-    return Loop(
-        init=functools.partial(_init),
-        step=functools.partial(_step, dt=dt, start_step=start_step, anchored=anchored, integrator=integrator),
-        sample=functools.partial(_sample, dt=dt, per_record=per_record),
-        finish=functools.partial(_finish, window=duration - start_step * dt),
-        n_records=n_records,
-        per_record=per_record,
-        layout=batch_last,
-    )
+    return Loop(init=_init, step=_stepper(anchored, integrator), sample=_sample, finish=_finish,
+                n_records=n_records, per_record=per_record, layout=batch_last)
+
+
+def clock_leaves(clock, shape, dtype):
+    """The clock as arrays of ``shape``: step counts int32, times (s) in ``dtype``."""
+    return {k: jnp.full(shape, v, jnp.int32 if isinstance(v, int) else dtype) for k, v in clock.items()}
 
 
 def batch_last(tree):
@@ -93,7 +100,7 @@ def batch_last(tree):
 
 
 def _init(params):
-    fish, controller, initial_speed = params
+    fish, controller, initial_speed, _ = params
     N = fish.n_segments
     batch = fish.fin.segment_length.shape[1:]
     dtype = jnp.result_type(fish.fin.segment_length)
@@ -115,10 +122,16 @@ def _init(params):
     return (q0, qd0, c0), sums0, jnp.zeros((3,) + batch, dtype)
 
 
-def _step(params, carry, k, *, dt, start_step, anchored, integrator):
-    fish, controller, _ = params
+@functools.lru_cache(maxsize=None)
+def _stepper(anchored, integrator):
+    return functools.partial(_step, anchored=anchored, integrator=integrator)
+
+
+def _step(params, carry, k, *, anchored, integrator):
+    fish, controller, _, clock = params
     y, sums, pose_start = carry
     dtype = y[0].dtype
+    dt, start_step = clock["dt"], clock["start_step"]
     t = k * dt
 
     def rhs(t, y):
@@ -150,10 +163,10 @@ def _step(params, carry, k, *, dt, start_step, anchored, integrator):
     return y_next, sums, pose_start
 
 
-def _sample(params, carry, j, *, dt, per_record):
-    _, controller, _ = params
+def _sample(params, carry, j):
+    _, controller, _, clock = params
     q, qd, c = carry[0]
-    t = j * per_record * dt
+    t = j * clock["per_record"] * clock["dt"]
     return dict(t=t, x=q[0], y=q[1], psi=q[2], hinge=q[3], command=controller.command(t, c), tip=q[3:].sum(0))
 
 
@@ -170,16 +183,16 @@ def _raw(carry, record, window):
         sums=sums,
         pose_start=pose_start,
         pose_end=q_end[:3],
-        window=jnp.full(batch, window, q_end.dtype),
+        window=jnp.broadcast_to(jnp.asarray(window, q_end.dtype), batch),
         record=record,
         diverged=diverged,
     )
 
 
-def _finish(params, carry, record, *, window):
-    out = summarize(_raw(carry, record, window))
+def _finish(params, carry, record):
+    out = summarize(_raw(carry, record, params[3]["window"]))
     record = dict(record)
-    record["t"] = jnp.broadcast_to(jnp.reshape(record["t"], (-1, 1)), record["x"].shape)
+    record["t"] = record_times(record)
     out["record"] = {k: v.T for k, v in record.items()}
     return out
 
@@ -205,8 +218,10 @@ def simulate(
     sampled every ``record_dt`` s and a ``diverged`` flag; ``fishjax.metrics.summarize``
     turns it into speeds, powers, radii.
     """
-    loop = swim_loop(duration, dt, window_start, record_dt, anchored, integrator)
+    loop, clock = swim_loop(duration, dt, window_start, record_dt, anchored, integrator)
     batch = jnp.shape(fish.fin.segment_length)[1:]
-    p = (fish, controller, jnp.broadcast_to(jnp.asarray(initial_speed, jnp.result_type(fish.fin.segment_length)), batch))
+    dtype = jnp.result_type(fish.fin.segment_length)
+    clock = clock_leaves(clock, batch, dtype)
+    p = (fish, controller, jnp.broadcast_to(jnp.asarray(initial_speed, dtype), batch), clock)
     carry, record = scan(loop, p)
-    return _raw(carry, record, duration - _window(duration, dt, window_start) * dt)
+    return _raw(carry, record, clock["window"])
