@@ -184,7 +184,8 @@ def as_real(label: str, value, unit: str = ""):
     if arr.dtype.kind not in "iuf" and not jax.numpy.issubdtype(arr.dtype, jax.numpy.floating):
         raise ParameterTypeError(f"{name} must be a real number or an array of them, got "
                                  f"{_kind(value)} {value!r:.80} (dtype {arr.dtype})")
-    return arr.astype(float)
+    # floats keep their precision, so a float32 bound such as float32(pi/2) is compared in float32
+    return arr if arr.dtype.kind == "f" else arr.astype(float if arr.dtype.kind in "iu" else np.float32)
 
 
 def check(label: str, value, rng: Range, *, scalar: bool = False):

@@ -110,6 +110,8 @@ class Fin:
     def __post_init__(self):
         if validate.rebuilt():
             return
+        for name, rng in self._limits.items():  # values first: a string or ragged list is named
+            validate.check(f"Fin.{name}", getattr(self, name), rng)
         shape = lambda name: np.shape(getattr(self, name))
         seg = shape("segment_length")
         if len(seg) < 1 or not 1 <= seg[-1] <= MAX_SEGMENTS:
@@ -124,8 +126,6 @@ class Fin:
             if shape(name)[-1:] != (n - 1,) and not (n == 1 and int(np.prod(shape(name))) == 0):
                 raise validate.ParameterError(
                     f"Fin.{name} needs a trailing axis of {n - 1} entries (one per joint), got shape {shape(name)}")
-        for name, rng in self._limits.items():
-            validate.check(f"Fin.{name}", getattr(self, name), rng)
 
 
 @struct.dataclass
