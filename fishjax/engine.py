@@ -80,10 +80,10 @@ def run(loop: Loop, params, batch: int, backend=None, devices=None):
     if resolve_backend(backend) == "cpu-kernel":
         try:
             return run_kernel(loop, params, batch)
-        except NotImplementedError as exc:  # a primitive without a C lowering
-            if backend == "cpu-kernel":
+        except (NotImplementedError, RuntimeError, OSError) as exc:  # no C lowering, or the build failed
+            if resolve_backend(backend) == "cpu-kernel" and (backend or os.environ.get("FISHJAX_BACKEND")) == "cpu-kernel":
                 raise
-            _warn_once(f"C kernel unavailable for this loop ({exc}); running it on JAX")
+            _warn_once(f"C kernel unavailable for this loop ({str(exc).splitlines()[0]}); running it on JAX")
     return run_jax(loop, params, batch, devices)
 
 
@@ -161,9 +161,8 @@ class _Kernel:
                              "double" if self.real == np.float64 else "float")
         self.fn, self._lib = load(source)
         self.lanes = LANES["double" if self.real == np.float64 else "float"]
-        # init and finish run eagerly: a few dozen array ops, cheaper than a compile per shape
-        self.init = init
-        self.finish = lambda p, c, r: loop.finish(loop.layout(p), c, r)
+        self.init = jax.jit(init)
+        self.finish = jax.jit(lambda p, c, r: loop.finish(loop.layout(p), c, r))
 
     def _soa(self, leaves, axes, slots, n):
         """Leaves -> (real [n_f, n], int64 [n_i, n]) structure-of-arrays buffers."""

@@ -32,7 +32,18 @@ from .lower import MATH_FUNCTIONS, Lowering, ctype, tag
 
 LANES = {"float": 16, "double": 8}  # members per block: one 64-byte C vector (an AVX-512 register)
 FLAGS = ["-O3", "-march=native", "-fopenmp", "-fno-math-errno", "-fno-trapping-math", "-fPIC", "-shared", "-w"]
-LIBS = ["-lm"]
+LIBS = ["-lmvec", "-lm"]
+_MVEC_2_22 = {"sin", "cos", "exp", "log", "pow"}  # glibc's libmvec since 2.22
+_MVEC_2_35 = {"tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "expm1", "log1p", "erf", "cbrt"}
+
+
+def _vector_libm() -> set:
+    """The libm functions with a glibc vector variant on this machine (none without glibc)."""
+    try:
+        major, minor = (int(x) for x in os.confstr("CS_GNU_LIBC_VERSION").split()[1].split(".")[:2])
+    except (ValueError, OSError, AttributeError, IndexError):
+        return set()
+    return (_MVEC_2_22 if (major, minor) >= (2, 22) else set()) | (_MVEC_2_35 if (major, minor) >= (2, 35) else set())
 
 
 def _prelude(real: str) -> str:
@@ -64,9 +75,11 @@ def _prelude(real: str) -> str:
         lines.append(f"static inline v{t} fj_max_{t}(v{t} a, v{t} b) {{ return fj_sel_{t}(fj_cmp_{t}(a > b), a, b); }}")
         lines.append(f"static inline v{t} fj_min_{t}(v{t} a, v{t} b) {{ return fj_sel_{t}(fj_cmp_{t}(a < b), a, b); }}")
     lines.append("/* libm per lane; the simd declarations let the compiler call glibc's vector variants */")
+    vector = _vector_libm()
     for name in MATH_FUNCTIONS:
         binary = name in ("pow", "atan2", "fmod")
-        lines.append(f"{real} {name}{f}({real}{', ' + real if binary else ''}) __attribute__((simd(\"notinbranch\")));")
+        if name in vector:
+            lines.append(f"{real} {name}{f}({real}{', ' + real if binary else ''}) __attribute__((simd(\"notinbranch\")));")
         args, call = ("vf a, vf b", f"{name}{f}(a[l], b[l])") if binary else ("vf a", f"{name}{f}(a[l])")
         lines.append(f"static inline vf fj_{name}({args}) {{ vf r; _Pragma(\"omp simd\") "
                      f"for (int l = 0; l < LANES; l++) r[l] = {call}; return r; }}")
@@ -247,7 +260,8 @@ def load(source: str):
                 with open(src, "w") as f:
                     f.write(source)
                 out = os.path.join(tmp, "kernel.so")
-                done = subprocess.run([cc, *FLAGS, src, "-o", out, *LIBS], capture_output=True, text=True)
+                libs = LIBS if _vector_libm() else [lib for lib in LIBS if lib != "-lmvec"]
+                done = subprocess.run([cc, *FLAGS, src, "-o", out, *libs], capture_output=True, text=True)
                 if done.returncode != 0:
                     raise RuntimeError(f"C kernel build failed ({cc}):\n{done.stderr[-2000:]}")
                 os.replace(out, path)  # atomic: a concurrent build of the same key is identical
