@@ -19,6 +19,7 @@ import pytest
 
 import fishjax as fj
 from fishjax import cli, experiments, robots, validate
+from fishjax.control import mfac
 from fishjax.control.mfac import RANGES, MFACParams
 from fishjax.control.signals import Matsuoka, PWRSquareWave, Sinusoid
 from fishjax.physics.fin import irregular_fin, rectangular_fin, segment_fin, spring_coefficient
@@ -269,6 +270,16 @@ def test_mfac_create_checks_integers_and_flags():
         MFACParams.create(anti_windup="yes")
     p = MFACParams.create(n_inputs=jnp.asarray(4), k_c=np.float32(2.0), anti_windup=True)
     assert int(p.n_inputs) == 4 and float(p.k_c) == 2.0
+
+
+@pytest.mark.parametrize("genes", ["abc", 1j * np.ones(5), np.full(5, NAN), np.full(4, 0.5), jnp.full(5, 1.5),
+                                   None, jnp.full(5, -INF)], ids=repr)
+@pytest.mark.parametrize("decode, d", [(mfac.decode_ch6, 5), (mfac.decode_ch7, 9)], ids=["ch6", "ch7"])
+def test_mfac_decode_bad_genes_is_a_named_error(decode, d, genes):
+    if isinstance(genes, (np.ndarray, jax.Array)) and genes.shape == (5,) and d == 9:
+        genes = jnp.concatenate([jnp.asarray(genes), jnp.asarray(genes)[:4]])
+    with pytest.raises(ValueError, match="genes"):
+        decode(genes)
 
 
 # ------------------------------------------------------------------ the traced path

@@ -270,14 +270,12 @@ def mfac_control(params: MFACParams, state: MFACState, error, dt):
 
 # ---------------------------------------------------------------- gene decoders
 def _genes(genes, d):
-    if not isinstance(genes, jax.core.Tracer):
-        import numpy as np
-
-        g = np.asarray(genes, dtype=float)
+    g = validate.as_real("genes", genes)  # None when traced
+    if g is not None:
         if g.ndim == 0 or g.shape[-1] != d:
-            raise ValueError(f"genes must have shape [..., {d}], got {g.shape}")
+            raise validate.ParameterError(f"genes must have shape [..., {d}], got {g.shape}")
         if not np.all(np.isfinite(g)) or np.any((g < 0) | (g > 1)):
-            raise ValueError(f"genes must be finite and in [0, 1], got {g}")
+            raise validate.ParameterError(f"genes must be finite and in [0, 1], got {g}")
     g = jnp.clip(jnp.asarray(genes, jnp.result_type(float)), 0.0, 1.0)
     return [g[..., i] for i in range(d)]
 
