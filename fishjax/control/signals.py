@@ -10,7 +10,6 @@ same fixed-step scheme, so an oscillator with dynamics is just more ODE state.
 from __future__ import annotations
 
 import jax.numpy as jnp
-import numpy as np
 from flax import struct
 
 from .. import validate
@@ -21,13 +20,13 @@ from ..validate import nonnegative, positive, real
 class Sinusoid:
     """theta(t) = amplitude sin(2 pi frequency t) + bias (eq. 3.4). rad, Hz, rad.
 
-    Valid ranges (checked on construction): amplitude and bias in [-pi, pi] rad (a
-    negative amplitude is the half-period phase shift; the servo clips the command to
-    its angle limit); frequency >= 0 Hz (0: the constant command ``bias``). All finite.
+    Valid ranges (checked on construction): amplitude and bias any finite rad (a negative
+    amplitude is the half-period phase shift; the servo clips the command to its angle
+    limit, so a large amplitude saturates: chapter 3's genes reach 720 degrees); frequency
+    >= 0 Hz (0: the constant command ``bias``).
     """
 
-    _limits = dict(amplitude=real("rad", -np.pi, np.pi), frequency=nonnegative("Hz"),
-                   bias=real("rad", -np.pi, np.pi))
+    _limits = dict(amplitude=real("rad"), frequency=nonnegative("Hz"), bias=real("rad"))
 
     amplitude: float
     frequency: float
