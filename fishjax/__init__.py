@@ -2,7 +2,9 @@
 
 Importing fishjax before jax exposes every CPU core as a JAX host device (XLA runs one CPU
 device's loop on one core), so ``evaluate`` spreads a batch over all cores. Set
-``FISHJAX_HOST_DEVICES=1`` (or your own ``XLA_FLAGS``) to opt out.
+``FISHJAX_HOST_DEVICES=1`` (or your own ``XLA_FLAGS``) to opt out. Compiled JAX programs
+are cached on disk in ``~/.cache/fishjax/xla`` (``FISHJAX_XLA_CACHE=0`` opts out), the C
+kernels in ``~/.cache/fishjax/kernels`` (``fishjax.engine``).
 """
 import os as _os
 import sys as _sys
@@ -10,6 +12,14 @@ import sys as _sys
 if "jax" not in _sys.modules and "xla_force_host_platform_device_count" not in _os.environ.get("XLA_FLAGS", ""):
     _n = _os.environ.get("FISHJAX_HOST_DEVICES") or str(_os.cpu_count() or 1)
     _os.environ["XLA_FLAGS"] = (_os.environ.get("XLA_FLAGS", "") + f" --xla_force_host_platform_device_count={_n}").strip()
+
+import jax as _jax  # noqa: E402
+
+if _os.environ.get("FISHJAX_XLA_CACHE", "1") != "0" and not _jax.config.jax_compilation_cache_dir:
+    # persistent XLA cache: a second process reuses the compiled JAX programs (init/finish of the
+    # kernel path, the JAX path); FISHJAX_XLA_CACHE=0 or your own jax_compilation_cache_dir opts out
+    _jax.config.update("jax_compilation_cache_dir", _os.path.join(_os.path.expanduser("~"), ".cache", "fishjax", "xla"))
+    _jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 
 from . import control, metrics, robots, search, units  # noqa: E402
 from .batch import broadcast_batch, evaluate  # noqa: E402

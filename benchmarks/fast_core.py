@@ -1,0 +1,188 @@
+"""The fast core: the C kernel (``backend="cpu-kernel"``) against the JAX path, side by side.
+
+Every ratio below is measured in this one run, alternating the backends (medians of
+``REPEATS``), on the same inputs:
+
+- ``evaluate``: 5-segment servo prototype, moduli 0.3-5 GPa, 30 degree 0.9 Hz sinusoid, RK4
+  at dt 2 ms, end to end (parameters in, metrics and records out), batch 1, 64, 1024, 8192
+  on the kernel; the JAX path at 64 and 1024; 10^6 members (chunked) in a subprocess that
+  reports its peak RSS.
+- ``track``: the chapter-6 closed loop (MFAC over Table 6.1 genes, 3-segment fin, the
+  chapter-6 reference), 5 s loops at dt 2 ms, batch 450 (a DE population of 50 x 9 fins).
+- ``search``: a chapter-6 DE generation (the 6.3 objective: pop 50 x 9 fins, 5 s) through
+  ``fishjax.search.run`` vs the same batch through ``track`` directly.
+- ``first_call``: a fresh process with an empty kernel cache (trace, lower, gcc, run) and a
+  second fresh process with the cache warm.
+
+Writes benchmarks/results/fast_core.json. ``python benchmarks/fast_core.py`` (~10 min).
+"""
+import fishjax as fj  # noqa: I001  (before jax: exposes the CPU cores as host devices)
+
+import datetime
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+OUT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", "fast_core.json")
+REPEATS = 3
+DT = 2e-3
+CTRL = fj.Sinusoid(float(np.deg2rad(30.0)), 0.9, 0.0)
+
+
+def fish(B):
+    return fj.robots.servo_prototype(5, modulus=np.linspace(0.3e9, 5e9, B))
+
+
+def timed(fn):
+    t0 = time.perf_counter()
+    jax.block_until_ready(fn())
+    return time.perf_counter() - t0
+
+
+def median_times(fns, repeats=REPEATS):
+    """Alternate the callables ``repeats`` times (after one warm-up each); medians in s."""
+    for fn in fns.values():
+        fn()
+    times = {k: [] for k in fns}
+    for _ in range(repeats):
+        for k, fn in fns.items():
+            times[k].append(timed(fn))
+    return {k: float(np.median(v)) for k, v in times.items()}
+
+
+def evaluate_entries(results):
+    swim = {1: 10.0, 64: 10.0, 1024: 5.0, 8192: 2.0}
+    for B, duration in swim.items():
+        f = fish(B)
+        fns = {"cpu-kernel": lambda f=f, d=duration: fj.evaluate(f, CTRL, d, dt=DT, backend="cpu-kernel")}
+        if B in (64, 1024):
+            jax_duration = 1.0 if B == 1024 else duration  # the JAX path is slow: a shorter swim, same rate
+            fns["jax"] = lambda f=f, d=jax_duration: fj.evaluate(f, CTRL, d, dt=DT, backend="jax")
+        t = median_times(fns)
+        for backend, seconds in t.items():
+            d = duration if backend == "cpu-kernel" else (1.0 if B == 1024 else duration)
+            results["evaluate"].append(dict(backend=backend, batch=B, duration_s=d, dt_s=DT, wall_s=seconds,
+                                            fish_seconds_per_second=B * d / seconds))
+            print(f"evaluate {backend:10s} B={B:5d}: {B * d / seconds:10.0f} fish-s/s")
+        save(results)
+
+
+def million(results):
+    code = ("import fishjax as fj, numpy as np, resource, time\n"
+            "f = fj.robots.servo_prototype(5, modulus=np.linspace(0.3e9, 5e9, 1_000_000))\n"
+            "c = fj.Sinusoid(float(np.deg2rad(30.0)), 0.9, 0.0)\n"
+            "fj.evaluate(fj.robots.servo_prototype(5), c, 0.2, dt=2e-3, record_dt=0.1)\n"
+            "t = time.perf_counter(); m = fj.evaluate(f, c, 0.2, dt=2e-3, record_dt=0.1); w = time.perf_counter() - t\n"
+            "print(w, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, int(m['feasible'].sum()))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    wall, rss, feasible = float(out[0]), float(out[1]), int(out[2])
+    results["evaluate"].append(dict(backend="cpu-kernel", batch=1_000_000, duration_s=0.2, dt_s=DT, wall_s=wall,
+                                    fish_seconds_per_second=2e5 / wall, peak_rss_mb=rss, feasible=feasible))
+    print(f"evaluate 10^6 x 0.2 s: {2e5 / wall:.0f} fish-s/s, peak RSS {rss:.0f} MB")
+    save(results)
+
+
+def tracking_inputs(B):
+    from fishjax.control.mfac import decode_ch6, mfac_init
+
+    params = decode_ch6(jax.random.uniform(jax.random.PRNGKey(0), (B, 5)))
+    state = jax.vmap(lambda p: mfac_init(jax.random.PRNGKey(1), p))(params)
+    lengths = np.repeat(np.linspace(0.6, 1.15, 9), B // 9)[:B]
+    f = jax.tree.map(lambda *x: jnp.stack(x), *[fj.robots.mfac_fish(3, length=0.076 * l, min_aspect=0.0) for l in lengths])
+    return f, params, state
+
+
+def track_entries(results):
+    from fishjax.closed_loop import track
+    from fishjax.experiments.speed_control import REFERENCES
+
+    B, duration = 450, 5.0
+    f, params, state = tracking_inputs(B)
+    fns = {be: (lambda be=be: track(f, params, state, REFERENCES["ch6"], duration, dt=DT, backend=be))
+           for be in ("cpu-kernel", "jax")}
+    for backend, seconds in median_times(fns, repeats=2).items():
+        results["track"].append(dict(backend=backend, batch=B, duration_s=duration, dt_s=DT, wall_s=seconds,
+                                     fish_seconds_per_second=B * duration / seconds))
+        print(f"track {backend:10s} B={B}: {B * duration / seconds:10.0f} fish-s/s")
+    save(results)
+
+
+def first_call(results):
+    code = ("import time; t = time.perf_counter()\n"
+            "import fishjax as fj\n"
+            "m = fj.evaluate(fj.robots.servo_prototype(5), fj.Sinusoid(0.5, 0.9), 1.0, dt=2e-3)\n"
+            "print(time.perf_counter() - t)\n")
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, FISHJAX_KERNEL_CACHE=cache)
+        cold = float(subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                                    check=True).stdout)
+        warm = float(subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                                    check=True).stdout)
+    results["first_call"] = dict(cold_cache_s=cold, warm_cache_s=warm,
+                                 note="whole process after `import fishjax`: trace, lower, build (cold), run")
+    print(f"first call: cold cache {cold:.1f} s, warm cache {warm:.1f} s")
+    save(results)
+
+
+def search_entry(results):
+    """A real search: chapter-6 DE (pop 50) on the 9 Table 6.2 fins (the 6.3 objective), 5 s
+    loops, through ``fishjax.search.run`` (driver, pure_callback, DE), vs ``track`` on the
+    same 450 members; rates in member-steps per second."""
+    from fishjax.closed_loop import track
+    from fishjax.experiments.speed_control import REFERENCES, TABLE_6_2, tracking_problem
+    from fishjax.search import DE, run
+
+    pop, duration, gens = 50, 5.0, 3
+    prob = tracking_problem("bench", TABLE_6_2, jax.random.PRNGKey(1), "ch6", duration, dt=DT, segments=3)
+    algo = DE(pop, 5)
+    params = algo.default_params(0.8, 0.7)
+    run(algo, prob, jax.random.PRNGKey(0), 1, 1, params=params, progress=False)  # compile / build
+    t0 = time.perf_counter()
+    run(algo, prob, jax.random.PRNGKey(0), gens, 1, params=params, progress=False)
+    per_generation = (time.perf_counter() - t0) / gens
+    B = pop * len(TABLE_6_2)
+    f, mfac, state = tracking_inputs(B)
+    direct = median_times({"track": lambda: track(f, mfac, state, REFERENCES["ch6"], duration, dt=DT)}, repeats=2)
+    steps = B * duration / DT
+    results["search"] = dict(search="6.3-style DE generation (pop 50 x 9 fins, 5 s)", batch=B,
+                             search_member_steps_per_second=steps / per_generation,
+                             track_member_steps_per_second=steps / direct["track"],
+                             search_over_track=direct["track"] / per_generation)
+    print(f"DE generation: {steps / per_generation:.3g} member-steps/s, track {steps / direct['track']:.3g} "
+          f"({direct['track'] / per_generation:.2f})")
+    save(results)
+
+
+def save(results):
+    os.makedirs(os.path.dirname(OUT), exist_ok=True)
+    with open(OUT, "w") as fh:
+        json.dump(results, fh, indent=1)
+
+
+if __name__ == "__main__":
+    results = dict(
+        when=datetime.datetime.now().isoformat(timespec="seconds"), machine=platform.processor() or platform.machine(),
+        cores=os.cpu_count(), jax=jax.__version__, evaluate=[], track=[],
+        load_average_at_start=os.getloadavg()[0],
+    )
+    evaluate_entries(results)
+    track_entries(results)
+    search_entry(results)
+    first_call(results)
+    million(results)
+    k = {e["batch"]: e["fish_seconds_per_second"] for e in results["evaluate"] if e["backend"] == "cpu-kernel"}
+    j = {e["batch"]: e["fish_seconds_per_second"] for e in results["evaluate"] if e["backend"] == "jax"}
+    results["kernel_over_jax_at_1024"] = k[1024] / j[1024]
+    t = {e["backend"]: e["fish_seconds_per_second"] for e in results["track"]}
+    results["track_kernel_over_jax"] = t["cpu-kernel"] / t["jax"]
+    results["load_average_at_end"] = os.getloadavg()[0]
+    save(results)
+    print(json.dumps({k: v for k, v in results.items() if not isinstance(v, list)}, indent=1))
