@@ -31,7 +31,8 @@ import numpy as np
 from .lower import MATH_FUNCTIONS, Lowering, ctype, tag
 
 LANES = {"float": 16, "double": 8}  # members per block: one 64-byte C vector (an AVX-512 register)
-FLAGS = ["-O3", "-march=native", "-fopenmp", "-fno-math-errno", "-fno-trapping-math", "-fPIC", "-shared", "-w"]
+FLAGS = ["-O3", "-march=native", "-fopenmp", "-fno-math-errno", "-fno-trapping-math", "-freciprocal-math",
+         "-fPIC", "-shared", "-w"]  # reciprocal-math: x / y as x * (1 / y) (1.7x: divisions bound the step)
 LIBS = ["-lmvec", "-lm"]
 _MVEC_2_22 = {"sin", "cos", "exp", "log", "pow"}  # glibc's libmvec since 2.22
 _MVEC_2_35 = {"tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "expm1", "log1p", "erf", "cbrt"}
