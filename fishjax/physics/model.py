@@ -13,6 +13,10 @@ an added mass ``m = pi/4 rho d^2`` per unit length acting normal to each segment
 (eq. 3.2), body drag, lift and drag moment, joint springs and dampers, and the actuator
 torque. The reactive force is integrated exactly along each rigid segment (it is linear in
 the arc length), so no finite differences or delays appear: one explicit ODE.
+``dynamics`` (``articulated.py``) solves it in O(N) by an articulated-body recursion
+without forming ``M``; ``velocity_terms`` below holds every term of ``Q`` (and the
+segment inertias), shared with the dense mass-matrix solve kept as the test oracle
+(tests/dense_oracle.py).
 
 The actuator is a position ``Servo`` (chapters 3, 4, 6, 7: it prescribes the hinge
 acceleration) or an ``ElectromagneticActuator`` (chapter 5: coil torque from a voltage,
@@ -23,6 +27,8 @@ leading batch axes, so the same source runs as the JAX simulator (``xp = jax.num
 and as the batched NumPy twin used by the benchmark.
 """
 from __future__ import annotations
+
+from types import SimpleNamespace
 
 import jax
 import numpy as np
@@ -262,53 +268,22 @@ class Fish:
 # faster on CPU than the same algebra written with small (N, n, n, batch) tensors, and
 # NumPy runs the same source as the benchmark's batched twin.
 
-_GAUSS = (0.5 - 0.5 / 3**0.5, 0.5 + 0.5 / 3**0.5)  # 2-point Gauss nodes on [0, 1]
-
 
 def _barrier(xp, tree):
-    """Materialise ``tree`` (JAX only): a cut in the long elementwise DAG for XLA's fusion.
+    """Materialise the arrays of ``tree`` (JAX only): a cut in the long elementwise DAG for
+    XLA's fusion, so each is computed once.
 
-    Measured leads for the next step: XLA:CPU still duplicates producers into consumers
-    (5 cosines become ~250 in the compiled step). A ``lax.cond`` with a non-foldable
-    predicate stops that (7 cosines, 4x faster right-hand side in isolation) but gave no
-    gain inside the simulation scan, so the plain barrier stays.
+    XLA:CPU counts sin, cos and every other elementwise operation except division and
+    square root as cheap and recomputes them inside every fusion that reads them (the
+    right-hand side's 12 cosines and sines at N = 5 became ~280 in the compiled step, 80 %
+    of its run time), and it drops ``lax.optimization_barrier`` before fusing. A division
+    it never duplicates, so each array is divided by a runtime 1.0 (``1 + 0 v``, which IEEE
+    rules do not let it fold): finite values pass exactly (infinity becomes NaN). Measured
+    at batch 1024, float32: 5x faster right-hand side, alone and inside the simulation scan.
     """
-    return jax.lax.optimization_barrier(tree) if xp is not np else tree
-
-
-def cholesky_solve(M, rhs, xp=np):
-    """Solve ``M x = b`` for each b in ``rhs``. M is an n x n nested list of arrays (SPD),
-    each b a list of n arrays; unrolled over the static n, elementwise over the batch."""
-    n = len(M)
-    L = [[None] * n for _ in range(n)]
-    for j in range(n):
-        acc = M[j][j]
-        for k in range(j):
-            acc = acc - L[j][k] * L[j][k]
-        L[j][j] = acc**0.5
-        inv = 1.0 / L[j][j]
-        for i in range(j + 1, n):
-            acc = M[i][j]
-            for k in range(j):
-                acc = acc - L[i][k] * L[j][k]
-            L[i][j] = acc * inv
-        L = _barrier(xp, L)
-    out = []
-    for b in rhs:
-        z = [None] * n
-        for i in range(n):
-            acc = b[i]
-            for k in range(i):
-                acc = acc - L[i][k] * z[k]
-            z[i] = acc / L[i][i]
-        x = [None] * n
-        for i in reversed(range(n)):
-            acc = z[i]
-            for k in range(i + 1, n):
-                acc = acc - L[k][i] * x[k]
-            x[i] = acc / L[i][i]
-        out.append(x)
-    return out
+    if xp is np:
+        return tree
+    return jax.tree.map(lambda v: v / (1.0 + 0.0 * v), tree)
 
 
 def servo_acceleration(servo: Servo, command, phi0, dphi0, xp):
@@ -347,19 +322,31 @@ def electromagnetic_torque(act: ElectromagneticActuator, voltage, phi0, dphi0, f
     return drive + stop / per_torque
 
 
-def dynamics(fish: Fish, q, qd, command, xp=np, anchored: bool = False):
-    """Accelerations ``q''`` and diagnostics for state ``(q, q')`` and base command (rad).
+def velocity_terms(fish: Fish, q, qd, xp):
+    """Kinematics and every velocity-dependent force of the model, shared by the O(N)
+    ``dynamics`` and the dense test oracle (tests/dense_oracle.py), so the physics is
+    written once.
 
-    ``q, qd``: (3 + N, *batch); fish leaves (core..., *batch) or unbatched; command (*batch).
-    Returns ``(qdd, aux)``; ``aux`` holds the fin's total hydrodynamic force on the robot
-    (``fin_force``, world frame, (2, *batch), N), the power the fin delivers to the water
-    (``water_power``, W), the actuator ``torque`` (N m) and ``actuator_power`` (W).
-    ``anchored=True`` holds the body fixed (the "mathematical model" of section 3.2.1).
-    The command is the servo's target angle (rad) or the electromagnetic coil's voltage (V).
+    Returns a namespace of Python lists (one (*batch) array per segment) and scalars:
+    ``L, m_w, mu, l2, l3`` (segment length, Lighthill added mass m = pi/4 rho d^2 and
+    material mass per length, L^2/2, L^3/3); joint angles ``phi``, rates ``dphi``; ``cos,
+    sin`` of the absolute segment angles (each computed once), ``cp, sp`` of the heading;
+    tangents ``t`` (base -> tip) and normals ``n = rot90(t)``, angular velocities
+    ``omega``, base points ``p``, their offsets ``r = p - (x, y)``, velocities ``V`` and
+    convective (velocity-only) accelerations ``A``; per segment the velocity-dependent
+    wrench ``F`` (force at p_i, moment about p_i) of the water plus the material's
+    convective inertia, and ``W`` the water's part alone; ``body_force`` (x, y, psi
+    generalised force of the body alone: drag, lift, yaw drag, Kirchhoff's velocity
+    terms); ``joint_torque`` (passive springs and dampers, entry 0 is the hinge: 0);
+    ``body_mass`` (world-frame xx, xy, yy entries of the body's Kirchhoff mass).
+
+    Every acceleration-dependent term is left out: the segment inertias that go with ``F``
+    are, about the segment base and in (tangent, normal, angle) components,
+    ``[[mu L, 0, 0], [0, (m_w + mu) L, (m_w + mu) L^2/2], [0, (m_w + mu) L^2/2, (m_w + mu) L^3/3]]``
+    (normal motion carries added plus material mass, tangential motion material mass only).
     """
     body, fin = fish.body, fish.fin
     N = fin.segment_length.shape[0]
-    n = 3 + N
     rho = body.water_density
     L = [fin.segment_length[i] for i in range(N)]
     m_w = [0.25 * np.pi * rho * fin.segment_depth[i] ** 2 for i in range(N)]  # Lighthill, kg/m
@@ -385,52 +372,6 @@ def dynamics(fish: Fish, q, qd, command, xp=np, anchored: bool = False):
         Vx.append(Vx[i] + L[i] * w * s), Vy.append(Vy[i] - L[i] * w * c)
         Ax.append(Ax[i] + L[i] * w * w * c), Ay.append(Ay[i] + L[i] * w * w * s)
     rx, ry = [px[i] - x for i in range(N)], [py[i] - y for i in range(N)]
-    tx, ty, nx, ny, omega, px, py, rx, ry, Vx, Vy, Ax, Ay, cp, sp = _barrier(
-        xp, (tx, ty, nx, ny, omega, px, py, rx, ry, Vx, Vy, Ax, Ay, cp, sp)
-    )
-
-    # Jacobian row of u_i . p_i (u = n_i or t_i): dq = (x, y, psi, phi_0..phi_{N-1});
-    # phi_k rotates everything beyond p_k, so d p_i / d phi_k = rot90(p_i - p_k) for k < i.
-    def row(ux, uy, i):
-        out = [ux, uy, uy * rx[i] - ux * ry[i]]
-        out += [uy * (px[i] - px[k]) - ux * (py[i] - py[k]) for k in range(i)]
-        return out + [None] * (N - i)  # None: structural zero
-
-    # --- mass matrix: sum over mass elements c_e h_e h_e^T. Normal motion of a segment
-    # carries m_w + mu per length (integrated exactly by 2 Gauss points: the integrand is
-    # quadratic in arc length s, which adds s to the psi and phi_k<=i entries), tangential
-    # motion mu (independent of s).
-    M = [[0.0] * n for _ in range(n)]
-
-    def add(coef, h):
-        for p_, hp in enumerate(h):
-            if hp is None:
-                continue
-            chp = coef * hp
-            for q_ in range(p_, n):
-                if h[q_] is not None:
-                    M[p_][q_] = M[p_][q_] + chp * h[q_]
-
-    rows_n, rows_t = _barrier(xp, ([row(nx[i], ny[i], i) for i in range(N)], [row(tx[i], ty[i], i) for i in range(N)]))
-    for i in range(N):
-        h_n = rows_n[i]
-        for g in _GAUSS:
-            s_ = g * L[i]
-            h = h_n[:2] + [h_n[2] + s_] + [(h_n[3 + k] if k < i else 0.0) + s_ for k in range(i + 1)] + [None] * (N - i - 1)
-            add(0.5 * (m_w[i] + mu[i]) * L[i], h)
-        add(mu[i] * L[i], rows_t[i])
-    m1, m2, J3 = body.surge_mass, body.sway_mass, body.yaw_inertia
-    M[0][0] = M[0][0] + m1 * cp * cp + m2 * sp * sp
-    M[0][1] = M[0][1] + (m1 - m2) * cp * sp
-    M[1][1] = M[1][1] + m1 * sp * sp + m2 * cp * cp
-    M[2][2] = M[2][2] + J3
-    em = isinstance(fish.actuator, ElectromagneticActuator)  # static: each kind compiles its own RHS
-    if em:  # the rotor magnet turns with the absolute angle psi + phi_0
-        J_r = fish.actuator.rotor_inertia
-        M[2][2], M[2][3], M[3][3] = M[2][2] + J_r, M[2][3] + J_r, M[3][3] + J_r
-    for p_ in range(n):
-        for q_ in range(p_):
-            M[p_][q_] = M[q_][p_]
 
     # --- velocity-dependent wrenches on each segment (force at p_i, moment about p_i):
     # Lighthill's -m d/dt(v_perp n) (eq. 3.1) minus its acceleration part, the material's
@@ -456,66 +397,52 @@ def dynamics(fish: Fish, q, qd, command, xp=np, anchored: bool = False):
         Fy.append(wy - mu[i] * (L[i] * Ay[i] - omega[i] ** 2 * l2[i] * ty[i]))
         Fm.append(wm - mu[i] * l2[i] * An)
 
-    Fx, Fy, Fm, Wx, Wy, Wm = _barrier(xp, (Fx, Fy, Fm, Wx, Wy, Wm))
-
     # body: drag opposes V; lift is perpendicular to V and resists sideslip, with
     # sin(beta)cos(beta) = uv/|V|^2 in place of beta so it is smooth and mirror-symmetric
+    m1, m2 = body.surge_mass, body.sway_mass
     u, v = cp * xd + sp * yd, -sp * xd + cp * yd
     speed = xp.sqrt(u * u + v * v + 1e-30)
     half_rho_S = 0.5 * rho * body.wetted_area
     lift = half_rho_S * body.lift_coefficient * u * v / speed
     Fu = -half_rho_S * body.drag_coefficient * speed * u + lift * v - (m1 - m2) * r * v
     Fv = -half_rho_S * body.drag_coefficient * speed * v - lift * u - (m1 - m2) * r * u
-    Q = [cp * Fu - sp * Fv + sum(Fx), sp * Fu + cp * Fv + sum(Fy)]
-    Q.append(-body.yaw_drag * r * xp.abs(r) + (m1 - m2) * u * v + sum(Fy[i] * rx[i] - Fx[i] * ry[i] + Fm[i] for i in range(N)))
-    # joint k: sum over i >= k of F_i . rot90(p_i - p_k) + M_i, by suffix sums
-    sx = sy = sm = 0.0
-    Q_phi = [None] * N
-    for k in reversed(range(N)):
-        sx, sy = sx + Fx[k], sy + Fy[k]
-        sm = sm + Fy[k] * px[k] - Fx[k] * py[k] + Fm[k]
-        Q_phi[k] = sm - px[k] * sy + py[k] * sx
-    for k in range(1, N):  # passive springs and dampers
-        Q_phi[k] = Q_phi[k] - fin.joint_stiffness[k - 1] * phi[k] - fin.joint_damping[k - 1] * dphi[k]
-    Q += Q_phi
+    body_force = [cp * Fu - sp * Fv, sp * Fu + cp * Fv, -body.yaw_drag * r * xp.abs(r) + (m1 - m2) * u * v]
+    joint_torque = [0.0] + [-fin.joint_stiffness[k - 1] * phi[k] - fin.joint_damping[k - 1] * dphi[k]
+                            for k in range(1, N)]
+    body_mass = (m1 * cp * cp + m2 * sp * sp, (m1 - m2) * cp * sp, m1 * sp * sp + m2 * cp * cp)
+    return SimpleNamespace(
+        N=N, L=L, m_w=m_w, mu=mu, l2=l2, l3=l3, phi=phi, dphi=dphi, psi=psi,
+        cos=cos, sin=sin, cp=cp, sp=sp, tx=tx, ty=ty, nx=nx, ny=ny, omega=omega,
+        px=px, py=py, rx=rx, ry=ry, Vx=Vx, Vy=Vy, Ax=Ax, Ay=Ay,
+        Fx=Fx, Fy=Fy, Fm=Fm, Wx=Wx, Wy=Wy, Wm=Wm,
+        body_force=body_force, joint_torque=joint_torque, body_mass=body_mass,
+    )
 
-    if anchored:  # body held fixed: unit rows/columns, zero force, for x, y, psi
-        for p_ in range(n):
-            for q_ in range(n):
-                if p_ < 3 or q_ < 3:
-                    M[p_][q_] = 1.0 if p_ == q_ else 0.0
-        Q[:3] = [0.0, 0.0, 0.0]
 
-    # unforced accelerations and the response to a unit hinge torque (one factorisation);
-    # the hinge torque is then whatever gives the servo's prescribed hinge acceleration
-    zero = xp.zeros_like(psi)
-    M = [[zero + e for e in row_] for row_ in M]
-    Q = [zero + e for e in Q]
-    unit = [zero + (1.0 if j == 3 else 0.0) for j in range(n)]
-    M, Q = _barrier(xp, (M, Q))
-    free, per_torque = cholesky_solve(M, [Q, unit], xp)
-    if em:  # command = coil voltage (V)
-        torque = electromagnetic_torque(fish.actuator, command, phi[0], dphi[0], free[3], per_torque[3], xp)
-    else:  # command = hinge angle (rad)
-        demand = servo_acceleration(fish.actuator, command, phi[0], dphi[0], xp)
-        torque = (demand - free[3]) / per_torque[3]
-    qdd = [f + torque * g for f, g in zip(free, per_torque)]
+def diagnostics(terms, normal_acc, alpha, torque, xp):
+    """The ``aux`` dict of ``dynamics``: the water's wrench on the fin including the
+    acceleration part of eq. 3.1, summed (``fin_force``), the power the fin delivers to
+    the water, the hinge torque and the actuator power.
 
-    # diagnostics: the water's wrench including the acceleration part of eq. 3.1
-    alpha = qdd[2]
+    ``normal_acc[i]``: n_i . (acceleration of the base point p_i) without its convective
+    part ``A_i`` (the part linear in q''); ``alpha[i]``: angular acceleration of segment i.
+    """
+    T = terms
     fx = fy = power = 0.0
-    for i in range(N):
-        alpha = alpha + qdd[3 + i]
-        An_acc = sum(h * a_ for h, a_ in zip(rows_n[i], qdd) if h is not None)
-        push = -m_w[i] * (L[i] * An_acc + l2[i] * alpha)
-        wx, wy = Wx[i] + push * nx[i], Wy[i] + push * ny[i]
-        wm = Wm[i] - m_w[i] * (l2[i] * An_acc + l3[i] * alpha)
+    for i in range(T.N):
+        push = -T.m_w[i] * (T.L[i] * normal_acc[i] + T.l2[i] * alpha[i])
+        wx, wy = T.Wx[i] + push * T.nx[i], T.Wy[i] + push * T.ny[i]
+        wm = T.Wm[i] - T.m_w[i] * (T.l2[i] * normal_acc[i] + T.l3[i] * alpha[i])
         fx, fy = fx + wx, fy + wy
-        power = power - (wx * Vx[i] + wy * Vy[i] + wm * omega[i])
-    aux = dict(
+        power = power - (wx * T.Vx[i] + wy * T.Vy[i] + wm * T.omega[i])
+    return dict(
         fin_force=xp.stack([fx, fy]),
         water_power=power,
         torque=torque,
-        actuator_power=torque * dphi[0],
+        actuator_power=torque * T.dphi[0],
     )
-    return xp.stack(qdd), aux
+
+
+# The right-hand side: an O(N) articulated-body recursion built on the helpers above
+# (imported last because it imports them).
+from .articulated import dynamics  # noqa: E402
