@@ -39,7 +39,7 @@ import math
 import jax
 import jax.numpy as jnp
 
-from . import engine
+from . import engine, validate
 from .batch import broadcast_batch, seconds
 from .control.mfac import mfac_control
 from .control.pid import pid_control
@@ -139,9 +139,11 @@ def _tracking_loop(kind, reference_fn, measure, anchored, n_records, per_record)
         for v in sums.values():
             finite &= jnp.isfinite(v)
         feasible = finite & (sums["max_speed"] < MAX_SPEED) & (sums["max_rate"] < MAX_RATE)
+        feasible &= validate.within((p[0], p[1]))  # a traced fish parameter out of range: infeasible
         record = {k: v.T for k, v in rec.items()}
-        return dict(mae=sums["abs_error"] / p[8]["window"], feasible=feasible,
-                    max_speed=sums["max_speed"], record=record)
+        nan_if_bad = lambda x: jnp.where(feasible, x, jnp.nan)  # a diverged loop is reported, not returned
+        return dict(mae=nan_if_bad(sums["abs_error"] / p[8]["window"]), feasible=feasible,
+                    max_speed=nan_if_bad(sums["max_speed"]), record=record)
 
     return Loop(init=init, step=step, sample=sample, finish=finish, n_records=n_records,
                 per_record=per_record, layout=_fish_last)
@@ -183,7 +185,7 @@ def track(
     and / or controller_params_after: see the module docstring.
 
     Returns a dict with a leading batch axis (none if nothing was batched):
-    ``mae`` mean |r - y| over [window_start, duration] [m/s]; ``feasible`` (finite and
+    ``mae`` mean |r - y| over [window_start, duration] [m/s] (NaN where infeasible); ``feasible`` (finite and
     speed < 5 m/s, joint rates < 2e3 rad/s, as in ``simulate``); ``max_speed`` [m/s];
     ``record`` with ``t, r, y, u`` (s, m/s, m/s, Hz) sampled every ``record_dt`` s,
     shape (batch, duration / record_dt); y is the measured speed used by the loop and

@@ -364,9 +364,7 @@ def test_traced_bad_member_is_flagged_infeasible_by_evaluate(case):
     i = index[case[:4]]
     assert m["feasible"][0] and np.isfinite(m["speed"][0])  # the good member
     assert not within[i], "validate.within must flag it"
-    if m["feasible"][i]:
-        pytest.xfail("simulate's feasible flag does not include validate.within yet: a traced bad "
-                     f"{case[1]}.{case[2]} = {case[4]} swims with speed {m['speed'][i]:.3g} (issue 13)")
+    assert not m["feasible"][i], f"a traced bad {case[1]}.{case[2]} = {case[4]} swims with speed {m['speed'][i]:.3g}"
     assert np.isnan(m["speed"][i]) and np.isnan(m["efficiency"][i])  # flagged: no numbers
 
 

@@ -13,6 +13,7 @@ import math
 import jax
 import jax.numpy as jnp
 
+from .. import validate
 from ..engine import Loop, scan
 from ..metrics import record_times, summarize
 from .model import Fish, dynamics
@@ -190,7 +191,11 @@ def _raw(carry, record, window):
 
 
 def _finish(params, carry, record):
-    out = summarize(_raw(carry, record, params[3]["window"]))
+    raw = _raw(carry, record, params[3]["window"])
+    # a traced parameter outside its valid range (the constructors reject concrete ones) is
+    # reported like a diverged swim, never returned as data
+    raw["diverged"] = raw["diverged"] | ~validate.within(params[:2])
+    out = summarize(raw)
     record = dict(record)
     record["t"] = record_times(record)
     out["record"] = {k: v.T for k, v in record.items()}
