@@ -582,8 +582,14 @@ def _dot_general(L, eqn, a, b):
 
 
 # ------------------------------------------------------------------ nested jaxprs
+#: jits by this name are XLA fusion barriers (``physics.model._barrier``): identities here
+BARRIERS = ("fishjax_barrier",)
+
+
 @_rule("jit", "pjit", "closed_call", "core_call", "remat", "checkpoint", "custom_lin")
 def _call(L, eqn, *args):
+    if eqn.params.get("name") in BARRIERS:
+        return list(args)
     sub = eqn.params.get("jaxpr") or eqn.params.get("call_jaxpr")
     return L.run(sub, args)
 

@@ -28,6 +28,7 @@ and as the batched NumPy twin used by the benchmark.
 """
 from __future__ import annotations
 
+
 from types import SimpleNamespace
 
 import jax
@@ -283,7 +284,17 @@ def _barrier(xp, tree):
     """
     if xp is np:
         return tree
+    return _materialise(tree)
+
+
+@jax.jit
+def fishjax_barrier(tree):
+    """``_barrier``'s division, as a jit named ``fishjax_barrier``: the C lowering
+    (``fishjax.kernel.lower``) knows the name and treats it as the identity it is meant to be."""
     return jax.tree.map(lambda v: v / (1.0 + 0.0 * v), tree)
+
+
+_materialise = fishjax_barrier
 
 
 def servo_acceleration(servo: Servo, command, phi0, dphi0, xp):
