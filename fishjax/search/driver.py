@@ -1,10 +1,26 @@
 """Run an algorithm on a problem for G generations and R replicates.
 
 One generation = ``ask`` -> ``problem.fitness`` -> ``tell``; the step is ``jit``-compiled
-and ``vmap``-ed over replicates (for a simulator objective behind a ``pure_callback``, as
-three jitted calls, so the simulator gets every core: see ``_compiled_step``). Generation g of replicate r uses the key
-``fold_in(run_key_r, g)``, so results do not depend on how the run is chunked: a run
-resumed from a checkpoint is bit-identical to an uninterrupted one.
+(for a simulator objective behind a ``pure_callback``, as three jitted calls, so the
+simulator gets every core: see ``_compiled_step``) and the compiled functions are cached
+by static configuration, so a second run of the same shapes does not compile again.
+
+Reproducibility (tests/test_search_driver.py, exact equality):
+
+- replicate r's key is ``fold_in(key, r)`` (for the default threefry implementation
+  the same as ``split(key, R)[r]``, but independent of R), generation g of replicate r
+  uses ``fold_in(run_key_r, g)``;
+- replicates run one after the other inside the compiled step (a ``while_loop`` over
+  replicates with a run-time trip count, not ``vmap``): a replicate's computation is the
+  same program whatever R is, so replicate r of an R-replicate run is bit-identical to
+  the same key run alone (``vmap`` compiled a batch of 1 and of 7 differently, and the
+  last bits differed from generation 0 for NSGA-II on ZDT1);
+- :func:`run` and :func:`run_scan` trace the same generation function and keep the same
+  outputs alive, so they are bit-identical; a run resumed from a checkpoint is
+  bit-identical to an uninterrupted one;
+- a simulator objective (``pure_callback``) is evaluated on all replicates' genomes in
+  one batch: bit-identity across R then also needs the objective to give each member
+  the same value whatever batch it is in (the problem's property, not the driver's).
 
 :func:`run` drives the step from Python (tqdm progress, history, checkpoints);
 :func:`run_scan` compiles the whole run into one ``lax.scan`` (fastest, no checkpoints).
@@ -13,6 +29,8 @@ from __future__ import annotations
 
 import functools
 import os
+import zipfile
+import zlib
 from dataclasses import dataclass
 from typing import Any, Sequence
 
@@ -21,7 +39,7 @@ import jax.extend.core as jax_core
 import jax.numpy as jnp
 import numpy as np
 
-from .hypervolume import hypervolume, hypervolume_2d
+from .hypervolume import hypervolume, hypervolume_2d, hypervolume_2d_np
 from .operators import check_int, sanitize
 from .problem import Problem
 
@@ -41,14 +59,21 @@ class RunResult:
 
 
 def _raw_keys(key, num_replicates):
+    """[R, 2] replicate keys: ``fold_in(key, r)`` for one key (so replicate r does not
+    depend on R), or the given ``[R, 2]`` keys."""
     key = jnp.asarray(key) if not isinstance(key, jax.Array) else key
     if jnp.issubdtype(key.dtype, jax.dtypes.prng_key):
         key = jax.random.key_data(key)
     if key.ndim == 1:
-        return jax.random.split(key, num_replicates)
+        return _fold_replicates(key, num_replicates)
     if key.shape[0] != num_replicates:
         raise ValueError(f"got {key.shape[0]} replicate keys for num_replicates={num_replicates}")
     return key
+
+
+@functools.partial(jax.jit, static_argnums=1)
+def _fold_replicates(key, num_replicates):
+    return jax.vmap(lambda r: jax.random.fold_in(key, r))(jnp.arange(num_replicates, dtype=jnp.uint32))
 
 
 def _check(algo, problem: Problem, hv_ref):
@@ -63,22 +88,57 @@ def _check(algo, problem: Problem, hv_ref):
         raise ValueError(f"hv_ref needs {problem.num_objectives} entries")
 
 
-def _hv(fit, ref, feasible):
-    if fit.shape[1] == 2:
-        return hypervolume_2d(fit, ref, feasible)
+def _metrics_jax(problem, pf, cv, ref):
+    """Per-generation records of one replicate, in JAX (for :func:`make_step`)."""
+    feas = cv <= 0.0
+    pool = feas | ~jnp.any(feas)
+    metrics = {
+        "best": problem.from_minimization(jnp.min(jnp.where(pool[:, None], pf, jnp.inf), axis=0)),
+        "median": problem.from_minimization(jnp.median(pf, axis=0)),
+        "feasible_fraction": jnp.mean(feas.astype(jnp.float32)),
+    }
+    if ref is not None:
+        if pf.shape[1] == 2:
+            metrics["hypervolume"] = hypervolume_2d(pf, ref, feas)
+        else:
+            cb = lambda f, r, m: np.float32(hypervolume(f, r, m))
+            metrics["hypervolume"] = jax.pure_callback(cb, jax.ShapeDtypeStruct((), jnp.float32), pf, ref, feas,
+                                                       vmap_method="sequential")
+    return metrics
 
-    def cb(f, r, m):
-        return np.float32(hypervolume(f, r, m))
 
-    return jax.pure_callback(cb, jax.ShapeDtypeStruct((), jnp.float32), fit, ref, feasible, vmap_method="sequential")
+def _metrics(problem, fitness, cv, hv_ref):
+    """Per-generation records from the population's minimisation-form fitness
+    ``[..., P]`` or ``[..., P, M]`` and violation ``[..., P]`` (NumPy, on the host, so the
+    compiled step carries no bookkeeping): best member per objective (over the feasible
+    ones when any), population median, feasible fraction, hypervolume of the feasible
+    members (``hv_ref`` in the problem's sense). Problem sense, float32."""
+    m = problem.num_objectives
+    cv = np.asarray(cv)
+    f = np.asarray(fitness, np.float32).reshape(cv.shape + (m,))
+    sign = np.asarray(problem._sign, np.float32)
+    feas = cv <= 0.0
+    pool = feas | ~np.any(feas, axis=-1, keepdims=True)
+    out = {
+        "best": sign * np.min(np.where(pool[..., None], f, np.float32(np.inf)), axis=-2),
+        "median": sign * np.median(f, axis=-2).astype(np.float32),
+        "feasible_fraction": np.mean(feas, axis=-1, dtype=np.float32),
+    }
+    if hv_ref is not None:
+        ref = np.asarray(hv_ref, np.float64) * sign
+        if m == 2:
+            out["hypervolume"] = hypervolume_2d_np(f, ref, feas).astype(np.float32)
+        else:
+            flat_f, flat_m = f.reshape(-1, f.shape[-2], m), feas.reshape(-1, feas.shape[-1])
+            hv = [hypervolume(x, ref, k) for x, k in zip(flat_f, flat_m)]
+            out["hypervolume"] = np.asarray(hv, np.float32).reshape(cv.shape[:-1])
+    return out
 
 
-def _phases(algo, problem: Problem, hv_ref=None):
+def _phases(algo, problem: Problem):
     """Single-replicate generation in three parts: ``ask(state, key) -> (genomes, state)``,
     ``problem.evaluate(genomes) -> (obj, con)``, ``tell(state, genomes, obj, con) ->
-    (state, metrics, batch)``."""
-    m = problem.num_objectives
-    ref = None if hv_ref is None else problem.to_minimization(jnp.asarray(hv_ref, jnp.float32))
+    state``."""
     single = not hasattr(algo, "num_objectives")  # single-objective algorithms take fitness [P]
 
     def ask(state, key):
@@ -86,29 +146,24 @@ def _phases(algo, problem: Problem, hv_ref=None):
 
     def tell(state, genomes, obj, con):
         fit = sanitize(problem.to_minimization(obj))
-        state = algo.tell(state, genomes, fit[:, 0] if single else fit, con)
-        pf = state.fitness.reshape(-1, m)
-        feas = state.cv <= 0.0
-        pool = feas | ~jnp.any(feas)
-        metrics = {
-            "best": problem.from_minimization(jnp.min(jnp.where(pool[:, None], pf, jnp.inf), axis=0)),
-            "median": problem.from_minimization(jnp.median(pf, axis=0)),
-            "feasible_fraction": jnp.mean(feas.astype(jnp.float32)),
-        }
-        if ref is not None:
-            metrics["hypervolume"] = _hv(pf, ref, feas)
-        return state, metrics, (genomes, obj, con)
+        return algo.tell(state, genomes, fit[:, 0] if single else fit, con)
 
     return ask, problem.evaluate, tell
 
 
 def make_step(algo, problem: Problem, hv_ref=None):
-    """Single-replicate generation: ``step(state, key) -> (state, metrics, batch)``."""
-    ask, evaluate, tell = _phases(algo, problem, hv_ref)
+    """Single-replicate generation: ``step(state, key) -> (state, metrics, batch)``, the
+    metrics (best, median, feasible fraction, hypervolume if ``hv_ref``) computed in JAX.
+    (The driver records the same metrics on the host instead.)"""
+    ask, evaluate, tell = _phases(algo, problem)
+    m = problem.num_objectives
+    ref = None if hv_ref is None else problem.to_minimization(jnp.asarray(hv_ref, jnp.float32))
 
     def step(state, key):
         genomes, state = ask(state, key)
-        return tell(state, genomes, *evaluate(genomes))
+        obj, con = evaluate(genomes)
+        state = tell(state, genomes, obj, con)
+        return state, _metrics_jax(problem, state.fitness.reshape(-1, m), state.cv, ref), (genomes, obj, con)
 
     return step
 
@@ -128,29 +183,152 @@ def _calls_host(fn, *args) -> bool:
     return walk(jax.make_jaxpr(fn)(*args).jaxpr)
 
 
+def _each_replicate(f, n, *xs):
+    """``f`` applied to replicate i of each pytree in ``xs`` (leading axis R), outputs
+    stacked on a new leading axis. The replicates run in a ``while_loop`` whose trip count
+    ``n`` (= R) is a run-time value, over buffers of R + 1 rows, so its body -- one
+    replicate's computation -- is the same program whatever R is (a static-length loop of
+    1 would be inlined by XLA, and ``vmap`` specialises the batch size)."""
+    r = jax.tree_util.tree_leaves(xs)[0].shape[0]
+    # one spare row, never computed: with R = 1 XLA would know the index is 0 (a dynamic
+    # index into a size-1 axis is clamped to 0), drop the indexing and compile the body
+    # differently (measured: NSGA-II on ZDT1, last bits from generation 0)
+    pad = lambda a: jnp.concatenate([a, jnp.zeros((1,) + a.shape[1:], a.dtype)])
+    xs = jax.tree_util.tree_map(pad, xs)
+    take = lambda i: jax.tree_util.tree_map(lambda a: jax.lax.dynamic_index_in_dim(a, i, keepdims=False), xs)
+    one = jax.tree_util.tree_map(lambda a: jax.ShapeDtypeStruct(a.shape[1:], a.dtype), xs)
+    shapes = jax.eval_shape(f, *one)
+    out0 = jax.tree_util.tree_map(lambda sd: jnp.zeros((r + 1,) + sd.shape, sd.dtype), shapes)
+
+    def body(i, out):
+        return jax.tree_util.tree_map(lambda o, v: jax.lax.dynamic_update_index_in_dim(o, v, i, 0), out, f(*take(i)))
+
+    return jax.tree_util.tree_map(lambda o: o[:r], jax.lax.fori_loop(0, n, body, out0))
+
+
+def _generation(algo, problem):
+    """``(fused, step, ask, evaluate, tell)`` over replicates: ``step(states, run_keys,
+    g, n) -> (states, (fitness, cv), batch)`` = ``ask(states, run_keys, g, n) ->
+    (genomes, states)``, ``evaluate(genomes) -> (obj, con)``, ``tell(states, genomes, obj,
+    con, n) -> (states, (fitness, cv), batch)``. ``fused``: the problem is pure JAX and is
+    evaluated inside each replicate's body; otherwise (it calls the host) all replicates'
+    genomes are evaluated in one batch."""
+    ask1, evaluate1, tell1 = _phases(algo, problem)
+    evaluate = jax.vmap(evaluate1)
+    probe = jnp.zeros((1, algo.population_size, problem.num_dims), jnp.float32)
+    fused = not _calls_host(evaluate, probe)
+
+    def out(state, genomes, obj, con):
+        return state, (state.fitness, state.cv), (genomes, obj, con)
+
+    def ask(states, run_keys, g, n):
+        return _each_replicate(lambda st, rk: ask1(st, jax.random.fold_in(rk, g)), n, states, run_keys)
+
+    def tell(states, genomes, obj, con, n):
+        return _each_replicate(lambda st, x, o, c: out(tell1(st, x, o, c), x, o, c), n, states, genomes, obj, con)
+
+    if fused:
+        def step1(state, key):
+            genomes, state = ask1(state, key)
+            obj, con = evaluate1(genomes)
+            return out(tell1(state, genomes, obj, con), genomes, obj, con)
+
+        def step(states, run_keys, g, n):
+            return _each_replicate(lambda st, rk: step1(st, jax.random.fold_in(rk, g)), n, states, run_keys)
+    else:
+        def step(states, run_keys, g, n):
+            genomes, states = ask(states, run_keys, g, n)
+            return tell(states, genomes, *evaluate(genomes), n)
+
+    return fused, step, ask, evaluate, tell
+
+
+def _zeros(shapes, lead=()):
+    return jax.tree_util.tree_map(lambda sd: jnp.zeros(tuple(lead) + sd.shape, sd.dtype), shapes)
+
+
+def _over_generations(step, history_all: bool):
+    """``chunk(states, run_keys, gens, n_gens, n) -> (states, (fitness, cv) [len(gens), R,
+    ...], batches [len(gens), R, ...] or None, last batch)``: generations ``gens[:n_gens]`` in a
+    ``while_loop`` with a run-time trip count. :func:`run` calls it with one generation,
+    :func:`run_scan` with all of them: the step then sits at the same loop depth, with the
+    same outputs alive, in both (XLA compiled a step nested in a loop differently from a
+    top-level one -- it kept a loop-invariant array constant as a value and so skipped a
+    constant fold -- and dropping the unused batch output changed how it fused the
+    objective; either changed the last bits)."""
+
+    def chunk(states, run_keys, gens, n_gens, n):
+        _, met_like, batch_like = jax.eval_shape(step, states, run_keys, gens[0], n)
+        g_cap = gens.shape[0]
+        init = (states, _zeros(batch_like), _zeros(met_like, (g_cap,)),
+                _zeros(batch_like, (g_cap,)) if history_all else None)
+
+        def body(i, carry):
+            st, _, mets, hist = carry
+            st, met, batch = step(st, run_keys, gens[i], n)
+            put = lambda buf, v: jax.lax.dynamic_update_index_in_dim(buf, v, i, 0)
+            mets = jax.tree_util.tree_map(put, mets, met)
+            if history_all:
+                hist = jax.tree_util.tree_map(put, hist, batch)
+            return st, batch, mets, hist
+
+        states, last, mets, hist = jax.lax.fori_loop(0, n_gens, body, init)
+        return states, mets, hist, last
+
+    return chunk
+
+
+def _once(f):
+    """``f(*args)`` inside a ``while_loop`` of one run-time iteration (``one`` = 1): the
+    split step's ask and tell then sit at the loop depth they have inside
+    :func:`run_scan`'s loop over generations."""
+
+    def g(*args, one):
+        out0 = _zeros(jax.eval_shape(f, *args))
+        return jax.lax.fori_loop(0, one, lambda i, _: f(*args), out0)
+
+    return g
+
+
 @functools.lru_cache(maxsize=32)
-def _compiled_step(algo, problem, hv_ref):
-    """Jitted replicate-batched step, cached so repeated runs reuse the compilation.
+def _compiled_step(algo, problem, hv_ref=None):
+    """Jitted step over replicates, ``vstep(states, run_keys, g) -> (states, (fitness,
+    cv), batch)``, cached so repeated runs reuse the compilation (``hv_ref`` is unused:
+    the hypervolume is recorded on the host).
 
     A pure-JAX problem runs as one fused computation. A problem that calls the host (a
-    ``pure_callback`` simulator) runs as three: ask, evaluate, tell. Measured on 2 cores
-    (``benchmarks/devices.py``): inside the fused step the simulator callback used one core
-    (process CPU / wall 1.00) however many devices it split the swims over; split, the
-    same NSGA-II generation on Table 5.1 swims used 1.46 and ran 1.29x faster."""
-    ask, evaluate, tell = (jax.vmap(f) for f in _phases(algo, problem, hv_ref))
-    keys = lambda run_keys, g: jax.vmap(jax.random.fold_in, in_axes=(0, None))(run_keys, g)
-    probe = jnp.zeros((1, algo.population_size, problem.num_dims), jnp.float32)
-    if not _calls_host(evaluate, probe):
-        step = jax.vmap(make_step(algo, problem, hv_ref))
-        return jax.jit(lambda states, run_keys, g: step(states, keys(run_keys, g)))
-    jask = jax.jit(lambda states, run_keys, g: ask(states, keys(run_keys, g)))
-    jevaluate, jtell = jax.jit(evaluate), jax.jit(tell)
+    ``pure_callback`` simulator) runs as three: ask, evaluate (all replicates' genomes in
+    one batch), tell. Measured on 2 cores (``benchmarks/devices.py``): inside the fused
+    step the simulator callback used one core (process CPU / wall 1.00) however many
+    devices it split the swims over; split, the same NSGA-II generation on Table 5.1 swims
+    used 1.46 and ran 1.29x faster."""
+    fused, step, ask, evaluate, tell = _generation(algo, problem)
+    one = jnp.int32(1)
+    if fused:
+        chunk = _compiled_scan(algo, problem, False)
+
+        def vstep(states, run_keys, g):
+            gens = jnp.reshape(jnp.asarray(g, jnp.int32), (1,))
+            states, summary, _, batch = chunk(states, run_keys, gens, one, jnp.int32(run_keys.shape[0]))
+            return states, jax.tree_util.tree_map(lambda a: a[0], summary), batch
+
+        return vstep
+    jask, jevaluate, jtell = jax.jit(_once(ask)), jax.jit(evaluate), jax.jit(_once(tell))
 
     def vstep(states, run_keys, g):
-        genomes, states = jask(states, run_keys, g)
-        return jtell(states, genomes, *jevaluate(genomes))
+        n = jnp.int32(run_keys.shape[0])
+        genomes, states = jask(states, run_keys, jnp.asarray(g, jnp.int32), n, one=one)
+        return jtell(states, genomes, *jevaluate(genomes), n, one=one)
 
     return vstep
+
+
+@functools.lru_cache(maxsize=32)
+def _compiled_scan(algo, problem, history_all):
+    """Jitted ``chunk(states, run_keys, gens, n_gens, n)`` of :func:`_over_generations`
+    (the whole run of :func:`run_scan`; one generation of :func:`run` for a pure-JAX
+    problem)."""
+    return jax.jit(_over_generations(_generation(algo, problem)[1], history_all))
 
 
 def _history_mask(history, g_total):
@@ -177,39 +355,108 @@ def _fingerprint(algo, problem, r):
     return f"{algo!r}|{problem.name}|{problem.num_dims}|R={r}"
 
 
+class CheckpointError(ValueError):
+    """A checkpoint file that cannot be read (corrupt, truncated, not a checkpoint) or
+    that belongs to another run; the message names the file."""
+
+
+def _leaf_paths(state):
+    return [jax.tree_util.keystr(path) for path, _ in jax.tree_util.tree_flatten_with_path(state)[0]]
+
+
 def save_checkpoint(path, state, generation, run_keys, extra: dict, fingerprint: str):
-    """Atomic .npz write of the state pytree leaves + generation + keys + records."""
+    """Atomic .npz write of the state pytree leaves (with their paths) + generation +
+    keys + records."""
     leaves = jax.tree_util.tree_leaves(state)
     arrays = {f"leaf_{i}": np.asarray(x) for i, x in enumerate(leaves)}
     arrays.update({f"rec_{k}": np.asarray(v) for k, v in extra.items()})
     tmp = f"{path}.tmp{os.getpid()}"
     with open(tmp, "wb") as fh:
-        np.savez(fh, generation=np.int64(generation), keys=np.asarray(run_keys), fingerprint=np.str_(fingerprint), **arrays)
+        np.savez(fh, generation=np.int64(generation), keys=np.asarray(run_keys), fingerprint=np.str_(fingerprint),
+                 leaf_paths=np.asarray(_leaf_paths(state), dtype=np.str_), **arrays)
     os.replace(tmp, path)
 
 
+_UNREADABLE = (zipfile.BadZipFile, zlib.error, EOFError, ValueError, KeyError, OSError)
+_NOT_DAMAGE = (FileNotFoundError, IsADirectoryError, PermissionError)  # already name the file
+
+
+def _read_npz(path) -> dict:
+    """Every array of the .npz at ``path`` (all read, so damage anywhere shows here)."""
+    try:
+        z = np.load(path, allow_pickle=False)
+        if not isinstance(z, np.lib.npyio.NpzFile):
+            raise ValueError("a .npy array, not an .npz archive")
+        with z:
+            return {k: z[k] for k in z.files}
+    except _NOT_DAMAGE:
+        raise
+    except _UNREADABLE as e:
+        # numpy's own message for a non-zip file is a hint about allow_pickle: not relevant
+        why = "not an .npz (zip) archive" if "pickle" in str(e) else (str(e) or type(e).__name__)
+        raise CheckpointError(f"checkpoint {path} is corrupt or truncated and cannot be read ({why}); "
+                              "delete it, or run without resuming, to start afresh") from None
+
+
 def load_checkpoint(path, like_state):
-    """Return (state, generation, keys, records, fingerprint) with ``like_state``'s structure."""
-    with np.load(path, allow_pickle=False) as z:
-        leaves, treedef = jax.tree_util.tree_flatten(like_state)
-        new = []
-        for i, ref in enumerate(leaves):
-            arr = z[f"leaf_{i}"]
-            if arr.shape != np.shape(ref):
-                raise ValueError(f"checkpoint {path} does not match this run (leaf {i}: {arr.shape} vs {np.shape(ref)})")
-            new.append(jnp.asarray(arr, dtype=jnp.asarray(ref).dtype))
-        rec = {k[4:]: z[k] for k in z.files if k.startswith("rec_")}
-        return jax.tree_util.tree_unflatten(treedef, new), int(z["generation"]), z["keys"], rec, str(z["fingerprint"])
+    """Return (state, generation, keys, records, fingerprint) with ``like_state``'s structure.
+
+    Leaves are matched by their path in the state (positionally for checkpoints written
+    before paths were stored). A state field the checkpoint lacks is taken from
+    ``like_state`` only if it is a hyper-parameter (under ``.params``) added after the
+    checkpoint was written (e.g. ``NSGA2Params.mutation_prob_individual``): the run's own
+    value. Raises :class:`CheckpointError` naming the file if it is unreadable or does not
+    fit this run."""
+    z = _read_npz(path)
+    missing = [k for k in ("generation", "keys", "fingerprint") if k not in z]
+    if missing:
+        raise CheckpointError(f"checkpoint {path} is not a fishjax.search checkpoint (no {', '.join(missing)})")
+    leaves, treedef = jax.tree_util.tree_flatten(like_state)
+    paths = _leaf_paths(like_state)
+    n_saved = sum(1 for k in z if k.startswith("leaf_") and k[5:].isdigit())
+    if "leaf_paths" in z:
+        saved = {str(pth): i for i, pth in enumerate(z["leaf_paths"].tolist())}
+    else:  # written before leaf paths were stored: the first n_saved leaves, in order
+        saved = {pth: i for i, pth in enumerate(paths[:n_saved])}
+    unknown = set(saved) - set(paths)
+    if unknown or len(saved) != n_saved:
+        raise CheckpointError(f"checkpoint {path} does not match this run's state (fields {sorted(unknown)})")
+    new = []
+    for pth, ref in zip(paths, leaves):
+        if pth not in saved:
+            if ".params" not in pth:
+                raise CheckpointError(f"checkpoint {path} does not match this run (no state field {pth})")
+            new.append(jnp.asarray(ref))
+            continue
+        arr = z[f"leaf_{saved[pth]}"]
+        if arr.shape != np.shape(ref):
+            raise CheckpointError(f"checkpoint {path} does not match this run ({pth}: {arr.shape} vs {np.shape(ref)})")
+        new.append(jnp.asarray(arr, dtype=jnp.asarray(ref).dtype))
+    rec = {k[4:]: v for k, v in z.items() if k.startswith("rec_")}
+    try:
+        generation, fingerprint = int(z["generation"]), str(z["fingerprint"])
+    except (TypeError, ValueError) as e:
+        raise CheckpointError(f"checkpoint {path} is corrupt ({e})") from None
+    return jax.tree_util.tree_unflatten(treedef, new), generation, z["keys"], rec, fingerprint
+
+
+@functools.lru_cache(maxsize=32)
+def _compiled_init(algo, with_params: bool):
+    """Jitted ``(raw_keys, params, n) -> (states, run_keys)``, cached per algorithm (a new
+    ``jax.jit`` per call recompiled ``init`` every run: 0.5-1.6 s)."""
+
+    def init(raw_keys, params, n):
+        one = (lambda k: algo.init(jax.random.split(k)[0], params)) if with_params else (
+            lambda k: algo.init(jax.random.split(k)[0]))
+        states = _each_replicate(one, n, raw_keys)
+        return states, jax.vmap(lambda k: jax.random.split(k)[1])(raw_keys)
+
+    return jax.jit(init)
 
 
 def _init_states(algo, raw_keys, params):
-    init_keys = jax.vmap(lambda k: jax.random.split(k)[0])(raw_keys)
-    run_keys = jax.vmap(lambda k: jax.random.split(k)[1])(raw_keys)
-    if params is None:
-        states = jax.jit(jax.vmap(algo.init))(init_keys)
-    else:
-        states = jax.jit(jax.vmap(algo.init, in_axes=(0, None)))(init_keys, params)
-    return states, run_keys
+    raw_keys = jnp.asarray(raw_keys)
+    return _compiled_init(algo, params is not None)(raw_keys, params, jnp.int32(raw_keys.shape[0]))
 
 
 def run(
@@ -263,7 +510,7 @@ def run(
     if checkpoint_path and resume and os.path.exists(checkpoint_path):
         states, g0, keys_saved, saved, fp_saved = load_checkpoint(checkpoint_path, states)
         if fp_saved != fp or not np.array_equal(keys_saved, np.asarray(run_keys)):
-            raise ValueError(f"checkpoint {checkpoint_path} belongs to a different run configuration or key")
+            raise CheckpointError(f"checkpoint {checkpoint_path} belongs to a different run configuration or key")
         g0 = min(g0, g_total)
         for k, v in saved.items():
             if k in recs:
@@ -273,7 +520,8 @@ def run(
                     if g in slot:
                         hist[k[5:]][slot[g]] = v[i]
 
-    vstep = _compiled_step(algo, problem, None if hv_ref is None else tuple(map(float, hv_ref)))
+    vstep = _compiled_step(algo, problem)
+    hv_key = _hv_key(hv_ref)
 
     def checkpoint(g_done):
         done = hgens[hgens < g_done]
@@ -285,9 +533,9 @@ def run(
 
     bar = tqdm(range(g0, g_total), total=g_total, initial=g0, disable=not progress, desc=f"{type(algo).__name__}/{problem.name}")
     for g in bar:
-        states, met, batch = vstep(states, run_keys, jnp.int32(g))
-        for k, v in met.items():
-            recs[k][g] = np.asarray(v)
+        states, (fit, cv), batch = vstep(states, run_keys, jnp.int32(g))
+        for k, v in _metrics(problem, fit, cv, hv_key).items():
+            recs[k][g] = v
         if hmask[g]:
             i = slot[g]
             hist["genomes"][i], hist["objectives"][i], hist["constraints"][i] = (np.asarray(b) for b in batch)
@@ -316,30 +564,24 @@ def run(
 
 def run_scan(algo, problem: Problem, key, num_generations: int, num_replicates: int = 1, *, params=None,
              hv_ref=None, history_all: bool = False) -> RunResult:
-    """Whole run as one jitted ``lax.scan`` over generations, vmapped over replicates.
-    Same keys and step as :func:`run`, hence the same results. ``history_all`` keeps
-    every evaluated individual."""
+    """Whole run as one jitted ``lax.scan`` over generations (replicates in turn inside
+    each generation, as in :func:`run`). Same keys and generation function as
+    :func:`run`, hence bit-identical results. ``history_all`` keeps every evaluated
+    individual."""
     g_total = check_int("num_generations", num_generations, 1)
     r = check_int("num_replicates", num_replicates, 1)
     _check(algo, problem, hv_ref)
     states, run_keys = _init_states(algo, _raw_keys(key, r), params)
-    step = make_step(algo, problem, hv_ref)
-
-    def one(state, rk):
-        def body(st, g):
-            st, met, batch = step(st, jax.random.fold_in(rk, g))
-            return st, (met, batch if history_all else None)
-
-        return jax.lax.scan(body, state, jnp.arange(g_total, dtype=jnp.int32))
-
-    states, (met, batch) = jax.jit(jax.vmap(one))(states, run_keys)
-    sw = lambda x: np.swapaxes(np.asarray(x), 0, 1)  # [R, G, ...] -> [G, R, ...]
-    hist = [sw(b) for b in batch] if history_all else [None] * 3
+    whole = _compiled_scan(algo, problem, bool(history_all))
+    states, (fit, cv), batch, _ = whole(states, run_keys, jnp.arange(g_total, dtype=jnp.int32), jnp.int32(g_total),
+                                        jnp.int32(r))
+    met = _metrics(problem, fit, cv, _hv_key(hv_ref))  # [G, R, ...]
+    hist = [np.asarray(b) for b in batch] if history_all else [None] * 3  # [G, R, ...]
     return RunResult(
-        best=sw(met["best"]),
-        median=sw(met["median"]),
-        feasible_fraction=sw(met["feasible_fraction"]),
-        hypervolume=sw(met["hypervolume"]) if "hypervolume" in met else None,
+        best=met["best"],
+        median=met["median"],
+        feasible_fraction=met["feasible_fraction"],
+        hypervolume=met.get("hypervolume"),
         history_generations=np.arange(g_total) if history_all else np.zeros(0, int),
         history_genomes=hist[0],
         history_objectives=hist[1],
@@ -347,3 +589,7 @@ def run_scan(algo, problem: Problem, key, num_generations: int, num_replicates: 
         state=states,
         num_generations=g_total,
     )
+
+
+def _hv_key(hv_ref):
+    return None if hv_ref is None else tuple(map(float, np.atleast_1d(hv_ref)))

@@ -26,6 +26,24 @@ def hypervolume_2d(points, ref, mask=None):
     return jnp.sum(width * height)
 
 
+def hypervolume_2d_np(points, ref, mask=None) -> np.ndarray:
+    """:func:`hypervolume_2d` in NumPy float64, batched over leading axes: ``points``
+    ``[..., N, 2]``, ``mask`` ``[..., N]`` -> ``[...]``."""
+    f = np.asarray(points, np.float64)
+    f = np.where(np.isnan(f), np.inf, f)
+    ref = np.asarray(ref, np.float64)
+    ok = np.all(f < ref, axis=-1)
+    if mask is not None:
+        ok = ok & np.asarray(mask, bool)
+    f = np.where(ok[..., None], f, ref)
+    order = np.lexsort((f[..., 1], f[..., 0]), axis=-1)
+    f0 = np.take_along_axis(f[..., 0], order, axis=-1)
+    f1 = np.take_along_axis(f[..., 1], order, axis=-1)
+    width = np.concatenate([f0[..., 1:], np.broadcast_to(ref[0], f0.shape[:-1] + (1,))], axis=-1) - f0
+    height = ref[1] - np.minimum.accumulate(f1, axis=-1)
+    return np.sum(width * height, axis=-1)
+
+
 def hypervolume(points, ref, mask=None) -> float:
     """Exact hypervolume for any number of objectives (NumPy; moocore for M > 2)."""
     f = np.asarray(points, np.float64)
@@ -37,7 +55,7 @@ def hypervolume(points, ref, mask=None) -> float:
     if len(f) == 0:
         return 0.0
     if f.shape[1] == 2:
-        return float(hypervolume_2d(f, ref))
+        return float(hypervolume_2d_np(f, ref))
     import moocore
 
     return float(moocore.hypervolume(f, ref=ref))

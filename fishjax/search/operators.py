@@ -161,13 +161,19 @@ def single_point_crossover(key, a, b, rate):
     return jnp.where(take_b, b, a)
 
 
-def sbx(key, a, b, prob, eta, prob_var=0.5):
+def sbx_shapes(n, d):
+    """Shapes of the uniforms :func:`sbx` draws for ``n`` pairs of ``d`` variables."""
+    return (n, 1), (n, d), (n, d), (n, d)
+
+
+def sbx(key, a, b, prob, eta, prob_var=0.5, u=None):
     """Deb's bounded simulated binary crossover on [0, 1]; returns two children.
 
     Pairs cross with probability ``prob``, each variable with ``prob_var``; the two
-    children are swapped per variable with probability 1/2 (as in Deb's code)."""
+    children are swapped per variable with probability 1/2 (as in Deb's code). (``u``:
+    the uniforms of shapes :func:`sbx_shapes` may be given instead of drawing them.)"""
     n, d = a.shape
-    up, uv, u, us = uniforms(key, (n, 1), (n, d), (n, d), (n, d))
+    up, uv, u, us = uniforms(key, *sbx_shapes(n, d)) if u is None else u
     do = (up < prob) & (uv < prob_var)
     y1, y2 = jnp.minimum(a, b), jnp.maximum(a, b)
     diff = y2 - y1
@@ -175,13 +181,10 @@ def sbx(key, a, b, prob, eta, prob_var=0.5):
     safe = jnp.where(do, diff, 1.0)
     e1 = 1.0 / (eta + 1.0)
 
-    def betaq(beta):
+    def betaq(beta):  # one power of the selected base (fewer transcendentals to compile)
         alpha = 2.0 - jnp.power(beta, -(eta + 1.0))
-        return jnp.where(
-            u <= 1.0 / alpha,
-            jnp.power(u * alpha, e1),
-            jnp.power(1.0 / jnp.maximum(2.0 - u * alpha, 1e-30), e1),
-        )
+        base = jnp.where(u <= 1.0 / alpha, u * alpha, 1.0 / jnp.maximum(2.0 - u * alpha, 1e-30))
+        return jnp.power(base, e1)
 
     c1 = 0.5 * (y1 + y2 - betaq(1.0 + 2.0 * y1 / safe) * diff)
     c2 = 0.5 * (y1 + y2 + betaq(1.0 + 2.0 * (1.0 - y2) / safe) * diff)
@@ -191,14 +194,43 @@ def sbx(key, a, b, prob, eta, prob_var=0.5):
     return jnp.where(do, c1, a), jnp.where(do, c2, b)
 
 
-def polynomial_mutation(key, x, prob, eta):
-    """Deb's bounded polynomial mutation on [0, 1], each variable with probability ``prob``."""
-    uh, u = uniforms(key, x.shape, x.shape)
-    hit = uh < prob
+def polynomial_mutation_shapes(shape):
+    """Shapes of the uniforms :func:`polynomial_mutation` draws for ``x`` of ``shape``."""
+    return tuple(shape), tuple(shape), tuple(shape[:-1]) + (1,)
+
+
+def polynomial_mutation(key, x, prob, eta, prob_individual=1.0, u=None):
+    """Deb's bounded polynomial mutation on [0, 1]: each row (child) is mutated with
+    probability ``prob_individual`` and then each of its variables with probability
+    ``prob`` (pymoo's ``PM(prob=prob_individual)`` with ``prob_var=prob``). The row draws
+    come after the per-variable ones in the same stream, so ``prob_individual=1`` gives
+    exactly the per-variable form.
+
+    The step is Deb's ``dq = lo^(1/(eta+1)) - 1`` (u < 1/2) or ``1 - hi^(1/(eta+1))`` with
+    ``lo = 2u + (1-2u)(1-x)^(eta+1)``, ``hi = 2(1-u) + (2u-1) x^(eta+1)``, evaluated as
+    ``expm1(log(lo) / (eta+1))`` with ``log(lo) = log1p(lo - 1)``, ``lo - 1 = -(1-2u)(1 -
+    (1-x)^(eta+1))`` from ``expm1``/``log1p`` while lo is near 1: in float32 the textbook
+    form cannot step by less than about 1e-7 (it subtracts numbers near 1), which stalled
+    ZDT6, whose optimum needs genes within about 1e-12 of a bound (hypervolume 94 % of
+    pymoo's with the textbook form, 100 % with this one; tests/test_search_nsga2.py). (``u``: the uniforms of shapes
+    :func:`polynomial_mutation_shapes` may be given instead of drawing them.)"""
+    uh, u, ui = uniforms(key, *polynomial_mutation_shapes(x.shape)) if u is None else u
+    hit = (uh < prob) & (ui < prob_individual)
     p = 1.0 / (eta + 1.0)
-    lo = 2.0 * u + (1.0 - 2.0 * u) * jnp.power(1.0 - x, eta + 1.0)
-    hi = 2.0 * (1.0 - u) + 2.0 * (u - 0.5) * jnp.power(x, eta + 1.0)
-    dq = jnp.where(u < 0.5, jnp.power(lo, p) - 1.0, 1.0 - jnp.power(hi, p))
+
+    # both branches as one: lo (u < 1/2) and hi are b = (1 - c) + c a with c = |1 - 2u|,
+    # a = (1 - d)^(eta+1) and d the distance to the bound the step moves towards (x or
+    # 1 - x); the step is expm1(log(b) / (eta+1)), log(b) from log1p(b - 1) with
+    # b - 1 = -c (1 - a) = c expm1((eta+1) log1p(-d)) while b is near 1 and from b itself
+    # (no cancellation: a sum of non-negative terms) otherwise
+    down = u < 0.5
+    d = jnp.where(down, x, 1.0 - x)
+    c = jnp.abs(1.0 - 2.0 * u)
+    t = (eta + 1.0) * jnp.log1p(-d)
+    b_m1 = c * jnp.expm1(t)
+    log_b = jnp.where(b_m1 > -0.5, jnp.log1p(b_m1), jnp.log((1.0 - c) + c * jnp.exp(t)))
+    step = jnp.expm1(p * log_b)
+    dq = jnp.where(down, step, -step)
     return jnp.where(hit, jnp.clip(x + dq, 0.0, 1.0), x)
 
 

@@ -13,6 +13,8 @@ Conventions
 """
 from __future__ import annotations
 
+import functools
+import inspect
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -82,12 +84,31 @@ class Problem:
 
 
 # ----------------------------------------------------------- standard problems
+# Each factory returns one shared (frozen) Problem per argument tuple, so repeated
+# ``run(algo, fs.zdt1(), ...)`` calls hit the driver's compile cache.
 
 
+def _shared(factory):
+    """Memoise a problem factory on its bound arguments (``zdt1()`` is ``zdt1(30)``)."""
+    sig = inspect.signature(factory)
+    cached = functools.lru_cache(maxsize=None)(factory)
+
+    @functools.wraps(factory)
+    def make(*args, **kwargs):
+        bound = sig.bind(*args, **kwargs)
+        bound.apply_defaults()
+        return cached(*bound.args)
+
+    return make
+
+
+
+@_shared
 def sphere(num_dims: int = 10, bound: float = 5.12) -> Problem:
     return Problem("sphere", num_dims, lambda x: jnp.sum(x**2, axis=1), lower=-bound, upper=bound)
 
 
+@_shared
 def rosenbrock(num_dims: int = 10, lower: float = -2.048, upper: float = 2.048) -> Problem:
     def fn(x):
         return jnp.sum(100.0 * (x[:, 1:] - x[:, :-1] ** 2) ** 2 + (1.0 - x[:, :-1]) ** 2, axis=1)
@@ -98,33 +119,83 @@ def rosenbrock(num_dims: int = 10, lower: float = -2.048, upper: float = 2.048) 
 def _zdt(x, h):
     f1 = x[:, 0]
     g = 1.0 + 9.0 * jnp.mean(x[:, 1:], axis=1)
-    return jnp.stack([f1, g * h(f1 / g)], axis=1)
+    return jnp.stack([f1, g * h(f1 / g, f1)], axis=1)
 
 
+@_shared
 def zdt1(num_dims: int = 30) -> Problem:
+    """ZDT1 (Zitzler, Deb & Thiele 2000), as pymoo's ``ZDT1``: convex front f2 = 1 - sqrt(f1)."""
     check_int("num_dims", num_dims, 2)
-    return Problem("zdt1", num_dims, lambda x: _zdt(x, lambda r: 1.0 - jnp.sqrt(r)), num_objectives=2)
+    return Problem("zdt1", num_dims, lambda x: _zdt(x, lambda r, f1: 1.0 - jnp.sqrt(r)), num_objectives=2)
 
 
+@_shared
 def zdt2(num_dims: int = 30) -> Problem:
+    """ZDT2, as pymoo's ``ZDT2``: concave front f2 = 1 - f1^2."""
     check_int("num_dims", num_dims, 2)
-    return Problem("zdt2", num_dims, lambda x: _zdt(x, lambda r: 1.0 - r**2), num_objectives=2)
+    return Problem("zdt2", num_dims, lambda x: _zdt(x, lambda r, f1: 1.0 - r**2), num_objectives=2)
 
 
+@_shared
+def zdt3(num_dims: int = 30) -> Problem:
+    """ZDT3, as pymoo's ``ZDT3``: five disconnected front pieces,
+    f2 = 1 - sqrt(f1) - f1 sin(10 pi f1)."""
+    check_int("num_dims", num_dims, 2)
+    h = lambda r, f1: 1.0 - jnp.sqrt(r) - r * jnp.sin(10.0 * jnp.pi * f1)
+    return Problem("zdt3", num_dims, lambda x: _zdt(x, h), num_objectives=2)
+
+
+@_shared
+def zdt4(num_dims: int = 10) -> Problem:
+    """ZDT4, as pymoo's ``ZDT4``: x1 in [0, 1], the others in [-5, 5]; g is Rastrigin-like
+    (21^9 local fronts), the true front is ZDT1's."""
+    check_int("num_dims", num_dims, 2)
+
+    def fn(x):
+        f1, rest = x[:, 0], x[:, 1:]
+        g = 1.0 + 10.0 * (num_dims - 1) + jnp.sum(rest**2 - 10.0 * jnp.cos(4.0 * jnp.pi * rest), axis=1)
+        return jnp.stack([f1, g * (1.0 - jnp.sqrt(f1 / g))], axis=1)
+
+    lower, upper = (0.0,) + (-5.0,) * (num_dims - 1), (1.0,) + (5.0,) * (num_dims - 1)
+    return Problem("zdt4", num_dims, fn, num_objectives=2, lower=lower, upper=upper)
+
+
+@_shared
+def zdt6(num_dims: int = 10) -> Problem:
+    """ZDT6, as pymoo's ``ZDT6``: non-uniform density along a concave front,
+    f1 = 1 - exp(-4 x1) sin^6(6 pi x1), g = 1 + 9 mean(x2..)^0.25."""
+    check_int("num_dims", num_dims, 2)
+
+    def fn(x):
+        x1 = x[:, 0]
+        f1 = 1.0 - jnp.exp(-4.0 * x1) * jnp.sin(6.0 * jnp.pi * x1) ** 6
+        g = 1.0 + 9.0 * jnp.mean(x[:, 1:], axis=1) ** 0.25
+        return jnp.stack([f1, g * (1.0 - (f1 / g) ** 2)], axis=1)
+
+    return Problem("zdt6", num_dims, fn, num_objectives=2)
+
+
+@_shared
 def bnh() -> Problem:
-    """Binh & Korn: 2 variables, 2 objectives, 2 constraints (front analytic in pymoo)."""
+    """Binh & Korn: 2 variables, 2 objectives, 2 constraints, exactly as pymoo's ``BNH``
+    (its constraints normalised by their constants, g1 / 25 and g2 / 7.7; the feasible
+    set and the front are those of the unscaled form, only the violation's scale
+    differs)."""
 
     def fn(x):
         x1, x2 = x[:, 0], x[:, 1]
         f = jnp.stack([4 * x1**2 + 4 * x2**2, (x1 - 5) ** 2 + (x2 - 5) ** 2], axis=1)
-        g = jnp.stack([(x1 - 5) ** 2 + x2**2 - 25.0, 7.7 - (x1 - 8) ** 2 - (x2 + 3) ** 2], axis=1)
-        return f, g
+        g1 = ((x1 - 5) ** 2 + x2**2 - 25.0) / 25.0
+        g2 = -((x1 - 8) ** 2 + (x2 + 3) ** 2 - 7.7) / 7.7
+        return f, jnp.stack([g1, g2], axis=1)
 
     return Problem("bnh", 2, fn, num_objectives=2, num_constraints=2, lower=(0.0, 0.0), upper=(5.0, 3.0))
 
 
+@_shared
 def srn() -> Problem:
-    """Srinivas & Deb: 2 variables in [-20, 20], 2 objectives, 2 constraints."""
+    """Srinivas & Deb: 2 variables in [-20, 20], 2 objectives, 2 constraints, exactly as
+    pymoo's ``SRN`` (unscaled constraints)."""
 
     def fn(x):
         x1, x2 = x[:, 0], x[:, 1]
