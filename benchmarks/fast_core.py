@@ -5,8 +5,9 @@ Every ratio below is measured in this one run, alternating the backends (medians
 
 - ``evaluate``: 5-segment servo prototype, moduli 0.3-5 GPa, 30 degree 0.9 Hz sinusoid, RK4
   at dt 2 ms, end to end (parameters in, metrics and records out), batch 1, 64, 1024, 8192
-  on the kernel; the JAX path at 64 and 1024; 10^6 members (chunked) in a subprocess that
-  reports its peak RSS.
+  on the kernel; the JAX path at 64 and 1024; the JAX path as it was before (dense mass
+  matrix + Cholesky, ``tests/dense_oracle.py``) at 1024; 10^6 members (chunked) in a
+  subprocess that reports its peak RSS.
 - ``track``: the chapter-6 closed loop (MFAC over Table 6.1 genes, 3-segment fin, the
   chapter-6 reference), 5 s loops at dt 2 ms, batch 450 (a DE population of 50 x 9 fins).
 - ``search``: a chapter-6 DE generation (the 6.3 objective: pop 50 x 9 fins, 5 s) through
@@ -14,7 +15,10 @@ Every ratio below is measured in this one run, alternating the backends (medians
 - ``first_call``: a fresh process with an empty kernel cache (trace, lower, gcc, run) and a
   second fresh process with the cache warm.
 
-Writes benchmarks/results/fast_core.json. ``python benchmarks/fast_core.py`` (~10 min).
+- ``before``: the library at a given commit (default d76e7bf, the last before the fast
+  core) in a git worktree, evaluate at 1024, same machine, same run.
+
+Writes benchmarks/results/fast_core.json. ``python benchmarks/fast_core.py [REV]`` (~15 min).
 """
 import fishjax as fj  # noqa: I001  (before jax: exposes the CPU cores as host devices)
 
@@ -58,21 +62,88 @@ def median_times(fns, repeats=REPEATS):
     return {k: float(np.median(v)) for k, v in times.items()}
 
 
+def entry(results, kind, backend, B, duration, seconds):
+    results[kind].append(dict(backend=backend, batch=B, duration_s=duration, dt_s=DT, wall_s=seconds,
+                              fish_seconds_per_second=B * duration / seconds))
+    print(f"{kind} {backend:10s} B={B:5d}: {B * duration / seconds:10.0f} fish-s/s")
+    save(results)
+
+
 def evaluate_entries(results):
     swim = {1: 10.0, 64: 10.0, 1024: 5.0, 8192: 2.0}
     for B, duration in swim.items():
         f = fish(B)
         fns = {"cpu-kernel": lambda f=f, d=duration: fj.evaluate(f, CTRL, d, dt=DT, backend="cpu-kernel")}
+        jax_duration = 1.0 if B == 1024 else duration  # the JAX path is slow: a shorter swim, same rate
         if B in (64, 1024):
-            jax_duration = 1.0 if B == 1024 else duration  # the JAX path is slow: a shorter swim, same rate
             fns["jax"] = lambda f=f, d=jax_duration: fj.evaluate(f, CTRL, d, dt=DT, backend="jax")
-        t = median_times(fns)
-        for backend, seconds in t.items():
-            d = duration if backend == "cpu-kernel" else (1.0 if B == 1024 else duration)
-            results["evaluate"].append(dict(backend=backend, batch=B, duration_s=d, dt_s=DT, wall_s=seconds,
-                                            fish_seconds_per_second=B * d / seconds))
-            print(f"evaluate {backend:10s} B={B:5d}: {B * d / seconds:10.0f} fish-s/s")
-        save(results)
+        for backend, seconds in median_times(fns).items():
+            entry(results, "evaluate", backend, B, duration if backend == "cpu-kernel" else jax_duration, seconds)
+
+
+def experiment_rates(results):
+    """Kernel rates of the other fish the full-scale runs swim, in member-steps per second:
+    the 3-segment servo prototype of the chapter-3 / 4.1 GAs (a GA population x replicates,
+    evolved sinusoid up to 20 Hz and 720 degrees, dt 2 ms) and the chapter-5
+    electromagnetic fish (PWR square wave, dt 1 ms)."""
+    B = 3750  # 30 replicates x 125
+    genes = np.random.default_rng(0).uniform(size=(B, 3))
+    cases = {
+        "chapter-3 servo GA (3 segments, dt 2 ms)": (
+            fj.robots.servo_prototype(3, modulus=0.3e9 + genes[:, 0] * 5e9),
+            fj.Sinusoid(np.deg2rad(720.0) * genes[:, 1], 20.0 * genes[:, 2]), 2e-3),
+        "chapter-5 electromagnetic fish (3 segments, dt 1 ms)": (
+            fj.robots.electromagnetic_fish(length=0.031 + 0.009 * genes[:, 0], height=0.01),
+            fj.PWRSquareWave(frequency=0.5 + 4.5 * genes[:, 1], pwr=0.1 + 0.9 * genes[:, 2]), 1e-3),
+    }
+    results["experiment_rates"] = {}
+    for name, (f, c, dt) in cases.items():
+        seconds = median_times({name: lambda f=f, c=c, dt=dt: fj.evaluate(f, c, 2.0, dt=dt)}, repeats=2)[name]
+        results["experiment_rates"][name] = dict(batch=B, duration_s=2.0, dt_s=dt, wall_s=seconds,
+                                                 member_steps_per_second=B * 2.0 / dt / seconds)
+        print(f"{name}: {B * 2.0 / dt / seconds:.3g} member-steps/s")
+    save(results)
+
+
+def dense_entry(results):
+    """Today's JAX path before this change: the dense mass matrix + unrolled Cholesky
+    (tests/dense_oracle.py), B = 1024, 0.5 s swims (a new loop length: traced afresh)."""
+    import importlib.util
+    import sys as _sys
+
+    path = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "tests", "dense_oracle.py")
+    spec = importlib.util.spec_from_file_location("dense_oracle", path)
+    dense = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(dense)
+    simulate_module = _sys.modules["fishjax.physics.simulate"]
+    articulated, simulate_module.dynamics = simulate_module.dynamics, dense.dense_dynamics
+    try:
+        f = fish(1024)
+        seconds = median_times({"jax-dense": lambda: fj.evaluate(f, CTRL, 0.5, dt=DT, backend="jax")}, repeats=2)
+        entry(results, "evaluate", "jax-dense (before: dense M + Cholesky)", 1024, 0.5, seconds["jax-dense"])
+    finally:
+        simulate_module.dynamics = articulated
+
+
+def baseline_entry(results, rev):
+    """The library as it was at ``rev`` (a git worktree, its own process, alternating with
+    this one's kernel), evaluate at B = 1024, 1 s swims: the 'before' of this change."""
+    repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    code = ("import time, numpy as np, fishjax as fj, jax\n"
+            "f = fj.robots.servo_prototype(5, modulus=np.linspace(0.3e9, 5e9, 1024))\n"
+            "c = fj.Sinusoid(float(np.deg2rad(30.0)), 0.9, 0.0)\n"
+            "jax.block_until_ready(fj.evaluate(f, c, 1.0, dt=2e-3))\n"
+            "t = time.perf_counter(); jax.block_until_ready(fj.evaluate(f, c, 1.0, dt=2e-3))\n"
+            "print(time.perf_counter() - t)\n")
+    with tempfile.TemporaryDirectory() as tmp:
+        tree = os.path.join(tmp, "baseline")
+        subprocess.run(["git", "-C", repo, "worktree", "add", "--detach", tree, rev], check=True, capture_output=True)
+        try:
+            seconds = float(subprocess.run([sys.executable, "-c", code], cwd=tree, env=dict(os.environ, PYTHONPATH=tree),
+                                           capture_output=True, text=True, check=True).stdout.split()[-1])
+        finally:
+            subprocess.run(["git", "-C", repo, "worktree", "remove", "--force", tree], capture_output=True)
+    entry(results, "evaluate", f"jax at {rev} (before)", 1024, 1.0, seconds)
 
 
 def million(results):
@@ -109,10 +180,7 @@ def track_entries(results):
     fns = {be: (lambda be=be: track(f, params, state, REFERENCES["ch6"], duration, dt=DT, backend=be))
            for be in ("cpu-kernel", "jax")}
     for backend, seconds in median_times(fns, repeats=2).items():
-        results["track"].append(dict(backend=backend, batch=B, duration_s=duration, dt_s=DT, wall_s=seconds,
-                                     fish_seconds_per_second=B * duration / seconds))
-        print(f"track {backend:10s} B={B}: {B * duration / seconds:10.0f} fish-s/s")
-    save(results)
+        entry(results, "track", backend, B, duration, seconds)
 
 
 def first_call(results):
@@ -174,13 +242,22 @@ if __name__ == "__main__":
         load_average_at_start=os.getloadavg()[0],
     )
     evaluate_entries(results)
+    dense_entry(results)
+    baseline_entry(results, sys.argv[1] if len(sys.argv) > 1 else "d76e7bf")
     track_entries(results)
     search_entry(results)
+    experiment_rates(results)
     first_call(results)
     million(results)
     k = {e["batch"]: e["fish_seconds_per_second"] for e in results["evaluate"] if e["backend"] == "cpu-kernel"}
     j = {e["batch"]: e["fish_seconds_per_second"] for e in results["evaluate"] if e["backend"] == "jax"}
     results["kernel_over_jax_at_1024"] = k[1024] / j[1024]
+    dense = [e["fish_seconds_per_second"] for e in results["evaluate"] if e["backend"].startswith("jax-dense")][0]
+    results["kernel_over_dense_jax_at_1024"] = k[1024] / dense
+    results["jax_over_dense_jax_at_1024"] = j[1024] / dense
+    before = [e["fish_seconds_per_second"] for e in results["evaluate"] if e["backend"].endswith("(before)")][0]
+    results["kernel_over_before_at_1024"] = k[1024] / before
+    results["jax_over_before_at_1024"] = j[1024] / before
     t = {e["backend"]: e["fish_seconds_per_second"] for e in results["track"]}
     results["track_kernel_over_jax"] = t["cpu-kernel"] / t["jax"]
     results["load_average_at_end"] = os.getloadavg()[0]

@@ -48,7 +48,7 @@ def _open_loop_cases():
     k1, k2, k3 = jax.random.split(key, 3)
     B = 12
     moduli = jnp.geomspace(0.3e9, 8e9, B)
-    servo = fj.robots.servo_prototype(n_segments=4, modulus=moduli)
+    servo = fj.robots.servo_prototype(n_segments=3, modulus=moduli)  # 3 segments, as the irregular fin: one compile
     sinus = fj.Sinusoid(amplitude=jax.random.uniform(k1, (B,), minval=0.2, maxval=0.9),
                         frequency=jax.random.uniform(k2, (B,), minval=0.5, maxval=3.0),
                         bias=jax.random.uniform(k3, (B,), minval=-0.2, maxval=0.2))
@@ -100,25 +100,26 @@ def test_kernel_agrees_with_jax_in_float32_within_its_own_rounding():
 
 def test_one_nan_member_is_flagged_and_leaves_the_others_bit_identical():
     _, fish, ctrl, kw = _open_loop_cases()[0]
-    clean = fj.evaluate(fish, ctrl, duration=0.5, backend="cpu-kernel", **kw)
+    clean = fj.evaluate(fish, ctrl, duration=1.0, backend="cpu-kernel", **kw)
     poison = lambda path, x: x.at[5].set(jnp.nan) if "joint_stiffness" in jax.tree_util.keystr(path) else x
     bad = jax.tree_util.tree_map_with_path(poison, fish)  # past the constructors' checks: a traced-like leaf
     for backend in ("cpu-kernel", "jax"):
-        out = fj.evaluate(bad, ctrl, duration=0.5, backend=backend, **kw)
+        out = fj.evaluate(bad, ctrl, duration=1.0, backend=backend, **kw)
         assert not out["feasible"][5] and np.isnan(out["speed"][5])
         assert out["feasible"][np.arange(12) != 5].all()
-    out = fj.evaluate(bad, ctrl, duration=0.5, backend="cpu-kernel", **kw)
+    out = fj.evaluate(bad, ctrl, duration=1.0, backend="cpu-kernel", **kw)
     others = np.arange(12) != 5
     for k in METRICS:
         np.testing.assert_array_equal(out[k][others], clean[k][others])
 
 
 def test_diverging_members_are_flagged_identically():
-    # stiff fins at a 10 ms step diverge, soft ones do not
-    fish = fj.robots.servo_prototype(n_segments=4, modulus=jnp.geomspace(0.05e9, 20e9, 16))
+    # at a 20 ms step some fins diverge, others do not (20 records of 25 steps: the
+    # compiled loop of the float32 test above, dt being runtime data)
+    fish = fj.robots.servo_prototype(n_segments=3, modulus=jnp.geomspace(0.05e9, 20e9, 12))
     ctrl = fj.Sinusoid(amplitude=0.5, frequency=1.0)
-    ref = fj.evaluate(fish, ctrl, duration=0.5, dt=1e-2, backend="jax")
-    out = fj.evaluate(fish, ctrl, duration=0.5, dt=1e-2, backend="cpu-kernel")
+    ref = fj.evaluate(fish, ctrl, duration=10.0, dt=2e-2, record_dt=0.5, backend="jax")
+    out = fj.evaluate(fish, ctrl, duration=10.0, dt=2e-2, record_dt=0.5, backend="cpu-kernel")
     assert ref["feasible"].any() and not ref["feasible"].all()
     np.testing.assert_array_equal(out["feasible"], ref["feasible"])
     assert np.isnan(out["speed"][~out["feasible"]]).all()

@@ -160,3 +160,13 @@ def test_anchored_massless_model_gives_thrust_and_interior_optimum():
     assert np.all(np.asarray(m["speed"]) < 1e-9)  # the body does not move
     k = int(np.argmax(thrust))
     assert 0 < k < len(thrust) - 1 and thrust[k] > 0
+
+
+def test_numpy_and_python_time_arguments_are_one_compile_key_and_bad_ones_are_named():
+    fish, ctrl = fj.robots.servo_prototype(3), fj.Sinusoid(0.5, 0.9)
+    speeds = [float(fj.evaluate(fish, ctrl, duration=d, dt=2e-3)["speed"])
+              for d in (np.float32(1.0), 1.0, np.float64(1.0), 1)]
+    assert len(set(speeds)) == 1 and np.isfinite(speeds[0])
+    for bad in ("1", np.array([1.0, 2.0]), 1.0 + 0j, None):
+        with pytest.raises(ValueError, match="duration"):
+            fj.evaluate(fish, ctrl, duration=bad)
