@@ -114,15 +114,26 @@ def test_one_nan_member_is_flagged_and_leaves_the_others_bit_identical():
 
 
 def test_diverging_members_are_flagged_identically():
-    # at a 20 ms step some fins diverge, others do not (20 records of 25 steps: the
-    # compiled loop of the float32 test above, dt being runtime data)
-    fish = fj.robots.servo_prototype(n_segments=3, modulus=jnp.geomspace(0.05e9, 20e9, 12))
-    ctrl = fj.Sinusoid(amplitude=0.5, frequency=1.0)
-    ref = fj.evaluate(fish, ctrl, duration=10.0, dt=2e-2, record_dt=0.5, backend="jax")
-    out = fj.evaluate(fish, ctrl, duration=10.0, dt=2e-2, record_dt=0.5, backend="cpu-kernel")
-    assert ref["feasible"].any() and not ref["feasible"].all()
-    np.testing.assert_array_equal(out["feasible"], ref["feasible"])
-    assert np.isnan(out["speed"][~out["feasible"]]).all()
+    """At a 10 ms step the stiffest fins diverge, the rest swim: both paths flag the same
+    members, in float64 and float32. (At the very edge of stability rounding decides: at
+    20 ms, 0.05-20 GPa, 1 of 12 members differed in float64 and 3 in float32, because an
+    unstable integration amplifies any difference; docs/model.md.) 10 records of 25 steps:
+    the compiled loop of the float64 servo case (dt is runtime data)."""
+    kw = dict(duration=2.5, dt=1e-2, record_dt=0.25)
+    flags = {}
+    for x64 in (True, False):
+        with jax.enable_x64(x64):
+            dtype = jnp.float64 if x64 else jnp.float32
+            fish = fj.robots.servo_prototype(n_segments=3, modulus=jnp.geomspace(0.05e9, 200e9, 12))
+            ctrl = fj.Sinusoid(amplitude=jnp.full(12, 0.5), frequency=jnp.full(12, 1.0), bias=jnp.zeros(12))
+            fish, ctrl = jax.tree.map(lambda x: jnp.asarray(x, dtype), (fish, ctrl))
+            ref = fj.evaluate(fish, ctrl, backend="jax", devices=jax.devices()[:1], **kw)
+            out = fj.evaluate(fish, ctrl, backend="cpu-kernel", **kw)
+        assert ref["feasible"].any() and not ref["feasible"].all()
+        np.testing.assert_array_equal(out["feasible"], ref["feasible"])
+        assert np.isnan(out["speed"][~out["feasible"]]).all()
+        flags[x64] = out["feasible"]
+    np.testing.assert_array_equal(flags[True], flags[False])
 
 
 @pytest.mark.parametrize("kind", ["mfac", "pid"])
