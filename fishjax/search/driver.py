@@ -3,7 +3,11 @@
 One generation = ``ask`` -> ``problem.fitness`` -> ``tell``; the step is ``jit``-compiled
 (for a simulator objective behind a ``pure_callback``, as three jitted calls, so the
 simulator gets every core: see ``_compiled_step``) and the compiled functions are cached
-by static configuration, so a second run of the same shapes does not compile again.
+by static configuration (algorithm, problem object, R, shapes), so a second run of the
+same configuration compiles nothing: its fixed cost is a few ms
+(``benchmarks/search_vs_pymoo.py``). The per-generation records (best, median, feasible
+fraction, hypervolume) are computed on the host from the population's fitness, so the
+compiled step carries no bookkeeping.
 
 Reproducibility (tests/test_search_driver.py, exact equality):
 
@@ -11,19 +15,22 @@ Reproducibility (tests/test_search_driver.py, exact equality):
   the same as ``split(key, R)[r]``, but independent of R), generation g of replicate r
   uses ``fold_in(run_key_r, g)``;
 - replicates run one after the other inside the compiled step (a ``while_loop`` over
-  replicates with a run-time trip count, not ``vmap``): a replicate's computation is the
-  same program whatever R is, so replicate r of an R-replicate run is bit-identical to
-  the same key run alone (``vmap`` compiled a batch of 1 and of 7 differently, and the
-  last bits differed from generation 0 for NSGA-II on ZDT1);
-- :func:`run` and :func:`run_scan` trace the same generation function and keep the same
-  outputs alive, so they are bit-identical; a run resumed from a checkpoint is
-  bit-identical to an uninterrupted one;
+  replicates with a run-time trip count and a spare row, not ``vmap``): a replicate's
+  computation is the same program whatever R is, so replicate r of an R-replicate run is
+  bit-identical to the same key run alone (with ``vmap`` a 1-replicate run and replicate
+  0 of 7 differed in the last bits from generation 0, NSGA-II on ZDT1);
+- :func:`run` and :func:`run_scan` run the same generation function at the same loop
+  depth with the same outputs alive, so they are bit-identical (they differed on DE from
+  generation 0); a run resumed from a checkpoint is bit-identical to an uninterrupted one;
 - a simulator objective (``pure_callback``) is evaluated on all replicates' genomes in
   one batch: bit-identity across R then also needs the objective to give each member
   the same value whatever batch it is in (the problem's property, not the driver's).
 
+These hold within one installation (jax/jaxlib version, CPU): XLA does not promise the
+same bits from another version or machine.
+
 :func:`run` drives the step from Python (tqdm progress, history, checkpoints);
-:func:`run_scan` compiles the whole run into one ``lax.scan`` (fastest, no checkpoints).
+:func:`run_scan` compiles the whole run into one loop (fastest, no checkpoints).
 Recorded metrics are in the problem's own sense (maximised objectives stay maximised)."""
 from __future__ import annotations
 
@@ -183,64 +190,98 @@ def _calls_host(fn, *args) -> bool:
     return walk(jax.make_jaxpr(fn)(*args).jaxpr)
 
 
-def _each_replicate(f, n, *xs):
-    """``f`` applied to replicate i of each pytree in ``xs`` (leading axis R), outputs
-    stacked on a new leading axis. The replicates run in a ``while_loop`` whose trip count
-    ``n`` (= R) is a run-time value, over buffers of R + 1 rows, so its body -- one
-    replicate's computation -- is the same program whatever R is (a static-length loop of
-    1 would be inlined by XLA, and ``vmap`` specialises the batch size)."""
-    r = jax.tree_util.tree_leaves(xs)[0].shape[0]
-    # one spare row, never computed: with R = 1 XLA would know the index is 0 (a dynamic
-    # index into a size-1 axis is clamped to 0), drop the indexing and compile the body
-    # differently (measured: NSGA-II on ZDT1, last bits from generation 0)
-    pad = lambda a: jnp.concatenate([a, jnp.zeros((1,) + a.shape[1:], a.dtype)])
-    xs = jax.tree_util.tree_map(pad, xs)
+def _pad(tree):
+    """One spare row on the replicate axis (see :func:`_each_replicate`)."""
+    return jax.tree_util.tree_map(lambda a: jnp.concatenate([a, jnp.zeros((1,) + a.shape[1:], a.dtype)]), tree)
+
+
+def _unpad(tree, r, axis=0):
+    return jax.tree_util.tree_map(lambda a: jax.lax.slice_in_dim(a, 0, r, axis=axis), tree)
+
+
+def _like(tree, drop_lead=0):
+    return jax.tree_util.tree_map(lambda a: jax.ShapeDtypeStruct(a.shape[drop_lead:], a.dtype), tree)
+
+
+def _each_replicate(f, n, *xs, out_like=None):
+    """``f`` applied to row i < ``n`` of each pytree in ``xs`` (leading axis R + 1),
+    outputs stacked likewise. The replicates run in a ``while_loop`` whose trip count ``n``
+    (= R) is a run-time value, over buffers with one spare row that is never computed, so
+    the body -- one replicate's computation -- is the same program whatever R is (a
+    static-length loop of 1 would be inlined by XLA, a dynamic index into an axis of size
+    1 is known to be 0 and dropped, and ``vmap`` specialises the batch size: each changed
+    how XLA compiled the body, and so the last bits, e.g. NSGA-II on ZDT1 from
+    generation 0). ``out_like``: the shapes of one output of ``f`` if known (saves a
+    trace of ``f``)."""
+    rows = jax.tree_util.tree_leaves(xs)[0].shape[0]
     take = lambda i: jax.tree_util.tree_map(lambda a: jax.lax.dynamic_index_in_dim(a, i, keepdims=False), xs)
-    one = jax.tree_util.tree_map(lambda a: jax.ShapeDtypeStruct(a.shape[1:], a.dtype), xs)
-    shapes = jax.eval_shape(f, *one)
-    out0 = jax.tree_util.tree_map(lambda sd: jnp.zeros((r + 1,) + sd.shape, sd.dtype), shapes)
+    out0 = _zeros(jax.eval_shape(f, *_like(xs, 1)) if out_like is None else out_like, (rows,))
 
     def body(i, out):
         return jax.tree_util.tree_map(lambda o, v: jax.lax.dynamic_update_index_in_dim(o, v, i, 0), out, f(*take(i)))
 
-    return jax.tree_util.tree_map(lambda o: o[:r], jax.lax.fori_loop(0, n, body, out0))
+    return jax.lax.fori_loop(0, n, body, out0)
 
 
 def _generation(algo, problem):
-    """``(fused, step, ask, evaluate, tell)`` over replicates: ``step(states, run_keys,
-    g, n) -> (states, (fitness, cv), batch)`` = ``ask(states, run_keys, g, n) ->
-    (genomes, states)``, ``evaluate(genomes) -> (obj, con)``, ``tell(states, genomes, obj,
-    con, n) -> (states, (fitness, cv), batch)``. ``fused``: the problem is pure JAX and is
-    evaluated inside each replicate's body; otherwise (it calls the host) all replicates'
-    genomes are evaluated in one batch."""
+    """``(step, ask, evaluate, tell)`` over replicates.
+
+    ``step(states, run_keys, g, n) -> (states, (fitness, cv), batch)`` works on padded
+    arrays (R + 1 rows, :func:`_pad`); ``ask(states, run_keys, g, n) -> (genomes,
+    states)``, ``evaluate(genomes) -> (obj, con)`` and ``tell(states, genomes, obj, con, n)
+    -> (states, (fitness, cv), batch)`` on plain ones (R rows). A pure-JAX problem is
+    evaluated inside each replicate's body (``ask`` / ``tell`` are then None); one that
+    calls the host is evaluated on all replicates' genomes in one batch."""
     ask1, evaluate1, tell1 = _phases(algo, problem)
     evaluate = jax.vmap(evaluate1)
-    probe = jnp.zeros((1, algo.population_size, problem.num_dims), jnp.float32)
-    fused = not _calls_host(evaluate, probe)
+    p, m = algo.population_size, problem.num_objectives
+    probe = jnp.zeros((1, p, problem.num_dims), jnp.float32)
+    f32 = lambda *shape: jax.ShapeDtypeStruct(shape, jnp.float32)
+    batch_like = (f32(p, problem.num_dims), f32(p, m), f32(p, problem.num_constraints))
 
     def out(state, genomes, obj, con):
         return state, (state.fitness, state.cv), (genomes, obj, con)
 
-    def ask(states, run_keys, g, n):
-        return _each_replicate(lambda st, rk: ask1(st, jax.random.fold_in(rk, g)), n, states, run_keys)
+    def out_like(states):  # shapes of one replicate's ``out`` (the state keeps its own)
+        st = _like(states, 1)
+        return st, (st.fitness, st.cv), batch_like
 
-    def tell(states, genomes, obj, con, n):
-        return _each_replicate(lambda st, x, o, c: out(tell1(st, x, o, c), x, o, c), n, states, genomes, obj, con)
+    def ask_p(states, run_keys, g, n):
+        return _each_replicate(lambda st, rk: ask1(st, jax.random.fold_in(rk, g)), n, states, run_keys,
+                               out_like=(batch_like[0], _like(states, 1)))
 
-    if fused:
+    def tell_p(states, genomes, obj, con, n):
+        return _each_replicate(lambda st, x, o, c: out(tell1(st, x, o, c), x, o, c), n, states, genomes, obj, con,
+                               out_like=out_like(states))
+
+    if not _calls_host(evaluate, probe):
         def step1(state, key):
             genomes, state = ask1(state, key)
             obj, con = evaluate1(genomes)
             return out(tell1(state, genomes, obj, con), genomes, obj, con)
 
         def step(states, run_keys, g, n):
-            return _each_replicate(lambda st, rk: step1(st, jax.random.fold_in(rk, g)), n, states, run_keys)
-    else:
-        def step(states, run_keys, g, n):
-            genomes, states = ask(states, run_keys, g, n)
-            return tell(states, genomes, *evaluate(genomes), n)
+            return _each_replicate(lambda st, rk: step1(st, jax.random.fold_in(rk, g)), n, states, run_keys,
+                                   out_like=out_like(states))
 
-    return fused, step, ask, evaluate, tell
+        step.out_like = out_like
+        return step, None, evaluate, None
+
+    def step(states, run_keys, g, n):
+        r = run_keys.shape[0] - 1
+        genomes, states = ask_p(states, run_keys, g, n)
+        obj, con = _pad(evaluate(_unpad(genomes, r)))
+        return tell_p(states, genomes, obj, con, n)
+
+    step.out_like = out_like
+
+    def ask(states, run_keys, g, n):
+        return _unpad(ask_p(*_pad((states, run_keys)), g, n), run_keys.shape[0])
+
+    def tell(states, genomes, obj, con, n):
+        return _unpad(tell_p(*_pad((states, genomes, obj, con)), n), genomes.shape[0])
+
+    return step, ask, evaluate, tell
 
 
 def _zeros(shapes, lead=()):
@@ -249,19 +290,21 @@ def _zeros(shapes, lead=()):
 
 def _over_generations(step, history_all: bool):
     """``chunk(states, run_keys, gens, n_gens, n) -> (states, (fitness, cv) [len(gens), R,
-    ...], batches [len(gens), R, ...] or None, last batch)``: generations ``gens[:n_gens]`` in a
-    ``while_loop`` with a run-time trip count. :func:`run` calls it with one generation,
-    :func:`run_scan` with all of them: the step then sits at the same loop depth, with the
-    same outputs alive, in both (XLA compiled a step nested in a loop differently from a
-    top-level one -- it kept a loop-invariant array constant as a value and so skipped a
-    constant fold -- and dropping the unused batch output changed how it fused the
-    objective; either changed the last bits)."""
+    ...], batches [len(gens), R, ...] or None, last batch)``: generations ``gens[:n_gens]``
+    in a ``while_loop`` with a run-time trip count (arrays padded once, outside it).
+    :func:`run` calls it with one generation, :func:`run_scan` with all of them: the step
+    then sits at the same loop depth, with the same outputs alive, in both (XLA compiled a
+    step nested in a loop differently from a top-level one -- it kept a loop-invariant
+    array constant as a value and so skipped a constant fold -- and dropping the unused
+    batch output changed how it fused the objective; either changed the last bits)."""
 
     def chunk(states, run_keys, gens, n_gens, n):
-        _, met_like, batch_like = jax.eval_shape(step, states, run_keys, gens[0], n)
-        g_cap = gens.shape[0]
-        init = (states, _zeros(batch_like), _zeros(met_like, (g_cap,)),
-                _zeros(batch_like, (g_cap,)) if history_all else None)
+        r = run_keys.shape[0]
+        states, run_keys = _pad((states, run_keys))
+        _, met_like, batch_like = step.out_like(states)  # one replicate's
+        g_cap, rows = gens.shape[0], r + 1
+        init = (states, _zeros(batch_like, (rows,)), _zeros(met_like, (g_cap, rows)),
+                _zeros(batch_like, (g_cap, rows)) if history_all else None)
 
         def body(i, carry):
             st, _, mets, hist = carry
@@ -273,7 +316,7 @@ def _over_generations(step, history_all: bool):
             return st, batch, mets, hist
 
         states, last, mets, hist = jax.lax.fori_loop(0, n_gens, body, init)
-        return states, mets, hist, last
+        return _unpad(states, r), _unpad(mets, r, 1), (None if hist is None else _unpad(hist, r, 1)), _unpad(last, r)
 
     return chunk
 
@@ -302,22 +345,22 @@ def _compiled_step(algo, problem, hv_ref=None):
     step the simulator callback used one core (process CPU / wall 1.00) however many
     devices it split the swims over; split, the same NSGA-II generation on Table 5.1 swims
     used 1.46 and ran 1.29x faster."""
-    fused, step, ask, evaluate, tell = _generation(algo, problem)
-    one = jnp.int32(1)
-    if fused:
+    _, ask, evaluate, tell = _generation(algo, problem)
+    one = np.int32(1)
+    if ask is None:  # pure JAX: one fused computation
         chunk = _compiled_scan(algo, problem, False)
 
-        def vstep(states, run_keys, g):
-            gens = jnp.reshape(jnp.asarray(g, jnp.int32), (1,))
-            states, summary, _, batch = chunk(states, run_keys, gens, one, jnp.int32(run_keys.shape[0]))
-            return states, jax.tree_util.tree_map(lambda a: a[0], summary), batch
+        def vstep(states, run_keys, g):  # host-side arguments: no eager device ops per generation
+            gens = np.asarray([g], np.int32)
+            states, summary, _, batch = chunk(states, run_keys, gens, np.int32(1), np.int32(run_keys.shape[0]))
+            return states, tuple(np.asarray(a)[0] for a in summary), batch
 
         return vstep
     jask, jevaluate, jtell = jax.jit(_once(ask)), jax.jit(evaluate), jax.jit(_once(tell))
 
     def vstep(states, run_keys, g):
-        n = jnp.int32(run_keys.shape[0])
-        genomes, states = jask(states, run_keys, jnp.asarray(g, jnp.int32), n, one=one)
+        n = np.int32(run_keys.shape[0])
+        genomes, states = jask(states, run_keys, np.int32(g), n, one=one)
         return jtell(states, genomes, *jevaluate(genomes), n, one=one)
 
     return vstep
@@ -328,7 +371,7 @@ def _compiled_scan(algo, problem, history_all):
     """Jitted ``chunk(states, run_keys, gens, n_gens, n)`` of :func:`_over_generations`
     (the whole run of :func:`run_scan`; one generation of :func:`run` for a pure-JAX
     problem)."""
-    return jax.jit(_over_generations(_generation(algo, problem)[1], history_all))
+    return jax.jit(_over_generations(_generation(algo, problem)[0], history_all))
 
 
 def _history_mask(history, g_total):
@@ -442,21 +485,24 @@ def load_checkpoint(path, like_state):
 
 @functools.lru_cache(maxsize=32)
 def _compiled_init(algo, with_params: bool):
-    """Jitted ``(raw_keys, params, n) -> (states, run_keys)``, cached per algorithm (a new
-    ``jax.jit`` per call recompiled ``init`` every run: 0.5-1.6 s)."""
+    """Jitted ``(raw_keys, params) -> (states, run_keys)``, cached per algorithm (a new
+    ``jax.jit`` per call recompiled ``init`` every run: 0.5-1.6 s). ``vmap`` is exact here:
+    an initial state is random bits and constants, no float arithmetic that XLA could
+    compile differently for another R."""
 
-    def init(raw_keys, params, n):
-        one = (lambda k: algo.init(jax.random.split(k)[0], params)) if with_params else (
-            lambda k: algo.init(jax.random.split(k)[0]))
-        states = _each_replicate(one, n, raw_keys)
-        return states, jax.vmap(lambda k: jax.random.split(k)[1])(raw_keys)
+    def init(raw_keys, params):
+        init_keys, run_keys = (jax.vmap(lambda k: jax.random.split(k)[i])(raw_keys) for i in (0, 1))
+        states = jax.vmap(lambda k: algo.init(k, params) if with_params else algo.init(k))(init_keys)
+        # strong types: Python-float hyper-parameters would come out weakly typed, the step's
+        # outputs are not, and the step would compile a second time for its own output
+        return jax.tree_util.tree_map(lambda a: jax.lax.convert_element_type(a, a.dtype), states), run_keys
 
     return jax.jit(init)
 
 
 def _init_states(algo, raw_keys, params):
     raw_keys = jnp.asarray(raw_keys)
-    return _compiled_init(algo, params is not None)(raw_keys, params, jnp.int32(raw_keys.shape[0]))
+    return _compiled_init(algo, params is not None)(raw_keys, params)
 
 
 def run(
@@ -533,7 +579,7 @@ def run(
 
     bar = tqdm(range(g0, g_total), total=g_total, initial=g0, disable=not progress, desc=f"{type(algo).__name__}/{problem.name}")
     for g in bar:
-        states, (fit, cv), batch = vstep(states, run_keys, jnp.int32(g))
+        states, (fit, cv), batch = vstep(states, run_keys, g)
         for k, v in _metrics(problem, fit, cv, hv_key).items():
             recs[k][g] = v
         if hmask[g]:
@@ -564,17 +610,17 @@ def run(
 
 def run_scan(algo, problem: Problem, key, num_generations: int, num_replicates: int = 1, *, params=None,
              hv_ref=None, history_all: bool = False) -> RunResult:
-    """Whole run as one jitted ``lax.scan`` over generations (replicates in turn inside
-    each generation, as in :func:`run`). Same keys and generation function as
-    :func:`run`, hence bit-identical results. ``history_all`` keeps every evaluated
-    individual."""
+    """Whole run as one jitted loop over generations (replicates in turn inside each
+    generation, as in :func:`run`). Same keys and generation function as :func:`run`,
+    hence bit-identical results (compiled once per number of generations).
+    ``history_all`` keeps every evaluated individual."""
     g_total = check_int("num_generations", num_generations, 1)
     r = check_int("num_replicates", num_replicates, 1)
     _check(algo, problem, hv_ref)
     states, run_keys = _init_states(algo, _raw_keys(key, r), params)
     whole = _compiled_scan(algo, problem, bool(history_all))
-    states, (fit, cv), batch, _ = whole(states, run_keys, jnp.arange(g_total, dtype=jnp.int32), jnp.int32(g_total),
-                                        jnp.int32(r))
+    states, (fit, cv), batch, _ = whole(states, run_keys, np.arange(g_total, dtype=np.int32), np.int32(g_total),
+                                        np.int32(r))
     met = _metrics(problem, fit, cv, _hv_key(hv_ref))  # [G, R, ...]
     hist = [np.asarray(b) for b in batch] if history_all else [None] * 3  # [G, R, ...]
     return RunResult(
