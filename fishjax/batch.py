@@ -24,7 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import engine
-from .physics.simulate import DEFAULT_DT, clock_leaves, swim_loop
+from .physics.simulate import clock_leaves, default_dt, swim_loop
 
 MAX_CHUNK = 16384  # members per compiled call; larger batches run in chunks
 
@@ -140,7 +140,7 @@ def evaluate(
     duration: float = 10.0,
     *,
     initial_speed=0.0,
-    dt: float = DEFAULT_DT,
+    dt: float | None = None,
     window_start: float | None = None,
     record_dt: float = 0.05,
     anchored: bool = False,
@@ -152,7 +152,8 @@ def evaluate(
 
     Any leaf may carry a leading batch axis. Returns a dict of arrays with that leading
     batch axis (none if nothing was batched): the metrics of ``fishjax.metrics`` plus
-    ``record``, the trajectory every ``record_dt`` s, shape (batch, samples).
+    ``record``, the trajectory every ``record_dt`` s, shape (batch, samples). ``dt`` (s)
+    defaults to ``physics.simulate.default_dt(N)``: 1 ms up to 9 segments, less for finer fins.
     ``backend``: "auto" (default, or ``$FISHJAX_BACKEND``), "cpu-kernel" or "jax" (see
     ``fishjax.engine``); on the JAX path ``devices`` (default all of ``jax.devices()``)
     share the batch.
@@ -160,6 +161,7 @@ def evaluate(
     (fish, controller, initial_speed), batch, unbatched = broadcast_batch(
         fish, controller, jnp.asarray(initial_speed, float)
     )
+    dt = default_dt(fish.n_segments) if dt is None else dt
     loop, clock = swim_loop(seconds("duration", duration), seconds("dt", dt),
                             None if window_start is None else seconds("window_start", window_start),
                             seconds("record_dt", record_dt), bool(anchored), integrator)

@@ -170,3 +170,14 @@ def test_numpy_and_python_time_arguments_are_one_compile_key_and_bad_ones_are_na
     for bad in ("1", np.array([1.0, 2.0]), 1.0 + 0j, None):
         with pytest.raises(ValueError, match="duration"):
             fj.evaluate(fish, ctrl, duration=bad)
+
+
+def test_default_dt_follows_the_segment_count_so_fine_fins_swim():
+    from fishjax.physics.simulate import DEFAULT_DT, default_dt
+
+    assert default_dt(3) == default_dt(9) == DEFAULT_DT
+    assert default_dt(15) < default_dt(12) < DEFAULT_DT
+    fish = fj.robots.servo_prototype(15, modulus=jnp.geomspace(0.1e9, 10e9, 16))
+    ctrl = fj.Sinusoid(np.deg2rad(30.0), 0.9)
+    assert fj.evaluate(fish, ctrl, 1.0)["feasible"].all()  # default dt for N = 15
+    assert not fj.evaluate(fish, ctrl, 1.0, dt=DEFAULT_DT)["feasible"].all()  # 1 ms is too coarse

@@ -18,7 +18,19 @@ from ..engine import Loop, scan
 from ..metrics import record_times, summarize
 from .model import Fish, dynamics
 
-DEFAULT_DT = 1e-3  # s; chosen by the convergence study in docs/model.md
+DEFAULT_DT = 1e-3  # s; chosen by the convergence study in docs/model.md (N <= 9)
+#: (most segments, dt s): the default step for finer fins. Measured on the prototype fin,
+#: 0.1-10 GPa, 30 deg at 0.9 Hz (session 5): at 1 ms 2 of 16 moduli diverge at N = 10 and
+#: 7 at N = 15; at 0.5 ms all swim up to N = 12; 0.25 ms for N = 13-15.
+STABLE_DT = ((9, 1e-3), (12, 5e-4), (15, 2.5e-4))
+
+
+def default_dt(n_segments: int) -> float:
+    """The default RK4 step (s) for a fin of ``n_segments`` (see ``STABLE_DT``)."""
+    for most, dt in STABLE_DT:
+        if n_segments <= most:
+            return dt
+    return STABLE_DT[-1][1]
 MAX_SPEED = 5.0  # m/s; a body speed above this is divergence, not swimming
 MAX_RATE = 2e3  # rad/s; a joint rate above this is divergence
 
@@ -207,7 +219,7 @@ def simulate(
     controller,
     duration: float = 10.0,
     *,
-    dt: float = DEFAULT_DT,
+    dt: float | None = None,
     window_start: float | None = None,
     record_dt: float = 0.05,
     initial_speed=0.0,
@@ -218,11 +230,12 @@ def simulate(
     heading +x, with ``lax.scan`` (the JAX path; ``fishjax.evaluate`` is the batched entry).
 
     ``window_start`` (s, default ``duration / 2``) opens the evaluation window over which
-    the running metrics are accumulated; ``initial_speed`` (m/s) is an initial surge speed.
-    Returns a dict of raw window integrals, the start/end poses of the window, a trajectory
+    the running metrics are accumulated; ``initial_speed`` (m/s) is an initial surge speed;
+    ``dt`` (s) defaults to ``default_dt(N)``. Returns a dict of raw window integrals, the start/end poses of the window, a trajectory
     sampled every ``record_dt`` s and a ``diverged`` flag; ``fishjax.metrics.summarize``
     turns it into speeds, powers, radii.
     """
+    dt = default_dt(fish.n_segments) if dt is None else dt
     loop, clock = swim_loop(duration, dt, window_start, record_dt, anchored, integrator)
     batch = jnp.shape(fish.fin.segment_length)[1:]
     dtype = jnp.result_type(fish.fin.segment_length)
