@@ -97,6 +97,10 @@ def _shared(factory):
     def make(*args, **kwargs):
         bound = sig.bind(*args, **kwargs)
         bound.apply_defaults()
+        try:
+            hash(bound.args)
+        except TypeError:  # e.g. an array argument: a new problem each call
+            return factory(*bound.args)
         return cached(*bound.args)
 
     return make
