@@ -143,7 +143,7 @@ def nsga_runs(cfg: dict, out_dir: Path, key) -> dict:
     constraints and fronts, and every evaluated individual (history)."""
     pop, gens, runs = int(cfg["population"]), int(cfg["generations"]), int(cfg["runs"])
     algo = NSGA2(pop, TABLE_4_1.size, 2)
-    res = run(algo, problem(cfg), key, gens, runs, params=algo.default_params(), history="all",
+    res = run(algo, problem(cfg), key, gens, runs, params=algo.chapter4_params(), history="all",
               **checkpoint(cfg, out_dir, "nsga2"))
     hg, ho, hc = res.history_genomes, res.history_objectives, res.history_constraints  # [H, R, P, .]
     final_x = np.asarray(res.state.population)  # [R, P, D]
