@@ -77,11 +77,12 @@ def _warn_once(message):
 
 def run(loop: Loop, params, batch: int, backend=None, devices=None):
     """Outputs of ``loop.finish`` for ``batch`` members (params leaves batch-first)."""
+    asked = backend or os.environ.get("FISHJAX_BACKEND") or "auto"
     if resolve_backend(backend) == "cpu-kernel":
         try:
             return run_kernel(loop, params, batch)
         except (NotImplementedError, RuntimeError, OSError) as exc:  # no C lowering, or the build failed
-            if resolve_backend(backend) == "cpu-kernel" and (backend or os.environ.get("FISHJAX_BACKEND")) == "cpu-kernel":
+            if asked == "cpu-kernel":  # asked for explicitly: no silent fallback
                 raise
             _warn_once(f"C kernel unavailable for this loop ({str(exc).splitlines()[0]}); running it on JAX")
     return run_jax(loop, params, batch, devices)
@@ -209,10 +210,7 @@ class _Kernel:
         self.fn(n, ptr(pf), ptr(pi), ptr(cf), ptr(ci), ptr(rf), ptr(ri), loop.n_records, loop.per_record)
         carry_avals = [jax.ShapeDtypeStruct(np.shape(x), np.asarray(x).dtype) for x in jax.tree.leaves(carry)]
         carry_end = self._unsoa(cf, ci, carry_avals, self.carry_axes, self.c_slots, self.carry_tree, batch)
-        sample_avals = self.r_slots.avals
-        # sample avals are of one member (batch 1): rebuild with the batch axis dropped
-        sample_avals = [jax.ShapeDtypeStruct(a.shape, a.dtype) for a in sample_avals]
-        records = self._unsoa(rf, ri, sample_avals, self.sample_axes, self.r_slots, self.sample_tree, batch,
+        records = self._unsoa(rf, ri, self.r_slots.avals, self.sample_axes, self.r_slots, self.sample_tree, batch,
                               lead=(loop.n_records,))
         return self.finish(params, carry_end, records)
 
