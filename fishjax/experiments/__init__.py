@@ -4,7 +4,8 @@
     def run(config, out_dir, key): ...
 
 ``list_experiments()`` gives the registered experiments in id order; ``get(id)`` one of them.
-``run_experiment(id, ...)`` merges the settings, times the run and writes ``summary.json``.
+``run_experiment(id, ...)`` merges the settings, times the run, judges its claims
+(:func:`fishjax.verdicts.judge`, from the summary's numbers only) and writes ``summary.json``.
 One module per experiment id: ``e3_2.py`` registers "3.2" (imported automatically);
 shared helpers live in ``common.py``. Run them from the shell with ``fishjax run ID [--quick]`` (see :mod:`fishjax.cli`).
 """
@@ -138,7 +139,8 @@ def run_experiment(eid: str, out_dir, *, quick: bool = False, seed: int = 0, res
     full setting (the overrides are recorded)."""
     import jax
 
-    from ..cli import markdown_summary
+    from .. import verdicts
+    from ..report import markdown_summary
 
     exp = get(eid)
     overrides = {k: exp.check_setting(k, v) if v is not None else v for k, v in overrides.items()}
@@ -154,6 +156,9 @@ def run_experiment(eid: str, out_dir, *, quick: bool = False, seed: int = 0, res
     summary.update(id=eid, description=exp.description, seed=seed, wall_s=round(time.time() - t0, 2),
                    mode="quick" if quick else ("reduced" if changed else "full"), overrides=changed,
                    config={k: v for k, v in cfg.items() if isinstance(v, (int, float, str, bool, list, type(None)))})
+    summary = json.loads(json.dumps(summary, default=float))  # the numbers as summary.json holds them
+    if verdicts.has_judge(eid):
+        summary["rows"] = verdicts.judge(eid, summary)
     (out / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
     (out / "summary.md").write_text(markdown_summary(summary))
     return summary

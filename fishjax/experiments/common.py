@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import units
+from .. import units, verdicts
 from ..batch import evaluate
 from ..control.signals import Sinusoid
 from ..genes import GeneSpace
@@ -102,24 +102,16 @@ def speed_problem(name, make_fish, frequency_hz, amplitude_deg, duration, window
 
 
 def row(quantity, fishjax, dissertation, rtol=0.3, verdict=None):
-    """A summary row; verdict "reproduced" within ``rtol`` of the dissertation, "partly"
-    within a factor 2, else "not" (or the given ``verdict``, e.g. for trends)."""
+    """A summary row; verdict :func:`fishjax.verdicts.compare` (within ``rtol``: reproduced,
+    a factor 2: partly, else not) unless given. Experiments with a registered judge
+    (``fishjax.verdicts``) get their rows from it instead."""
     f, d = float(fishjax), float(dissertation)
-    if verdict is None:
-        if not (np.isfinite(f) and np.isfinite(d)):
-            verdict = "not"
-        elif abs(f - d) <= rtol * abs(d):
-            verdict = "reproduced"
-        elif d != 0 and 0.5 <= f / d <= 2.0:
-            verdict = "partly"
-        else:
-            verdict = "not"
-    return dict(quantity=quantity, fishjax=f, dissertation=d, verdict=verdict)
+    return dict(quantity=quantity, fishjax=f, dissertation=d, verdict=verdict or verdicts.compare(f, d, rtol))
 
 
 def trend_row(quantity, holds: bool, fishjax, dissertation):
     """A row for a qualitative claim: "reproduced" when it holds in fishjax too."""
-    return row(quantity, fishjax, dissertation, verdict="reproduced" if holds else "not")
+    return row(quantity, fishjax, dissertation, verdict=verdicts.holds(holds))
 
 
 def pyplot():

@@ -10,7 +10,7 @@ from ..batch import evaluate
 from ..units import GPA
 from . import register
 from .chapter3 import SIM_QUICK, sinusoid
-from .common import plot_speed_vs_modulus, row, trend_row
+from .common import plot_speed_vs_modulus
 
 MODEL_FULL = dict(points=101, e_max_gpa=5.0, duration=10.0, window_start=5.0, dt=1e-3, record_dt=0.05,
                   frequency_hz=0.9, amplitude_deg=30.0, segments=3)
@@ -54,11 +54,8 @@ def mathematical_model(cfg, out_dir: Path, key):
         f"3.1 anchored, massless fin: {cfg['frequency_hz']:g} Hz, {cfg['amplitude_deg']:g} deg",
         ylabel="predicted speed (cm/s)")
 
-    interior = 0 < k < n - 1
     return dict(
         peak_modulus_gpa=float(moduli[k]), peak_speed_cm_s=float(v[k]), peak_thrust_n=float(thrust[k]),
         speed_conversion="v = sqrt(2 T / (rho S C_D)) with the prototype body's S and C_D",
-        rows=[row("peak predicted speed (cm/s)", v[k], 5.1), row("E at the peak (GPa)", moduli[k], 0.9),
-              trend_row("intermediate E is fastest (interior peak)", interior, float(interior), 1.0)],
         files=["summary.json", "data.npz", "model_speed_vs_modulus.png"],
     )

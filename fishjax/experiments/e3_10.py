@@ -28,13 +28,13 @@ import numpy as np
 from ..control.signals import Sinusoid
 from ..genes import GeneSpace
 from ..physics.fin import aspect_margin, irregular_fin
-from ..physics.model import Fish, Servo
+from ..physics import DEFAULT_DT, Fish, Servo
 from ..robots import servo_prototype_body
-from ..physics.simulate import DEFAULT_DT
 from ..search import DE, Problem, run
 from ..units import CM, GPA, to_deg
+from ..verdicts import TABLE_3_2  # cm/s
 from . import register
-from .common import checkpoint, pyplot, row, speed, swim_problem
+from .common import checkpoint, pyplot, speed, swim_problem
 
 N_SEGMENTS = 5  # section 3.4: five segments in every experiment
 MIN_ASPECT = 3.0  # fin length >= 3 x height (section 3.4, eq. 4.1)
@@ -53,7 +53,6 @@ TREATMENTS = {  # which parts get one gene per segment / joint (the rest share o
     "flexibility": ("E",),
     "irregular": ("L", "D", "E"),
 }
-TABLE_3_2 = dict(baseline=22.1, depth=33.5, length=38.9, flexibility=22.1, irregular=51.8)  # cm/s
 
 
 def gene_space(per_part=()) -> GeneSpace:
@@ -118,15 +117,6 @@ IRREGULAR_FULL = dict(runs=40, population=100, generations=100, duration=10.0, w
 IRREGULAR_QUICK = dict(IRREGULAR_FULL, runs=2, population=6, generations=2, duration=2.0, window_start=1.0, dt=2e-3)
 
 
-def _verdict_gain(ours, theirs, flat=0.05):
-    """Speed-up over the baseline: reproduced within 25 % of theirs; partly if on the same
-    side of 1 (or both within ``flat`` of 1); else not."""
-    if abs(ours / theirs - 1) <= 0.25:
-        return "reproduced"
-    side = lambda r: 0 if abs(r - 1) <= flat else np.sign(r - 1)
-    return "partly" if side(ours) == side(theirs) else "not"
-
-
 @register("3.10", "irregular fins: DE on per-segment length, depth, flexibility (Table 3.2)",
           full=IRREGULAR_FULL, quick=IRREGULAR_QUICK)
 def irregular_fins(cfg, out_dir: Path, key):
@@ -165,7 +155,7 @@ def irregular_fins(cfg, out_dir: Path, key):
         _plot_parameters(name, r, out_dir / f"evolved_{name}.png")
         files.append(f"evolved_{name}.png")
 
-    table, rows = [], []
+    table = []
     finite = {n: r["speed"][np.isfinite(r["speed"])] for n, r in results.items()}
     best = {n: float(v.max()) if v.size else float("nan") for n, v in finite.items()}
     for name, r in results.items():
@@ -175,19 +165,9 @@ def irregular_fins(cfg, out_dir: Path, key):
             median_best_speed_cm_s=float(np.median(finite[name])) if finite[name].size else float("nan"), dissertation_cm_s=TABLE_3_2[name],
             best_lengths_cm=(r["lengths"][k] / CM).tolist(), best_depths_cm=(r["depths"][k] / CM).tolist(),
             best_moduli_gpa=(r["moduli"][k] / GPA).tolist(), best_amplitude_deg=float(to_deg(r["params"]["amplitude"][k])),
-            best_frequency_hz=float(r["params"]["frequency"][k]),
+            best_frequency_hz=float(r["params"]["frequency"][k]), per_run_best_speed_cm_s=r["speed"].tolist(),
         ))
-        rows.append(row(f"{name}: best speed (cm/s)", best[name], TABLE_3_2[name]))
-    if "baseline" in best:
-        for name in best:
-            if name != "baseline":
-                ours, theirs = best[name] / best["baseline"], TABLE_3_2[name] / TABLE_3_2["baseline"]
-                rows.append(row(f"{name} / baseline best speed", ours, theirs, verdict=_verdict_gain(ours, theirs)))
-    if "irregular" in best and len(best) > 1:
-        fastest = max(best, key=lambda n: -np.inf if np.isnan(best[n]) else best[n])
-        rows.append(dict(quantity="fastest treatment", fishjax=fastest, dissertation="irregular",
-                         verdict="reproduced" if fastest == "irregular" else "not"))
-    return dict(table=table, rows=rows, files=files,
+    return dict(table=table, files=files,
                 ranges={k: list(v) for k, v in RANGES.items()},
                 mapping="genes linear in RANGES (SI; per segment / joint); constraint sum(L) >= 3 max(D)")
 

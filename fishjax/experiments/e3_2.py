@@ -52,8 +52,6 @@ def hill_climber_modulus(cfg, out_dir: Path, key):
         final_modulus_gpa=final_e.tolist(), final_speed_cm_s=final_v.tolist(),
         dissertation=dict(modulus_gpa=1.9, speed_cm_s=1.4),
         mapping="E = gene * 5 GPa; step sd sqrt(0.1) GPa = sqrt(0.1)/5 gene units, clipped",
-        rows=[dict(quantity="median final E (GPa)", fishjax=med_e, dissertation=1.9),
-              dict(quantity="median final speed (cm/s)", fishjax=med_v, dissertation=1.4)],
         files=["summary.json", "data.npz", "modulus_cloud.png"],
     )
 

@@ -10,7 +10,7 @@ from ..genes import GeneSpace
 from ..units import GPA
 from . import register
 from .chapter3 import FIXED_GAIT_DT, GA_FULL, GA_QUICK, SIM_QUICK, evolve, sinusoid
-from .common import plot_speed_vs_modulus, row
+from .common import plot_speed_vs_modulus
 
 E_MAX = 5.0 * GPA  # Pa, the range of section 3.2.1
 MODULUS_GENES = GeneSpace.create({"modulus": (0.0, E_MAX)})
@@ -46,6 +46,5 @@ def ga_modulus(cfg, out_dir: Path, key):
         median_best_modulus_gpa=med_e, median_best_speed_cm_s=med_v, best_modulus_spread_gpa=spread,
         best_modulus_gpa=best_e.tolist(), best_speed_cm_s=best_v.tolist(),
         mapping="E = gene * 5 GPa", dissertation=dict(modulus_gpa=1.9, speed_cm_s=1.4),
-        rows=[row("median best E (GPa)", med_e, 1.9), row("median best speed (cm/s)", med_v, 1.4)],
         files=["summary.json", "data.npz", "modulus_ga.png"],
     )

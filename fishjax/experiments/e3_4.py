@@ -7,12 +7,11 @@ import numpy as np
 
 from .. import robots
 from ..genes import GeneSpace
-from ..physics.fin import rectangular_fin, spring_coefficient
-from ..physics.model import Fish, Servo
+from ..physics import Fish, Servo, rectangular_fin, spring_coefficient
 from ..units import CM, GPA
 from . import register
 from .chapter3 import FIXED_GAIT_DT, GA_FULL, GA_QUICK, SIM_QUICK, evolve, sinusoid
-from .common import pyplot, row, trend_row
+from .common import pyplot
 
 AREA = 8.0 * CM * 2.5 * CM  # m^2, the prototype fin's length x height face, held fixed
 E_MAX = 10.0 * GPA  # Pa: ours (the chapter gives no range; its optimum is 7.55 GPa)
@@ -71,15 +70,10 @@ def ga_shape(cfg, out_dir: Path, key):
 
     b = ev.best
     med = lambda x: float(np.nanmedian(x))
-    longest = med(length) / CM > 13.0
     return dict(
         best=dict(modulus_gpa=float(e[b] / GPA), length_cm=float(length[b] / CM), height_cm=float(height[b] / CM),
                   stiffness_n_m=float(stiff[b]), speed_cm_s=float(v[b])),
         median_best=dict(modulus_gpa=med(e) / GPA, length_cm=med(length) / CM, height_cm=med(height) / CM,
                          stiffness_n_m=med(stiff), speed_cm_s=med(v)),
-        rows=[row("median best E (GPa)", med(e) / GPA, 7.55), row("median best length (cm)", med(length) / CM, 14.0),
-              row("median best height (cm)", med(height) / CM, 1.43),
-              row("median best stiffness (N m)", med(stiff), 1.73e-3), row("median best speed (cm/s)", med(v), 2.2),
-              trend_row("longest fin wins (median best L > 13 cm)", longest, med(length) / CM, 14.0)],
         files=["summary.json", "data.npz", "shape_landscape.png"],
     )

@@ -8,11 +8,11 @@ import numpy as np
 
 from .. import robots
 from ..search import GA, run
+from ..verdicts import TABLE_3_1  # Hz: (N m, cm/s)
 from . import register
 from .chapter3 import FIXED_GAIT_DT
 from .common import checkpoint, pyplot, speed_problem
 
-TABLE_3_1 = {0.3: (3.58e-4, 0.92), 0.6: (7.80e-4, 2.37), 0.9: (1.38e-3, 3.02)}  # N m, cm/s
 SPRING_FULL = dict(runs=30, population=125, generations=100, duration=15.0, window_start=5.0, dt=FIXED_GAIT_DT,
                    s_max=1.8e-2, frequencies=[0.3, 0.6, 0.9], amplitude_deg=30.0, segments=3)
 SPRING_QUICK = dict(SPRING_FULL, runs=1, population=8, generations=3, duration=4.0, window_start=5.0 * 4.0 / 15.0)
@@ -57,11 +57,7 @@ def evolved_spring(cfg, out_dir: Path, key):
     fig.savefig(out_dir / "spring_table.png", dpi=120)
     plt.close(fig)
 
-    rows = []
-    for r in table:
-        rows.append(dict(quantity=f"{r['frequency_hz']:g} Hz best spring (N m)", fishjax=r["best_spring_n_m"],
-                         dissertation=r["dissertation_spring_n_m"]))
-        rows.append(dict(quantity=f"{r['frequency_hz']:g} Hz best speed (cm/s)", fishjax=r["best_speed_cm_s"],
-                         dissertation=r["dissertation_speed_cm_s"]))
-    return dict(table=table, rows=rows, mapping="s = gene * 1.8e-2 N m",
+    per_run = {f"{float(f):g}Hz": dict(spring_n_m=data[f"best_spring_{float(f):g}Hz"].tolist(),
+                                       speed_cm_s=data[f"best_speed_{float(f):g}Hz"].tolist()) for f in cfg["frequencies"]}
+    return dict(table=table, per_run=per_run, mapping="s = gene * 1.8e-2 N m",
                 files=["summary.json", "data.npz", "spring_table.png"])

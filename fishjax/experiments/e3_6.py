@@ -8,7 +8,7 @@ import numpy as np
 from ..units import to_deg
 from . import register
 from .chapter3 import EVOLVED_GAIT_DT, GA_FULL, GA_QUICK, PROTOTYPE_SPRING, SIM_QUICK, command_spectra, evolve_controllers
-from .common import pyplot, row, trend_row
+from .common import pyplot
 
 CONTROL_FULL = dict(GA_FULL, dt=EVOLVED_GAIT_DT, duration=15.0, window_start=5.0, spring=PROTOTYPE_SPRING, segments=3)
 CONTROL_QUICK = dict(CONTROL_FULL, **GA_QUICK, **SIM_QUICK)
@@ -70,19 +70,10 @@ def evolved_control(cfg, out_dir: Path, key):
     plot_spectra(spectra, runs, cfg, out_dir / "control_spectra.png", f"3.6 evolved control at s = {cfg['spring']:g} N m: {tag}")
     plot_mno_boxes(mno, out_dir / "mno_parameters.png", f"3.6 best MNO parameters ({tag})")
 
-    med = lambda x: float(np.nanmedian(x))
-    f_sin, f_mno = med(spectra["sinusoid"][2]), med(spectra["mno"][2])
-    same = abs(f_mno - f_sin) <= 0.2 * f_sin
     return dict(
         sinusoid=dict(amplitude_deg=to_deg(sin.params["amplitude"]).tolist(), frequency_hz=sin.params["frequency"].tolist(),
                       speed_cm_s=(sin.fitness * 100).tolist()),
         mno={**{k: v.tolist() for k, v in mno.params.items()}, "speed_cm_s": (mno.fitness * 100).tolist(),
              "fundamental_hz": spectra["mno"][2].tolist()},
-        rows=[row("sinusoid median best amplitude (deg)", med(to_deg(sin.params["amplitude"])), 110.0),
-              row("sinusoid median best frequency (Hz)", med(sin.params["frequency"]), 1.26),
-              row("sinusoid median best speed (cm/s)", med(sin.fitness * 100), 3.9),
-              row("MNO median fundamental (Hz)", f_mno, 1.26),
-              row("MNO median best speed (cm/s)", med(mno.fitness * 100), 3.9),
-              trend_row("MNO and sinusoid share the fundamental (within 20 %)", same, f_mno, 1.26)],
         files=["summary.json", "data.npz", "control_spectra.png", "mno_parameters.png"],
     )

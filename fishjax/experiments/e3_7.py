@@ -9,7 +9,7 @@ from ..units import to_deg
 from . import register
 from .chapter3 import (EVOLVED_GAIT_DT, GA_FULL, GA_QUICK, PROTOTYPE_SPRING, SIM_QUICK, SPRING_GENES, controller_designs,
                        evolve_controllers, plot_path, prototype, sim, sinusoid)
-from .common import evaluate_designs, pyplot, row, trend_row
+from .common import evaluate_designs, pyplot
 
 COEVOLVE_FULL = dict(GA_FULL, dt=EVOLVED_GAIT_DT, duration=15.0, window_start=5.0, segments=3, spring=PROTOTYPE_SPRING,
                      reference_frequency_hz=0.9, reference_amplitude_deg=30.0,
@@ -76,26 +76,12 @@ def coevolved(cfg, out_dir: Path, key):
     fig.savefig(out_dir / "coevolved_paths.png", dpi=120)
     plt.close(fig)
 
-    med = lambda x: float(np.nanmedian(x))
     best = {k: float(np.nanmax(ev.fitness)) * 100 for k, (ev, _) in runs.items()}
     ctrl_only, morph_only = refs["control_only"][1] * 100, refs["morphology_only"][1] * 100
-    co = max(best.values())
     return dict(
         best_speed_cm_s=best, control_only_cm_s=ctrl_only, morphology_only_cm_s=morph_only,
         control_only_best=refs["control_only"][0], morphology_only_best=refs["morphology_only"][0],
         sinusoid={k: v.tolist() for k, v in sin.params.items()} | {"speed_cm_s": (sin.fitness * 100).tolist()},
         mno={k: v.tolist() for k, v in mno.params.items()} | {"speed_cm_s": (mno.fitness * 100).tolist()},
-        rows=[row("sinusoid median best frequency (Hz)", med(sin.params["frequency"]), 4.2),
-              row("sinusoid median best amplitude (deg)", med(to_deg(sin.params["amplitude"])), 100.0),
-              row("sinusoid median best spring (N m)", med(sin.params["spring"]), 1.7e-2),
-              row("sinusoid best speed (cm/s)", best["sinusoid"], 11.0),
-              row("MNO overall-best spring (N m)", mno.params["spring"][mno.best], 9.2e-3),
-              row("MNO best speed (cm/s)", best["mno"], 8.3),
-              trend_row("sinusoid beats MNO (best speeds)", best["sinusoid"] > best["mno"],
-                        best["sinusoid"] - best["mno"], 11.0 - 8.3),
-              trend_row("co-evolved beats control only (best vs fixed-spring grid, cm/s)", co > ctrl_only, co - ctrl_only,
-                        11.0 - 3.9),
-              trend_row("co-evolved beats morphology only (best vs fixed-control grid, cm/s)", co > morph_only,
-                        co - morph_only, 11.0 - 3.02)],
         files=["summary.json", "data.npz", "coevolved_paths.png"],
     )

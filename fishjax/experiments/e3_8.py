@@ -9,7 +9,7 @@ from ..units import to_deg
 from . import register
 from .chapter3 import (EVOLVED_GAIT_DT, GA_FULL, GA_QUICK, SIM_QUICK, SPRING_GENES, TURNING_SINUSOID_GENES, evolve, join,
                        plot_path, prototype, sinusoid)
-from .common import pyplot, row, turning_rate
+from .common import pyplot, turning_rate
 
 TURN_GENES = join(TURNING_SINUSOID_GENES, SPRING_GENES)
 TURN_FULL = dict(GA_FULL, dt=EVOLVED_GAIT_DT, duration=30.0, window_start=5.0, segments=3)
@@ -54,7 +54,5 @@ def turning(cfg, out_dir: Path, key):
                   bias_deg=float(to_deg(p["bias"][b])), spring_n_m=float(p["spring"][b])),
         per_run={k: v.tolist() for k, v in p.items()} | {"turning_radius_cm": radius.tolist(),
                                                          "angular_velocity_rad_s": ev.fitness.tolist()},
-        rows=[row("best turner radius (cm)", radius[b], 4.5), row("best turner frequency (Hz)", p["frequency"][b], 2.2),
-              row("best turner spring (N m)", p["spring"][b], 1.2e-2)],
         files=["summary.json", "data.npz", "turning.png"],
     )

@@ -9,7 +9,7 @@ from ..units import to_deg
 from . import register
 from .chapter3 import (EVOLVED_GAIT_DT, GA_FULL, GA_QUICK, SIM_QUICK, SINUSOID_GENES, SPRING_GENES, TURNING_SINUSOID_GENES, evolve,
                        join, plot_path, prototype, sinusoid)
-from .common import pyplot, row, speed, turning_rate
+from .common import pyplot, speed, turning_rate
 
 DUAL_GENES = join(SINUSOID_GENES, TURNING_SINUSOID_GENES, SPRING_GENES, prefixes=["swim_", "turn_", ""])
 DUAL_FULL = dict(GA_FULL, dt=EVOLVED_GAIT_DT, duration=20.0, window_start=5.0, segments=3)
@@ -68,8 +68,5 @@ def velocity_and_turning(cfg, out_dir: Path, key):
         turner=describe(t), swimmer=describe(s),
         per_run={k: x.tolist() for k, x in p.items()} | {"speed_cm_s": v.tolist(), "turning_radius_cm": radius.tolist()},
         fitness="speed (m/s) x |angular velocity| (rad/s)",
-        rows=[row("median best spring (N m)", np.nanmedian(p["spring"]), 1.5e-2),
-              row("turner radius (cm)", radius[t], 7.0), row("turner speed (cm/s)", v[t], 1.0),
-              row("swimmer frequency (Hz)", p["swim_frequency"][s], 4.6), row("swimmer spring (N m)", p["spring"][s], 1.7e-2)],
         files=["summary.json", "data.npz", "velocity_and_turning.png"],
     )

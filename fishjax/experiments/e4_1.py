@@ -27,8 +27,7 @@ import numpy as np
 from ..batch import evaluate
 from ..control.signals import Sinusoid
 from ..genes import GeneSpace
-from ..physics.fin import rectangular_fin
-from ..physics.model import Fish, Servo
+from ..physics import Fish, Servo, rectangular_fin
 from ..robots import servo_prototype_body
 from ..search import NSGA2, Problem, run
 from ..units import CM, GPA, MW
@@ -193,15 +192,6 @@ def decode_np(genomes) -> dict:
     return {k: np.asarray(v, np.float64) for k, v in TABLE_4_1.decode(jnp.asarray(genomes, jnp.float32)).items()}
 
 
-def _verdict(lo, hi, ref_lo, ref_hi, tol=0.25):
-    """reproduced if both ends lie within ``tol`` (relative) of the reference range, partly if the ranges overlap."""
-    if not (np.isfinite(lo) and np.isfinite(hi)):
-        return "not"
-    if abs(lo - ref_lo) <= tol * ref_lo and abs(hi - ref_hi) <= tol * ref_hi:
-        return "reproduced"
-    return "partly" if (lo <= ref_hi and hi >= ref_lo) else "not"
-
-
 @register("4.1", "NSGA-II on speed and mechanical efficiency (Figs 4.6, 4.7)", full=NSGA_FULL, quick=NSGA_QUICK)
 def nsga_speed_efficiency(cfg, out_dir: Path, key):
     """20 NSGA-II runs (crossover 0.9, mutation 0.33, SBX and mutation indices 10) of pop 200
@@ -238,11 +228,5 @@ def nsga_speed_efficiency(cfg, out_dir: Path, key):
         feasible_evaluated=int(hf.sum()), evaluated=int(hf.size),
         final_feasible_fraction=float(d["final_feasible"].mean()),
         max_power_mw=float(cfg["max_power_mw"]), damping_range_n_m_s=list(DAMPING_RANGE),
-        rows=[dict(quantity="front speed min-max (cm/s)", fishjax=f"{vlo:.2f}-{vhi:.2f}", dissertation="4.8-5.8",
-                   verdict=_verdict(vlo, vhi, 4.8, 5.8)),
-              dict(quantity="front efficiency min-max (%)", fishjax=f"{elo:.1f}-{ehi:.1f}", dissertation="35-42",
-                   verdict=_verdict(elo, ehi, 35.0, 42.0)),
-              dict(quantity="trade-off: speed up as efficiency down", fishjax=bool(len(v) > 1),
-                   dissertation=True, verdict="reproduced" if len(v) > 1 else "not")],
         files=["summary.json", "data.npz", "fig4_6_front.png", "fig4_7_history.png"],
     )

@@ -69,26 +69,9 @@ def front_analysis(cfg, out_dir: Path, key):
     med = lambda x: float(np.median(x)) if len(x) else float("nan")
     lo, hi = (float(length_cm.min()), float(length_cm.max())) if len(g) else (np.nan, np.nan)
     slope_v, slope_e = _slope(length_cm, speed), _slope(length_cm, eff)
-    amp_vs_freq = med(scaled["amplitude"]) - med(scaled["frequency"])
-    rows = [
-        dict(quantity="front fin length min-max (cm)", fishjax=f"{lo:.1f}-{hi:.1f}", dissertation="6-12",
-             verdict="reproduced" if lo >= 5 and hi <= 13 else ("partly" if lo <= 12 and hi >= 6 else "not")),
-        dict(quantity="d speed / d length (cm/s per cm)", fishjax=slope_v, dissertation="> 0",
-             verdict="reproduced" if slope_v > 0 else "not"),
-        dict(quantity="d efficiency / d length (% per cm)", fishjax=slope_e, dissertation="< 0",
-             verdict="reproduced" if slope_e < 0 else "not"),
-        dict(quantity="median length:height", fishjax=med(ratio), dissertation=3.2,
-             verdict="reproduced" if med(ratio) < 3.5 else ("partly" if med(ratio) < 4.5 else "not")),
-        dict(quantity="median scaled modulus (0 = most flexible)", fishjax=med(scaled["modulus"]),
-             dissertation="near 0", verdict="reproduced" if med(scaled["modulus"]) < 0.25 else
-             ("partly" if med(scaled["modulus"]) < 0.5 else "not")),
-        dict(quantity="median scaled amplitude - frequency", fishjax=amp_vs_freq, dissertation="> 0",
-             verdict="reproduced" if amp_vs_freq > 0 else "not"),
-        dict(quantity="median power / MAX_POWER", fishjax=med(power_use), dissertation="about 1",
-             verdict="reproduced" if med(power_use) > 0.9 else ("partly" if med(power_use) > 0.6 else "not")),
-    ]
-    return dict(source=source, front_size=int(len(g)),
+    return dict(source=source, front_size=int(len(g)), front_length_cm=[lo, hi],
+                slope_speed_per_length=slope_v, slope_efficiency_per_length=slope_e,
                 scaled_median={k: med(v) for k, v in scaled.items()},
                 median_length_cm=med(length_cm), median_ratio=med(ratio), mean_ratio=float(np.mean(ratio)) if len(g) else float("nan"),
                 median_power_fraction=med(power_use), median_modulus_gpa=med(p["modulus"] / GPA),
-                rows=rows, files=["summary.json", "data.npz", "fig4_8_length.png", "fig4_9_scaled.png"])
+                files=["summary.json", "data.npz", "fig4_8_length.png", "fig4_9_scaled.png"])

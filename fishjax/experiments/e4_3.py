@@ -54,13 +54,8 @@ def energy_pick(cfg, out_dir: Path, key):
 
     b = float(pos[best]) if best >= 0 else float("nan")
     w = float(pos[worst]) if worst >= 0 else float("nan")
-    middle = 0.2 <= b <= 0.8
-    rows = [dict(quantity="front position of the lowest J/m (0-1)", fishjax=b, dissertation="middle",
-                 verdict="reproduced" if middle and n >= 3 else ("partly" if n >= 3 and 0.1 <= b <= 0.9 else "not")),
-            dict(quantity="front position of the highest J/m (0-1)", fishjax=w, dissertation="fast tail (1)",
-                 verdict="reproduced" if w >= 0.8 else "not")]
     return dict(source=source, front_size=n, best_position=b, worst_position=w,
                 best=dict(speed_cm_s=float(speed[best] * 100), efficiency_pct=float(eff[best] * 100),
                           power_mw=float(power[best] / MW), energy_j_per_m=float(jpm[best])) if best >= 0 else None,
-                energy_j_per_m=[float(x) for x in jpm], rows=rows,
+                energy_j_per_m=[float(x) for x in jpm],
                 files=["summary.json", "data.npz", "fig4_energy_per_metre.png"])

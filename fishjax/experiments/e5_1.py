@@ -25,7 +25,7 @@ from ..search.nsga2 import rank_and_crowd
 from ..search.operators import lex_order, sanitize, violation
 from ..units import CM
 from . import register
-from .common import checkpoint, evaluate_designs, pyplot, row
+from .common import checkpoint, evaluate_designs, pyplot
 
 # Table 5.1 in SI units. The spring gene is log-scaled: the range spans 3.3 decades, the
 # joint's natural frequency goes as sqrt(spring), and on a linear scale 99 % of the gene
@@ -210,12 +210,8 @@ def nsga_em_fish(cfg, out_dir: Path, key):
     top = float(np.max(sp)) * 100 if len(sp) else float("nan")
     low_power = float(np.min(pw)) * 1e3 if len(pw) else float("nan")
     feasible_fraction = float(np.mean(data["final_cv"] <= 0))
-    rows = [
-        row("fastest Pareto speed (cm/s)", top, 8.6),  # Table 5.3, Best Speed (simulation)
-        row("lowest Pareto power (mW)", low_power, 24.0),  # P_max x PWR_min = 240 mW x 0.1
-        row("final population feasible (fraction)", feasible_fraction, 1.0, rtol=0.05),
-    ]
-    return dict(rows=rows, pareto_points=int(len(sp)), cluster_counts={k: int(np.sum(lab == k)) for k in
+    return dict(fastest_speed_cm_s=top, lowest_power_mw=low_power, feasible_fraction=feasible_fraction,
+                pareto_points=int(len(sp)), cluster_counts={k: int(np.sum(lab == k)) for k in
                                                                        ("energy", "speed", "local")},
                 p_max_w=P_MAX, genes={g.name: [g.lower, g.upper, g.scale] for g in TABLE_5_1.genes},
                 files=["summary.json", "data.npz", "fig5_6_history.png", "fig5_7_all_runs.png"])

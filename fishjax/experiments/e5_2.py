@@ -16,7 +16,7 @@ import numpy as np
 from scipy import stats
 
 from . import register
-from .common import pyplot, row, trend_row
+from .common import pyplot
 from .e5_1 import TABLE_5_1, clusters, load_or_run, replicate_fronts
 
 CLUSTER_FULL = dict(source=None, alpha=0.05, quick=False)  # Bonferroni: 0.05 / 10 pairs = 0.005
@@ -58,9 +58,6 @@ def clusters_and_variance(cfg, out_dir: Path, key):
                      median_power_mw=float(np.median(power[lab == c]) * 1e3) if np.any(lab == c) else float("nan"))
              for c in ("energy", "speed", "local")}
     tests = brown_forsythe(genes01, names, float(cfg["alpha"]))
-    cross = [t for t in tests if (t["a"] in CONTROL) != (t["b"] in CONTROL)]
-    control_wins = [t for t in cross if t["significant"] and
-                    (t["var_a"] > t["var_b"]) == (t["a"] in CONTROL)]
     not_local = lab != "local"
     active_ms = 1e3 * phys["pwr"] / (2.0 * phys["frequency"])  # one pulse, ms
     act_med = float(np.median(active_ms[not_local])) if np.any(not_local) else float("nan")
@@ -102,20 +99,8 @@ def clusters_and_variance(cfg, out_dir: Path, key):
     fig.savefig(out_dir / "fig5_9_control.png", dpi=110)
     plt.close(fig)
 
-    e, s = table["energy"], table["speed"]
-    rows = [
-        row("median length, Pareto (cm)", med("length", not_local) * 100, 3.4, rtol=0.15),
-        row("median height, Pareto (cm)", med("height", not_local) * 100, 1.0, rtol=0.15),
-        row("median spring, Pareto (uN m/rad)", med("spring", not_local) * 1e6, 50.0, rtol=0.5),
-        trend_row("control vs morphology variance: significant, control larger (of 6 pairs)",
-                  len(control_wins) == len(cross), len(control_wins), len(cross)),
-        row("energy cluster median PWR", e["median_pwr"], 0.2),
-        row("speed cluster median PWR", s["median_pwr"], 0.5),
-        row("energy cluster median frequency (Hz)", e["median_frequency"], 1.5),
-        row("speed cluster median frequency (Hz)", s["median_frequency"], 4.0),
-        row("speed/energy cluster median speed ratio", s["median_speed_cm_s"] / e["median_speed_cm_s"], 2.0),
-        row("median pulse (activation) time, non-local (ms)", act_med, 64.0, rtol=0.2),
-    ]
-    return dict(rows=rows, source=source, clusters=table, brown_forsythe=tests, activation_ms=dict(median=act_med,
+    return dict(source=source, median_length_cm=med("length", not_local) * 100,
+                median_height_cm=med("height", not_local) * 100, median_spring_un_m=med("spring", not_local) * 1e6,
+                clusters=table, brown_forsythe=tests, activation_ms=dict(median=act_med,
                 sd=act_sd), files=["summary.json", "data.npz", "fig5_7_clusters.png", "fig5_8_genes.png",
                                    "fig5_9_control.png"])

@@ -16,7 +16,7 @@ from scipy import stats
 
 from ..units import CM
 from . import register
-from .common import pyplot, row, trend_row
+from .common import pyplot
 from .e5_1 import NSGA_FULL, NSGA_QUICK, P_MAX, TABLE_5_1, swim
 
 # Table 5.2: frequency Hz, PWR, length m, height m, spring N m/rad; Table 5.3 simulation speed cm/s
@@ -113,20 +113,8 @@ def designs_and_sweeps(cfg, out_dir: Path, key):
     fig.savefig(out_dir / "fig5_11_morphology_sweeps.png", dpi=110)
     plt.close(fig)
 
-    rows = [row(f"{n.replace('_', ' ')} simulated speed (cm/s)", base[d], TABLE_5_2[n][1]) for d, n in enumerate(names)]
-    rows += [
-        trend_row("Table 5.3 ranking: Spearman rho with the dissertation's simulation", rho > 0.7, rho, 1.0),
-        row("best speed: slowest speed of its control sweeps (cm/s)", np.nanmin(ctrl_speeds), 1.0, rtol=0.5),
-        row("best speed: fastest speed of its control sweeps (cm/s)", np.nanmax(ctrl_speeds), 9.0),
-        row("best speed: PWR-sweep power range, low end (mW)", P_MAX * pwr.min() * 1e3, 20.0),
-        row("best speed: PWR-sweep power range, high end (mW)", P_MAX * pwr.max() * 1e3, 220.0),
-        trend_row("PWR > 0.5 buys little speed: slope above / below 0.5 (< 1/3)", slope_ratio < 1 / 3,
-                  slope_ratio, 0.0),
-        trend_row("best speed: every morphology change slows it (sweeps of L, H, spring)", all(morph_drop.values()),
-                  sum(morph_drop.values()), 3),
-        trend_row("morphology matters less for best energy: speed spread ratio energy/speed (< 1)",
-                  spread["best_energy"] < spread["best_speed"], spread["best_energy"] / spread["best_speed"], 0.5),
-    ]
-    return dict(rows=rows, base_speed_cm_s=dict(zip(names, base.tolist())), pwr_slope_ratio=slope_ratio,
+    return dict(base_speed_cm_s=dict(zip(names, base.tolist())), pwr_slope_ratio=slope_ratio, spearman_rho=rho,
+                control_sweep_min_cm_s=float(np.nanmin(ctrl_speeds)), control_sweep_max_cm_s=float(np.nanmax(ctrl_speeds)),
+                pwr_sweep_low_mw=float(P_MAX * pwr.min() * 1e3), pwr_sweep_high_mw=float(P_MAX * pwr.max() * 1e3),
                 morphology_slows_best_speed=morph_drop, morphology_spread_cm_s=spread,
                 files=["summary.json", "data.npz", "fig5_10_control_sweeps.png", "fig5_11_morphology_sweeps.png"])

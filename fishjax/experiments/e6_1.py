@@ -22,7 +22,8 @@ QUICK = dict(FULL, duration=10.0)
 def typical_parameters(cfg, out_dir: Path, key):
     """Typical values T_s 0.1 s, e_b 15 cm/s, N 3, K_c 1.0, eta 0.8 on the default fin
     (7.6 cm, 3.0 GPa); initial weights U(-0.1, 0.1) from ``key``. 'Poor tracking' is judged
-    against a PID tuned by grid search on the same fin and reference."""
+    by the absolute tracking level of ``fishjax.verdicts``; a PID tuned by grid search on
+    the same fin and reference is shown beside it."""
     duration, segs = float(cfg["duration"]), int(cfg["segments"])
     params = jax.tree.map(lambda x: x[None], MFACParams.typical())
     out = run_controllers(params, initial_state(key, params), [(100, 100)], "ch6", duration,
@@ -45,13 +46,7 @@ def typical_parameters(cfg, out_dir: Path, key):
     fig.savefig(out_dir / "typical_tracking.png", dpi=120)
     plt.close(fig)
 
-    poor = mae >= 1.5 * pid_mae
     return dict(
         mae_cm_s=mae, pid_mae_cm_s=pid_mae, pid_gains=dict(k_p=float(pid.k_p[0]), k_i=float(pid.k_i[0])),
-        rows=[dict(quantity="typical MFAC MAE on the default fin (cm/s)", fishjax=mae,
-                   dissertation="poor tracking (Fig. 6.5)",
-                   verdict="reproduced" if poor else "not"),
-              dict(quantity="tuned PID MAE, same fin and reference (cm/s)", fishjax=pid_mae, dissertation="-",
-                   verdict="-")],
         files=["summary.json", "data.npz", "typical_tracking.png"],
     )

@@ -52,17 +52,8 @@ def single_evaluation(cfg, out_dir: Path, key):
     fig.savefig(out_dir / "convergence.png", dpi=120)
     plt.close(fig)
 
-    worse = halves[:, 1] >= 1.25 * halves[:, 0]  # a degradation one would see in Fig. 6.6
-    clearly, slightly = worse[b], halves[b, 1] > halves[b, 0]
     return dict(
         best=describe(params, b), fitness_cm_s=ev["fitness"].tolist(), mae_halves_cm_s=halves.tolist(),
         table_6_2_mae_cm_s=nine[b].tolist(),
-        rows=[dict(quantity="best single-evaluation MAE, evolution reference (cm/s)", fishjax=float(halves[b, 0]),
-                   dissertation="good (Fig. 6.6, first 60 s)", verdict="-"),
-              dict(quantity="same controller, repeated reference, second half (cm/s)", fishjax=float(halves[b, 1]),
-                   dissertation="poorer from 80 s",
-                   verdict="reproduced" if clearly else ("partly: slightly worse" if slightly else "not")),
-              dict(quantity="runs whose best is >= 25 % worse on the repetition", fishjax=f"{int(worse.sum())}/{len(worse)}",
-                   dissertation="all replicates", verdict="reproduced" if worse.mean() > 0.5 else "not")],
         files=["summary.json", "data.npz", "controller.json", "repeated_reference.png", "convergence.png"],
     )

@@ -4,13 +4,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
+from ..control.mfac import decode_ch6
 from ..units import CM
 from . import register
 from .common import pyplot
-from .speed_control import (DE_FULL, DE_QUICK, TABLE_6_2, describe, evolve, initial_state, plot_battery,
-                            plot_tracking, run_controllers, save_controller, test_battery)
+from .speed_control import (DE_FULL, DE_QUICK, TABLE_6_2, describe, evolve, initial_state, load_controller,
+                            plot_battery, plot_tracking, run_controllers, save_controller, test_battery)
 
 
 def evolve_and_test(cfg, out_dir: Path, key, scenarios, tag, label):
@@ -37,6 +40,7 @@ def evolve_and_test(cfg, out_dir: Path, key, scenarios, tag, label):
     fig.tight_layout()
     fig.savefig(out_dir / "repeated_reference.png", dpi=120)
     plt.close(fig)
+    ev["train_mae"] = np.asarray(train["mae"]) / CM
     return ev, names, mae
 
 
@@ -46,19 +50,21 @@ def nine_evaluations(cfg, out_dir: Path, key):
     """Fitness = sum of the MAE [cm/s] of the 9 fins of Table 6.2 (60 s each); the best
     of each run is tested on the default fin, the repeated reference, novel lengths
     80 / 120 %, flexibility 150 %, the joint changes of Fig. 6.12 and the alternating
-    reference."""
+    reference -- and so is the best 6.2 (single-evaluation) controller when
+    ``../6.2/controller.json`` exists, for the chapter's contrast."""
     ev, names, mae = evolve_and_test(cfg, out_dir, key, TABLE_6_2, "nine", "6.3 9-evaluation")
     b = ev["best"]
-    row = dict(zip(names, mae[b]))
-    base = row["default fin"]
-    novel = [n for n in names if n != "default fin"]
-    adapts = {n: bool(row[n] <= 2.0 * base) for n in novel}
-    rows = [dict(quantity="best 9-evaluation MAE, default fin (cm/s)", fishjax=float(base), dissertation="tracks",
-                 verdict="-")]
-    rows += [dict(quantity=f"MAE on {n} (cm/s)", fishjax=float(row[n]), dissertation="adapts (tracks)",
-                  verdict="reproduced" if adapts[n] else "not") for n in novel]
+    single = {}
+    mode = "-quick" if cfg.get("quick_mode") else ""
+    found = load_controller(Path(out_dir).parent / f"6.2{mode}" / "controller.json")
+    if found is not None:  # the chapter's contrast: the single-evaluation best on the same battery
+        genes, kd = found
+        p62 = decode_ch6(jnp.asarray(genes)[None])
+        s62 = initial_state(jax.random.wrap_key_data(jnp.asarray(kd)), p62)
+        _, m62, _ = test_battery(p62, s62, float(cfg["duration"]), dt=float(cfg["dt"]), segments=int(cfg["segments"]))
+        single = dict(single_test_mae_cm_s={n: float(m62[0, i]) for i, n in enumerate(names)})
     return dict(best=describe(ev["params"], b), fitness_cm_s=ev["fitness"].tolist(),
-                test_mae_cm_s={n: mae[:, i].tolist() for i, n in enumerate(names)},
-                adaptation_criterion="MAE <= 2 x the default-fin MAE",
-                rows=rows, files=["summary.json", "data.npz", "controller.json", "test_battery.png",
+                test_mae_cm_s={n: mae[:, i].tolist() for i, n in enumerate(names)}, **single,
+                train_mae_cm_s=dict(scenarios=[list(x) for x in TABLE_6_2], best=ev["train_mae"][b].tolist()),
+                files=["summary.json", "data.npz", "controller.json", "test_battery.png",
                                   "repeated_reference.png"])

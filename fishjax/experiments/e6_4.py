@@ -66,19 +66,6 @@ def adaptation_ranges(cfg, out_dir: Path, key):
     fig.savefig(out_dir / "adaptation_ranges.png", dpi=120)
     plt.close(fig)
 
-    def verdict(ours, theirs, slack=15.0):
-        """reproduced: both ends within ``slack`` percentage points; partly: the ranges overlap."""
-        if not np.all(np.isfinite(ours)):
-            return "not"
-        if abs(ours[0] - theirs[0]) <= slack and abs(ours[1] - theirs[1]) <= slack:
-            return "reproduced"
-        return "partly" if min(ours[1], theirs[1]) > max(ours[0], theirs[0]) else "not"
-
     return dict(length_range_pct=len_range, flexibility_range_pct=flex_range, default_mae_cm_s=base,
                 controller=how,
-                rows=[dict(quantity="length adaptation range (% of default)", fishjax=f"{len_range[0]:g}-{len_range[1]:g}",
-                           dissertation="60-137", verdict=verdict(len_range, (60, 137))),
-                      dict(quantity="flexibility adaptation range (% of default)",
-                           fishjax=f"{flex_range[0]:g}-{flex_range[1]:g}", dissertation="90-160",
-                           verdict=verdict(flex_range, (90, 160)))],
                 files=["summary.json", "data.npz", "adaptation_ranges.png"])

@@ -62,26 +62,4 @@ def speed_vs_frequency(cfg, out_dir: Path, key):
                   switch_frequencies_hz=labels[n, fl]["switch_frequencies"], peak_speed_cm_s=float(curves[n, fl].max()),
                   peak_frequency_hz=float(freqs[np.argmax(curves[n, fl])]))
              for n in models for fl in flex]
-    by = {r["flexibility_pct"]: r for r in table if r["segments"] == models[0]}
-    rows = []
-    if 200.0 in by:
-        r = by[200.0]
-        first = r["switch_frequencies_hz"][0] if r["switch_frequencies_hz"] else float("nan")
-        rows.append(dict(quantity="200 % fin: first direct->reverse switch (Hz)", fishjax=first,
-                         dissertation=1.5,
-                         verdict=("reproduced" if abs(first - 1.5) <= 0.5 else "partly") if r["kind"] == "switching"
-                         else "not"))
-        rows.append(dict(quantity="200 % fin: back to direct-acting (Hz)",
-                         fishjax=r["switch_frequencies_hz"][1] if len(r["switch_frequencies_hz"]) > 1 else "never",
-                         dissertation=3.5, verdict="reproduced" if len(r["switch_frequencies_hz"]) > 1 else "partly"))
-    more_flexible_switch_earlier = all(
-        (by[a]["switch_frequencies_hz"] or [np.inf])[0] >= (by[b]["switch_frequencies_hz"] or [np.inf])[0]
-        for a, b in zip(sorted(by), sorted(by)[1:]))
-    rows.append(dict(quantity="more flexible fins turn reverse-acting at lower frequency",
-                     fishjax=str(more_flexible_switch_earlier), dissertation="True (Fig. 6.14)",
-                     verdict="reproduced" if more_flexible_switch_earlier else "not"))
-    rows.append(dict(quantity=f"{models[1]}-segment loop model: fins that are not direct-acting",
-                     fishjax=", ".join(f"{r['flexibility_pct']:g} %" for r in table
-                                       if r["segments"] == models[1] and r["kind"] != "direct") or "none",
-                     dissertation="-", verdict="-"))
-    return dict(table=table, rows=rows, files=["summary.json", "data.npz", "speed_vs_frequency.png"])
+    return dict(table=table, files=["summary.json", "data.npz", "speed_vs_frequency.png"])

@@ -78,18 +78,5 @@ def damage(cfg, out_dir: Path, key):
     plt.close(fig)
 
     table = [dict(controller=n, mae_before_cm_s=float(a), mae_after_cm_s=float(b)) for n, a, b in zip(names, pre, post)]
-    adaptive_better = post[0] < post[1]
-    nine_better = post[0] < post[2]
     return dict(table=table, controllers=dict(nine=how63, single=how62),
-                rows=[dict(quantity="9-evaluation MFAC MAE after damage (cm/s)", fishjax=float(post[0]),
-                           dissertation="regains tracking", verdict="-"),
-                      dict(quantity="same network, learning off from the damage on (cm/s)", fishjax=float(post[1]),
-                           dissertation="non-adaptive loses tracking",
-                           verdict="reproduced" if adaptive_better else "not"),
-                      dict(quantity="single-evaluation MFAC after damage (cm/s)", fishjax=float(post[2]),
-                           dissertation="degrades more", verdict="reproduced" if nine_better else "not"),
-                      dict(quantity="typical MFAC after damage (cm/s)", fishjax=float(post[3]), dissertation="-",
-                           verdict="-"),
-                      dict(quantity="tuned PID after damage (cm/s)", fishjax=float(post[4]), dissertation="-",
-                           verdict="-")],
                 files=["summary.json", "data.npz", "damage.png"])

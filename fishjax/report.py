@@ -1,0 +1,111 @@
+"""Markdown of experiment summaries: one summary (``summary.md``), the table of every
+``summary.json`` under a directory with per-chapter verdict counts, and the generated block
+of ``docs/REPRODUCTION.md``. Below the CLI and the experiments; needs only :mod:`fishjax.verdicts`.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from . import verdicts
+
+BEGIN, END = "<!-- fishjax report: begin -->", "<!-- fishjax report: end -->"
+
+
+def _fmt(v):
+    if isinstance(v, bool):
+        return str(v)
+    if isinstance(v, (int, float)):
+        if v != v:
+            return "-"
+        return f"{v:.3g}"
+    return str(v)
+
+
+def markdown_summary(s: dict) -> str:
+    """One experiment's summary as markdown: settings line, claims table, files."""
+    over = ", ".join(f"{k}={v}" for k, v in (s.get("overrides") or {}).items())
+    lines = [f"# {s.get('id', '?')}: {s.get('description', '')}", "",
+             f"mode **{s.get('mode', '?')}**" + (f" ({over})" if over else "") +
+             f", seed {s.get('seed', '?')}, wall {_fmt(s.get('wall_s', float('nan')))} s", "",
+             "| quantity | fishjax | dissertation | verdict |", "|---|---|---|---|"]
+    for r in s.get("rows", []):
+        lines.append(f"| {r.get('quantity', '')} | {_fmt(r.get('fishjax'))} | {_fmt(r.get('dissertation'))} | "
+                     f"{r.get('verdict', '-')} |")
+    if s.get("files"):
+        lines += ["", "files: " + ", ".join(f"`{f}`" for f in s["files"])]
+    return "\n".join(lines) + "\n"
+
+
+def load_summaries(results_dir, rejudge: bool = False) -> list[dict]:
+    """Every readable ``summary.json`` under ``results_dir`` (``_dir``: its directory
+    relative to it), optionally re-judged by the current verdict functions."""
+    root = Path(results_dir)
+    out = []
+    for p in sorted(root.rglob("summary.json")):
+        try:
+            s = json.loads(p.read_text())
+        except (OSError, ValueError):
+            continue
+        if rejudge:
+            s = verdicts.rejudge(s)
+        s["_dir"] = str(p.parent.relative_to(root)) if p.parent != root else "."
+        out.append(s)
+    return out
+
+
+def counts_table(summaries) -> str:
+    """Markdown table of verdict counts per chapter (calibrated / definition shown apart:
+    they are not scored)."""
+    by = verdicts.counts(summaries)
+    cols = list(verdicts.KINDS) + ["stale"]
+    lines = ["| chapter | " + " | ".join(cols) + " | scored |", "|---" * (len(cols) + 2) + "|"]
+    total = {k: 0 for k in cols}
+    for ch in sorted(by, key=lambda c: (not c.isdigit(), int(c) if c.isdigit() else c)):
+        c = by[ch]
+        for k in cols:
+            total[k] += c[k]
+        lines.append(f"| {ch} | " + " | ".join(str(c[k]) for k in cols) + f" | {sum(c[k] for k in verdicts.SCORED)} |")
+    lines.append("| all | " + " | ".join(str(total[k]) for k in cols) +
+                 f" | {sum(total[k] for k in verdicts.SCORED)} |")
+    return "\n".join(lines) + "\n"
+
+
+def rows_table(summaries) -> str:
+    lines = ["| id | experiment | mode | run dir | quantity | fishjax | dissertation | verdict | wall (s) |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for s in summaries:
+        rows = s.get("rows") or [dict(quantity="-", fishjax="-", dissertation="-")]
+        for i, r in enumerate(rows):  # the experiment's description on its first row only
+            desc = s.get("description", "") if i == 0 else ""
+            lines.append(f"| {s.get('id', '?')} | {desc} | {s.get('mode', '')} | {s.get('_dir', '.')} | "
+                         f"{r.get('quantity', '')} | {_fmt(r.get('fishjax'))} | {_fmt(r.get('dissertation'))} | "
+                         f"{r.get('verdict', '-')} | {_fmt(s.get('wall_s', float('nan')))} |")
+    return "\n".join(lines) + "\n"
+
+
+def report(results_dir="results", write=True, rejudge=False) -> str:
+    """Markdown report of every ``summary.json`` under ``results_dir``: verdict counts per
+    chapter, then every row (written to ``<results_dir>/REPORT.md`` when ``write``)."""
+    summaries = load_summaries(results_dir, rejudge)
+    text = ("# fishjax experiment report\n\n" + "Verdicts per chapter:\n\n" + counts_table(summaries) + "\n" +
+            rows_table(summaries))
+    if write:
+        root = Path(results_dir)
+        root.mkdir(parents=True, exist_ok=True)
+        (root / "REPORT.md").write_text(text)
+    return text
+
+
+def publish(text: str, into) -> None:
+    """Replace the block between BEGIN and END in the markdown file ``into`` with the report
+    (its own title dropped; appended, with the markers, if the file has none)."""
+    path = Path(into)
+    doc = path.read_text() if path.exists() else ""
+    table = text.split("\n", 2)[2]  # drop the report's own title
+    block = f"{BEGIN}\n{table}{END}"
+    if BEGIN in doc and END in doc:
+        doc = doc[: doc.index(BEGIN)] + block + doc[doc.index(END) + len(END):]
+    else:
+        doc = doc.rstrip("\n") + "\n\n## Experiment results (generated by `fishjax report`)\n\n" + block + "\n"
+    path.write_text(doc)
