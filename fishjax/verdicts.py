@@ -82,7 +82,7 @@ def at_least(value, good, fair=None) -> str:
     return REPRODUCED if v >= good else (PARTLY if fair is not None and v >= fair else NOT)
 
 
-def range_verdict(lo, hi, ref_lo, ref_hi, tol=0.25, slack=None) -> str:
+def range_verdict(lo, hi, ref_lo, ref_hi, tol=0.1, slack=None) -> str:
     """A measured range [lo, hi] against the dissertation's: reproduced when both ends lie
     within ``tol`` (relative) -- or ``slack`` (absolute) -- of the reference ends; partly when
     the overlap covers at least half of the reference range; else not."""
