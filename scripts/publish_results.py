@@ -1,27 +1,49 @@
 """Copy the small outputs of full / reduced runs (summary.json, controller.json, figures)
-from results/<id>/ into docs/results/<id>/ and regenerate the experiment table of
-docs/REPRODUCTION.md (``fishjax report --into``). Bulky raw data (data.npz) stays in
-results/; the small search checkpoints are copied so a later session can resume.
+from results/<id>/ into docs/results/<id>/ and regenerate the generated block of
+docs/REPRODUCTION.md (verdict counts per chapter and every row, from the published
+summaries only). Bulky raw data (data.npz) stays in results/; the small search checkpoints
+are copied so a later session can resume.
 
-    python scripts/publish_results.py [--results results] [--docs docs]
+``--rejudge`` re-derives every published verdict from the published numbers with the
+current verdict functions (``fishjax.verdicts``) and rewrites the published summary.json /
+summary.md rows -- no simulation; a claim whose numbers a summary lacks becomes
+"stale: needs re-run".
+
+    python scripts/publish_results.py [--results results] [--docs docs] [--rejudge]
 """
 from __future__ import annotations
 
 import argparse
+import json
 import shutil
 from pathlib import Path
 
-from fishjax import cli
+from fishjax import report, verdicts
 
 #: Search checkpoints are a few kB: publishing them lets a fresh clone resume a reduced run
 #: towards the full size (copy them back into results/<id>/ and add --resume).
 KEEP = ("summary.json", "controller.json", "*.png", "checkpoint_*.npz")
 
 
+def rejudge(dest_root: Path) -> int:
+    """Re-judge every published summary in place; returns how many changed."""
+    changed = 0
+    for path in sorted(dest_root.glob("*/summary.json")):
+        s = json.loads(path.read_text())
+        new = verdicts.rejudge(s)
+        if new.get("rows") != s.get("rows"):
+            path.write_text(json.dumps(new, indent=1, default=float))
+            if (path.parent / "summary.md").exists():
+                (path.parent / "summary.md").write_text(report.markdown_summary(new))
+            changed += 1
+    return changed
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--results", default="results")
     ap.add_argument("--docs", default="docs")
+    ap.add_argument("--rejudge", action="store_true", help="re-derive the published verdicts (no simulation)")
     args = ap.parse_args(argv)
     dest_root = Path(args.docs) / "results"
     for summary in sorted(Path(args.results).glob("*/summary.json")):
@@ -34,7 +56,9 @@ def main(argv=None):
             for f in src.glob(pattern):
                 shutil.copy2(f, dest / f.name)
         print(f"published {src} -> {dest}")
-    cli.publish(cli.report(dest_root, write=False), Path(args.docs) / "REPRODUCTION.md")
+    if args.rejudge:
+        print(f"re-judged: {rejudge(dest_root)} summaries changed")
+    report.publish(report.report(dest_root, write=False), Path(args.docs) / "REPRODUCTION.md")
 
 
 if __name__ == "__main__":

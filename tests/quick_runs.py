@@ -11,8 +11,12 @@ def run_quick(root, ids, suffix=""):
     return root
 
 
-def check_quick_outputs(d, eid, verdicts=("reproduced", "partly", "not", "-")):
-    """summary.json / summary.md / data.npz / a figure / every listed file exist; returns the summary."""
+def check_quick_outputs(d, eid, verdicts=None):
+    """summary.json / summary.md / data.npz / a figure / every listed file exist; every
+    verdict is a known kind (none stale: a fresh run has every number); returns the summary."""
+    from fishjax.verdicts import INFO, KINDS
+
+    verdicts = verdicts or KINDS + (INFO,)
     s = json.loads((d / "summary.json").read_text())
     assert s["id"] == eid and s["mode"] == "quick" and s["rows"]
     assert all(str(r.get("verdict", "-")).split(":")[0] in verdicts for r in s["rows"]), s["rows"]

@@ -26,7 +26,7 @@ def results(tmp_path_factory):
 @pytest.mark.parametrize("eid", IDS)
 def test_quick_run_writes_its_files(results, eid):
     s, d = results[eid]
-    check_quick_outputs(d, eid, verdicts=("reproduced", "partly", "not"))
+    check_quick_outputs(d, eid)
     with np.load(d / "data.npz") as z:
         assert z.files and all(np.size(z[k]) for k in z.files)
 

@@ -35,7 +35,7 @@ def results(tmp_path_factory):
 @pytest.mark.parametrize("eid", ["4.1", "4.2", "4.3"])
 def test_quick_run_outputs(results, eid):
     d = results / eid
-    s = check_quick_outputs(d, eid, verdicts=("reproduced", "partly", "not"))
+    s = check_quick_outputs(d, eid)
     if eid == "4.1":
         with np.load(d / "data.npz") as z:
             f, feas = z["combined_objectives"], z["final_feasible"]

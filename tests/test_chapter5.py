@@ -120,7 +120,7 @@ def results(tmp_path_factory):
 @pytest.mark.parametrize("eid", ["5.1", "5.2", "5.3"])
 def test_quick_runs_write_their_outputs(results, eid):
     d = results / eid
-    s = check_quick_outputs(d, eid, verdicts=("reproduced", "partly", "not"))
+    s = check_quick_outputs(d, eid)
     assert len(list(d.glob("*.png"))) >= 2
     with np.load(d / "data.npz") as z:
         assert len(z.files) > 0
