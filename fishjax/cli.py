@@ -19,10 +19,8 @@ verdicts from the summaries' numbers (:mod:`fishjax.verdicts`).
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import sys
-from pathlib import Path
 
 
 from .report import BEGIN, END, _fmt, markdown_summary, publish, report  # noqa: F401 (re-exported)

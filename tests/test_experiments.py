@@ -79,8 +79,8 @@ def test_report_into_replaces_only_its_block(tmp_path):
     text = doc.read_text()
     assert text.startswith("# title\n\nhand-written row\n")
     assert text.count(cli.BEGIN) == 1 and sum(l.startswith("| 9.1 |") for l in text.splitlines()) == 1
-    assert "| partly |" in text
+    assert "| 2 | partly |" in text and "| 9 | 0 | 1 | 0 |" in text  # the row and the chapter's counts
     row["verdict"] = "reproduced"
     (res / "summary.json").write_text(json.dumps(dict(id="9.1", description="d", mode="full", rows=[row])))
     cli.main(["report", "--results", str(tmp_path / "res"), "--into", str(doc)])
-    assert "| reproduced |" in doc.read_text() and "| partly |" not in doc.read_text()
+    assert "| 2 | reproduced |" in doc.read_text() and "| 2 | partly |" not in doc.read_text()

@@ -5,7 +5,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ..units import to_deg
 from . import register
 from .chapter3 import (EVOLVED_GAIT_DT, GA_FULL, GA_QUICK, PROTOTYPE_SPRING, SIM_QUICK, SPRING_GENES, controller_designs,
                        evolve_controllers, plot_path, prototype, sim, sinusoid)
@@ -47,8 +46,9 @@ def coevolved(cfg, out_dir: Path, key):
     """Two GAs, each adding the spring gene s in [0, 1.8e-2] N m to the 3.6 controller
     genes (sinusoid amplitude, frequency; MNO a, b, c, tau, T); fitness = mean speed after
     the 5 s start-up of a 15 s swim. The evolve-one-factor baselines (3.5, 3.6) are
-    re-measured here by grid search, so 'co-evolution beats either alone' is a direct
-    comparison in one run."""
+    re-measured here by grid search (the single-factor optima); 'co-evolution beats either
+    alone' is judged by a one-sided Mann-Whitney test of the runs' best speeds against
+    them (``fishjax.verdicts``)."""
     runs = evolve_controllers(cfg, out_dir, key, with_spring=True)
     sin, mno = runs["sinusoid"][0], runs["mno"][0]
     refs = single_factor_references(cfg, sin.batch)
