@@ -25,7 +25,7 @@ def servo_prototype_body() -> Body:
         sway_mass=0.45,  # kg: 0.222 body + ~100 % added
         yaw_inertia=8.0e-4,  # kg m^2: 4.0e-4 body + ~100 % added
         wetted_area=0.025,  # m^2: ellipsoid surface ~ 2.5e-2 m^2
-        drag_coefficient=0.90,  # -: calibrated (docs/model.md)
+        drag_coefficient=0.90,  # -: calibrated on Table 3.1's 0.9 Hz speed (docs/model.md)
         lift_coefficient=4.0,  # 1/rad: Wang & Tan report C_L of order 4
         yaw_drag=5.0e-4,  # kg m^2: order of Wang & Tan's K_D for a 15-20 cm fish
         hinge_offset=0.07,  # m: centre of mass to the tail hinge, half the body length
@@ -53,7 +53,7 @@ def mfac_fish_body() -> Body:
         sway_mass=0.29,  # kg: body + ~100 % added
         yaw_inertia=4.0e-4,  # kg m^2: 2.0e-4 body + ~100 % added
         wetted_area=0.018,  # m^2: ellipsoid surface
-        drag_coefficient=0.10,  # -: calibrated to ~22 cm/s for the chapter-7 fin (docs/model.md)
+        drag_coefficient=0.10,  # -: calibrated on the chapter-6 top speed, 15 cm/s (docs/model.md)
         lift_coefficient=4.0,  # 1/rad
         yaw_drag=3.0e-4,  # kg m^2
         hinge_offset=0.062,  # m: half the body length
@@ -80,7 +80,7 @@ def electromagnetic_fish_body() -> Body:
         sway_mass=0.045,  # kg: body + ~100 % added
         yaw_inertia=1.2e-5,  # kg m^2: 6.1e-6 body + ~100 % added
         wetted_area=4.5e-3,  # m^2: ellipsoid surface (Thomsen's approximation)
-        drag_coefficient=0.15,  # -: calibrated (docs/chapter5.md)
+        drag_coefficient=0.15,  # -: calibrated on the Table 5.2 Best Speed design (docs/model.md)
         lift_coefficient=4.0,  # 1/rad: as the other presets (Wang & Tan order)
         yaw_drag=1.6e-5,  # kg m^2: the 14 cm prototype's 5e-4 scaled by length^5
         hinge_offset=0.035,  # m: half the body length
