@@ -2,6 +2,8 @@
 with the opposite one; the Mann-Whitney U test against scipy; kinds, counts, stale rows.
 Pure numbers, no simulation."""
 import json
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -257,3 +259,22 @@ def test_judge_reproduces_the_claim_and_fails_the_opposite(eid):
             match = [r for r in rows if r["quantity"].startswith(check[0])]
             assert match, (eid, check[0], [r["quantity"] for r in rows])
             assert v.kind(match[0]["verdict"]) == check[col], (eid, col, match[0])
+
+
+def test_constants_agree_with_the_code_they_stand_for():
+    from fishjax.control.references import CH6_V_CM
+    from fishjax.experiments import e3_4, e3_10, e5_1, e5_3
+    from fishjax.units import CM
+
+    assert v.CH6_REFERENCE_PEAK_CM_S == float(np.max(CH6_V_CM))
+    genes = e5_1.TABLE_5_1
+    assert v.TABLE_5_1_FREQUENCY_MAX_HZ == pytest.approx(genes.genes[list(genes.names).index("frequency")].upper)
+    assert v.LENGTH_MAX_3_4_CM == pytest.approx(e3_4.SHAPE_GENES.genes[1].upper / CM)
+    assert v.TABLE_3_2 is e3_10.TABLE_3_2
+    assert {k: s for k, (_, s) in e5_3.TABLE_5_2.items()} == v.TABLE_5_3
+
+
+def test_report_sits_below_the_cli_and_the_experiments():
+    code = ("import sys, fishjax.report; "
+            "assert not {'fishjax.cli', 'fishjax.experiments'} & set(sys.modules), sorted(sys.modules)")
+    subprocess.run([sys.executable, "-c", code], check=True)

@@ -26,8 +26,9 @@ def wide_set(cfg, out_dir: Path, key):
     _, mae63, _ = test_battery(p63, s63, float(cfg["duration"]), **kw)
     b = ev["best"]
     mode = "-quick" if cfg.get("quick_mode") else ""
-    s63 = Path(out_dir).parent / f"6.3{mode}" / "summary.json"
-    nine_runs = json.loads(s63.read_text()).get("test_mae_cm_s") if s63.exists() and "read from" in how else None
+    summary63 = Path(out_dir).parent / f"6.3{mode}" / "summary.json"
+    read = summary63.exists() and "read from" in how
+    nine_runs = json.loads(summary63.read_text()).get("test_mae_cm_s") if read else None
     if nine_runs is None:  # only the one 6.3 controller tested here
         nine_runs = {n: [float(mae63[0, i])] for i, n in enumerate(names)}
     return dict(test_names=names, wide_mae_cm_s=mae[b].tolist(), nine_mae_cm_s=mae63[0].tolist(),
