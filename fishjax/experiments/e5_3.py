@@ -12,7 +12,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from scipy import stats
 
 from ..units import CM
 from . import register
@@ -73,7 +72,6 @@ def designs_and_sweeps(cfg, out_dir: Path, key):
                   for g in ("length", "height", "spring")}
     spread = {n: float(np.nanmax([np.nanmax(sweeps[n][g]["speed_cm_s"]) - np.nanmin(sweeps[n][g]["speed_cm_s"])
                                   for g in ("length", "height", "spring")])) for n in names}
-    rho = float(stats.spearmanr(base, [TABLE_5_2[n][1] for n in names]).statistic)
 
     plt = pyplot()
     fig, axes = plt.subplots(2, 2, figsize=(9, 6.5))
@@ -113,7 +111,7 @@ def designs_and_sweeps(cfg, out_dir: Path, key):
     fig.savefig(out_dir / "fig5_11_morphology_sweeps.png", dpi=110)
     plt.close(fig)
 
-    return dict(base_speed_cm_s=dict(zip(names, base.tolist())), pwr_slope_ratio=slope_ratio, spearman_rho=rho,
+    return dict(base_speed_cm_s=dict(zip(names, base.tolist())), pwr_slope_ratio=slope_ratio,
                 control_sweep_min_cm_s=float(np.nanmin(ctrl_speeds)), control_sweep_max_cm_s=float(np.nanmax(ctrl_speeds)),
                 pwr_sweep_low_mw=float(P_MAX * pwr.min() * 1e3), pwr_sweep_high_mw=float(P_MAX * pwr.max() * 1e3),
                 morphology_slows_best_speed=morph_drop, morphology_spread_cm_s=spread,
