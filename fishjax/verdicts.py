@@ -650,8 +650,9 @@ def _j6_3(s):
 
     yield f"best 9-evaluation MAE, default fin (cm/s; tracks = {LEVEL})", "tracks", \
         lambda: (mae("default fin"), holds(tracks(mae("default fin"))))
-    for name in ("length 80 %", "length 120 %", "flexibility 150 %", "length 80 %, flexibility 120 %",
-                 "length 120 %, flexibility 80 %", "repeated reference, second half", "alternating reference"):
+    battery = ("length 80 %", "length 120 %", "flexibility 150 %", "length 80 %, flexibility 120 %",
+               "length 120 %, flexibility 80 %", "repeated reference, second half", "alternating reference")
+    for name in [n for n in s.get("test_mae_cm_s", {}) if n != "default fin"] or battery:
         yield f"MAE on {name} (cm/s)", "adapts (tracks)", lambda name=name: (mae(name), holds(tracks(mae(name))))
     yield ("novel cases tracked: 9-evaluation vs single-evaluation (6.2) best", "9-evaluation adapts, single overfits",
            contrast)
@@ -714,6 +715,8 @@ def _j6_6(s):
         firsts = [(b[k]["switch_frequencies_hz"] or [np.inf])[0] for k in sorted(b)]
         return str(all(a >= c for a, c in zip(firsts, firsts[1:]))), holds(all(a >= c for a, c in zip(firsts, firsts[1:])))
 
+    yield ("default fin's top speed at 20 degrees (cm/s)", 15.0,
+           lambda: (float(by()[100.0]["peak_speed_cm_s"]), CALIBRATED + ": the MFAC fish's C_D fitted on it"))
     yield "200 % fin: first direct->reverse switch (Hz)", 1.5, first
     yield "200 % fin: back to direct-acting (Hz)", 3.5, back
     def loop_model():

@@ -122,9 +122,9 @@ def _6_3(tests_mae, single_mae):
 
 def _6_6(switches):
     kind = "switching" if switches else "direct"
-    t = [dict(segments=5, flexibility_pct=50.0, kind="direct", switch_frequencies_hz=[]),
+    t = [dict(segments=5, flexibility_pct=50.0, kind="direct", switch_frequencies_hz=[], peak_speed_cm_s=15.0),
          dict(segments=5, flexibility_pct=100.0, kind="switching" if not switches else "direct",
-              switch_frequencies_hz=[] if switches else [1.0]),
+              switch_frequencies_hz=[] if switches else [1.0], peak_speed_cm_s=15.0),
          dict(segments=5, flexibility_pct=200.0, kind=kind, switch_frequencies_hz=switches),
          dict(segments=5, flexibility_pct=400.0, kind="switching", switch_frequencies_hz=[0.5])]
     return dict(table=t + [dict(segments=3, flexibility_pct=200.0, kind="direct", switch_frequencies_hz=[])])
@@ -237,7 +237,8 @@ CASES = {
                  nine_test_mae_cm_s={"default fin": _runs(0.5, 10, seed=2), "length 80 %": _runs(0.6, 10, seed=3)}),
             [("default fin: wide-set", R, N), ("length 80 %: wide-set", R, N), ("test cases where", R, N)]),
     "6.6": (_6_6([1.5, 3.5]), _6_6([]),
-            [("200 % fin: first", R, N), ("200 % fin: back", R, N), ("more flexible", R, N)]),
+            [("200 % fin: first", R, N), ("200 % fin: back", R, N), ("more flexible", R, N),
+             ("default fin's top speed", C, C)]),
     "6.7": (_6_7([0.5, 3 * LEVEL, 3 * LEVEL, 2.0, 0.8]), _6_7([3 * LEVEL, 0.5, 0.5, 2.0, 0.8]),
             [("9-evaluation MFAC MAE after", R, N), ("same network", R, N), ("single-evaluation MFAC", R, N)]),
 }
