@@ -248,8 +248,9 @@ def measured(s: dict, key: str, quantity: str | None = None):
     fishjax value of the row named ``quantity`` (a measured number, not a verdict)."""
     if key in s:
         return s[key]
-    for r in s.get("rows", []):
-        if quantity is not None and r.get("quantity") == quantity and isinstance(r.get("fishjax"), (int, float)):
+    for r in s.get("rows", []):  # a re-judged row keeps the old name as its prefix
+        if quantity is not None and str(r.get("quantity", "")).startswith(quantity) \
+                and isinstance(r.get("fishjax"), (int, float)):
             return r["fishjax"]
     raise KeyError(key)
 

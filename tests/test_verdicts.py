@@ -88,6 +88,16 @@ def test_rejudge_replaces_rows_from_numbers(tmp_path):
     assert "| 3 | 1 | 0 | 1 |" in text  # counts per chapter
 
 
+def test_rejudging_is_idempotent():
+    old = dict(id="5.3", base_speed_cm_s=dict(v.TABLE_5_3), rows=[
+        dict(quantity="best speed: PWR-sweep power range, low end (mW)", fishjax=24.0, verdict="reproduced")])
+    once = v.rejudge(old)
+    twice = v.rejudge(json.loads(json.dumps(once)))
+    assert once["rows"] == twice["rows"]
+    low = [r for r in twice["rows"] if r["quantity"].startswith("best speed: PWR-sweep power range, low")]
+    assert low[0]["fishjax"] == 24.0 and low[0]["verdict"] == D
+
+
 def test_measured_falls_back_to_an_old_rows_value_only():
     old = dict(rows=[dict(quantity="fastest Pareto speed (cm/s)", fishjax=8.0, verdict="whatever")])
     rows = {r["quantity"]: r for r in v.judge("5.1", old)}
