@@ -2,7 +2,7 @@
 
 The chapter-3 GAs (3.3-3.9) and the chapter-4 NSGA-II (4.1) swim the 3-segment servo
 prototype, at dt = 1 ms they are the bulk of the remaining full-scale cost
-(docs/REPRODUCTION.md). For each of their
+(docs/runs.md). For each of their
 gene spaces this swims the same random genomes (uniform in [0, 1], plus the corners of the
 box where it has <= 4 genes) with each experiment's own duration, window and fitness at
 several steps, and compares the fitness with dt = 1 ms: feasibility changes, the largest

@@ -34,12 +34,12 @@ from pathlib import Path
 from fishjax import experiments
 
 #: Cheapest first (estimated full-scale hours on an idle 2-core machine in
-#: docs/REPRODUCTION.md); every experiment after the ones it requires.
+#: docs/runs.md); every experiment after the ones it requires.
 ORDER = ["3.1", "5.3", "6.6", "6.1", "3.2", "5.1", "5.2", "6.2", "3.3", "3.4", "3.6", "3.7", "3.8", "3.9",
          "3.5", "4.1", "4.2", "4.3", "3.10", "6.3", "6.4", "6.7", "6.5"]
 #: Committed search checkpoints of unfinished runs (``--save-progress``).
 SAVED = Path(__file__).resolve().parents[1] / "checkpoints"
-#: The reduced chapter-6 scale of the committed results (docs/REPRODUCTION.md).
+#: The reduced chapter-6 scale of the committed results (docs/runs.md).
 REDUCED = {"6.2": dict(runs=2, generations=100), "6.3": dict(runs=1, generations=40),
            "6.5": dict(runs=1, generations=6)}
 
