@@ -178,7 +178,8 @@ def track(
     the state is batched iff ``controller_state.step`` has a leading axis (build a batch
     with ``jax.vmap(mfac_init)``); an unbatched state is copied to every member.
     reference_fn(t, reference_args) -> r [m/s] (scalar or (batch,)); a reference that
-    needs no arguments can ignore them. ``None`` gives the constant reference
+    needs no arguments can ignore them; ``reference_args`` may be any pytree of per-member
+    scalars (e.g. a ``references.FourSegment``), batched on a leading axis. ``None`` gives the constant reference
     ``r = reference_args`` (m/s, scalar or batch). reference_fn must be hashable (a
     module-level function): one compilation per distinct function and configuration.
     amplitude: NCO amplitude [rad] (default 20 degrees); switch_time [s] with fish_after
@@ -209,7 +210,8 @@ def track(
     dtype = jnp.result_type(float)
     (fish, fish_after, controller_params, controller_params_after, ref_args, switch_time, amplitude), batch, \
         unbatched = broadcast_batch(fish, fish_after, controller_params, controller_params_after,
-                                    jnp.asarray(reference_args, dtype), jnp.asarray(switch_time, dtype),
+                                    jax.tree.map(lambda a: jnp.asarray(a, dtype), reference_args),
+                                    jnp.asarray(switch_time, dtype),
                                     jnp.asarray(amplitude, dtype))
     state_batched = jnp.ndim(controller_state.step) == 1
     if state_batched:

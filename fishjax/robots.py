@@ -53,7 +53,7 @@ def mfac_fish_body() -> Body:
         sway_mass=0.29,  # kg: body + ~100 % added
         yaw_inertia=4.0e-4,  # kg m^2: 2.0e-4 body + ~100 % added
         wetted_area=0.018,  # m^2: ellipsoid surface
-        drag_coefficient=0.10,  # -: calibrated to ~22 cm/s for the chapter-7 fin (docs/model.md)
+        drag_coefficient=0.10,  # -: calibrated to the chapter-6 top speed, 15 cm/s at 20 deg (docs/control.md)
         lift_coefficient=4.0,  # 1/rad
         yaw_drag=3.0e-4,  # kg m^2
         hinge_offset=0.062,  # m: half the body length
@@ -68,6 +68,24 @@ def mfac_fish(n_segments: int = 5, length: float = 7.6 * CM, depth: float = 2.5 
     keeps 7.6 cm >= 3 x depth (the chapter-7 base fin is 8.0 x 2.6 cm)."""
     fin = rectangular_fin(length, depth, n_segments, modulus=modulus, **fin_kwargs)
     return Fish(body=mfac_fish_body(), fin=fin, servo=Servo())
+
+
+#: Chapter-7 drag coefficient: calibrated so the best gait of the 8.0 x 2.6 cm, 3.0 GPa base fin
+#: (3 segments, amplitude <= 55 deg, 1-3 Hz grid, 15 s swims) reaches the ~22 cm/s of section 7.1
+#: (21.97 cm/s at 55 deg, 1.75 Hz; docs/chapter7.md). The chapter-6 value (0.10) is calibrated to
+#: that chapter's 15 cm/s top speed at the loop's 20 deg; the two chapters' speeds disagree, so
+#: each chapter gets its own fitted constant and 7.1's speed counts as "calibrated".
+CHAPTER7_DRAG_COEFFICIENT = 0.049
+
+
+def chapter7_fish(length=8.0 * CM, depth=2.6 * CM, modulus=3.0 * GPA, n_segments: int = 3) -> Fish:
+    """Chapter-7 fish: the chapter-6 body with ``CHAPTER7_DRAG_COEFFICIENT`` and a rectangular
+    fin ``length`` x ``depth`` m at ``modulus`` Pa (base 8.0 x 2.6 cm, 3.0 GPa, Table 7.2).
+    Leaves may be arrays (a batch of fins). The length >= 3 x depth limit of the fin model is
+    not enforced here: the chapter-7 feasibility test (``fishjax.modes``) reports it."""
+    fin = rectangular_fin(length, depth, n_segments, modulus=modulus, min_aspect=0.0)
+    body = mfac_fish_body().replace(drag_coefficient=CHAPTER7_DRAG_COEFFICIENT)
+    return Fish(body=body, fin=fin, servo=Servo())
 
 
 def electromagnetic_fish_body() -> Body:
@@ -123,4 +141,5 @@ PRESETS = {
     "servo_prototype": servo_prototype,
     "mfac_fish": mfac_fish,
     "electromagnetic_fish": electromagnetic_fish,
+    "chapter7_fish": chapter7_fish,
 }

@@ -80,7 +80,10 @@ def test_sample_four_segment():
     keys = jax.random.split(jax.random.key(0), 500)
     ps = jax.jit(jax.vmap(ref.sample_four_segment))(keys)
     t1, t2, t3 = (np.asarray(x) for x in (ps.t1, ps.t2, ps.t3))
-    assert np.all((5.0 <= t1) & (t1 < t2) & (t2 < t3) & (t3 <= 25.0))
+    # section 7.3.3: each segment r_i = t_i - t_(i-1) in [5, 25] s, so t3 spans 15-75 s
+    r = np.stack([t1, t2 - t1, t3 - t2])
+    assert np.all((5.0 - 1e-9 <= r) & (r <= 25.0 + 1e-9))
+    assert t3.max() > 60.0 and t3.min() < 30.0  # cumulative, not three sorted draws in [5, 25]
     assert np.all((0.0 <= np.asarray(ps.s1)) & (np.asarray(ps.s1) <= 0.2))
     assert np.all((0.0 <= np.asarray(ps.s2)) & (np.asarray(ps.s2) <= 0.2))
     # determinism for a key, variety across keys

@@ -82,12 +82,12 @@ def four_segment_reference(params: FourSegment, t):
     return jnp.interp(t, xp, fp)
 
 
-def sample_four_segment(key, s_min=0.0, s_max=20.0 * CM, t_min=5.0, t_max=25.0):
-    """Random FourSegment: (t1, t2, t3) are three sorted U[t_min, t_max] draws [s];
-    s1, s2 ~ U[s_min, s_max] [m/s] (default 0-20 cm/s, the chapter-7 maximum)."""
+def sample_four_segment(key, s_min=0.0, s_max=20.0 * CM, r_min=5.0, r_max=25.0):
+    """Random FourSegment (section 7.3.3): t1 = r1, t2 = t1 + r2, t3 = t2 + r3 with each
+    r ~ U[r_min, r_max] s (default 5-25 s); s1, s2 ~ U[s_min, s_max] m/s (0-20 cm/s)."""
     dtype = jnp.result_type(float)
     kt, ks = jax.random.split(key)
-    ts = jnp.sort(jax.random.uniform(kt, (3,), dtype, t_min, t_max))
+    ts = jnp.cumsum(jax.random.uniform(kt, (3,), dtype, r_min, r_max))
     s = jax.random.uniform(ks, (2,), dtype, s_min, s_max)
     return FourSegment(s1=s[0], s2=s[1], t1=ts[0], t2=ts[1], t3=ts[2])
 

@@ -1,0 +1,332 @@
+"""The Mode Discovery Algorithm (dissertation section 7.2.4, Fig. 7.5) with pluggable
+scenario selection (boundary, section 7.3.1; volume, section 7.3.3).
+
+    S = {base scenario}
+    repeat ``iterations`` times:
+        (from the second iteration) add one scenario to S, chosen by the selection method
+        evolve the controller genes for ``generations`` DE/best/2/bin generations,
+        fitness = mean over S (or a random subset of ``max_scenarios``) of the tracking cost
+
+The pieces are plain functions and small objects, so other robot, scenario or controller
+families plug in: ``space`` (a ``ScenarioSpace``), ``cost(genes [M, D], rows [M, k]) -> [M]``
+(NaN = diverged, the worst fitness), ``feasible(rows [n, k]) -> bool [n]``. The chapter-7
+instances are ``Chapter7Tracking`` and ``fin_feasibility``.
+
+All replicate runs advance together: each generation's (run, member, scenario) triples are
+one ``cost`` call. When S changes, the population is re-scored on the new S before the next
+generation (fitness values on different sets are not comparable). Run r uses only keys and
+NumPy generators derived from ``fold_in(key, r)``, so it is the same whatever the number of
+runs; a checkpoint (``checkpoint=path``) is written after every generation and a run
+resumed from it continues bit-identically.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass, field
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..closed_loop import track
+from ..control.mfac import decode_ch7, mfac_init
+from ..control.references import FourSegment, four_segment_reference
+from ..search import DE
+from ..units import CM
+from .feasibility import AMPLITUDE, SEGMENTS, scenario_feasibility
+from .space import CHAPTER7, ScenarioSpace, reference_args
+
+FULL_SCALE = 20.0 * CM  # m/s: MAE in % is 100 x MAE / 20 cm/s (Table 7.3's top reference speed)
+
+
+def scenario_reference(t, args: FourSegment):
+    """r(t) [m/s] of a chapter-7 reference (``args`` from ``reference_args``)."""
+    return four_segment_reference(args, t)
+
+
+def repeated_reference(t, args):
+    """The same reference restarted every 60 s (the 120 s damage run of Fig. 7.9)."""
+    return scenario_reference(jnp.mod(t, 60.0), args)
+
+
+@dataclass(frozen=True)
+class Chapter7Tracking:
+    """Cost of chapter-7 MFAC genes (``decode_ch7``, Table 7.1) on chapter-7 scenarios: the
+    mean |r - y| (m/s) of a ``duration`` s closed speed loop on ``robots.chapter7_fish`` with
+    the scenario's fin and reference (NCO at 20 deg, tail frequency 0-3.5 Hz, RK4 at ``dt``).
+    Every controller starts from the initial weights of ``weight_seed`` (``mfac_init``)."""
+
+    weight_seed: int = 0
+    duration: float = 60.0
+    dt: float = 2e-3
+    n_segments: int = SEGMENTS
+    amplitude: float = AMPLITUDE
+    backend: str | None = None
+
+    def run(self, genes, rows, *, fish_after_rows=None, switch_time=math.inf, reference=scenario_reference,
+            duration=None, **track_kw):
+        """``track`` output for controllers ``genes`` [M, 9] on scenario ``rows`` [M, 8]."""
+        from .. import robots
+
+        genes = jnp.asarray(np.asarray(genes, float), jnp.result_type(float))
+        rows = CHAPTER7.check(rows)
+        fish = lambda r: robots.chapter7_fish(*(jnp.asarray(r[:, j]) for j in range(3)), self.n_segments)
+        params = decode_ch7(genes)
+        key = jax.random.key(self.weight_seed)
+        state = jax.vmap(lambda p: mfac_init(key, p))(params)
+        after = None if fish_after_rows is None else fish(CHAPTER7.check(fish_after_rows))
+        return track(fish(rows), params, state, reference, self.duration if duration is None else duration,
+                     reference_args=FourSegment(*(jnp.asarray(c) for c in reference_args(rows).T)), fish_after=after, switch_time=switch_time,
+                     amplitude=self.amplitude, dt=self.dt, backend=self.backend, **track_kw)
+
+    def __call__(self, genes, rows):
+        """MAE [M] m/s (NaN where the loop diverged)."""
+        out = self.run(genes, rows, record_dt=self.duration)
+        return np.where(np.asarray(out["feasible"]), np.asarray(out["mae"], float), np.nan)
+
+
+# ------------------------------------------------------------------------ selection methods
+
+
+@dataclass(frozen=True)
+class BoundarySelection:
+    """Section 7.3.1: add the pre-computed boundary scenarios (``boundary_scenarios``) one per
+    iteration in a random order (all in use after len(scenarios) iterations)."""
+
+    scenarios: np.ndarray  # [m, k], the base excluded
+    name: str = "boundary"
+
+    def select(self, rng, space, current, best_genes, cost, feasible):
+        used = {tuple(np.round(r, 12)) for r in current}
+        left = [r for r in np.asarray(self.scenarios, float) if tuple(np.round(r, 12)) not in used]
+        if not left:
+            return None, np.zeros((0, len(space.names))), np.zeros(0, bool)
+        return left[int(rng.integers(len(left)))], np.zeros((0, len(space.names))), np.zeros(0, bool)
+
+
+@dataclass(frozen=True)
+class VolumeSelection:
+    """Section 7.3.3: draw ``candidates`` random scenarios from the space, keep the feasible
+    ones and add the one the current best controller handles worst (largest cost). Every
+    candidate is recorded as tested (the mode is built from them)."""
+
+    candidates: int = 25
+    name: str = "volume"
+
+    def select(self, rng, space, current, best_genes, cost, feasible):
+        cand = space.sample(rng, self.candidates)
+        ok = np.asarray(feasible(cand), bool)
+        if not ok.any():
+            return None, cand, ok
+        c = cost(np.repeat(np.asarray(best_genes)[None], ok.sum(), 0), cand[ok])
+        c = np.where(np.isfinite(c), c, np.inf)  # a diverged loop is the hardest case
+        return cand[ok][int(np.argmax(c))], cand, ok
+
+
+def boundary_scenarios(space: ScenarioSpace, feasible, steps: dict, keep_aspect=("length", "depth")):
+    """Section 7.3.1: from the base, step one fin parameter at a time (``steps`` {name: step})
+    down and up to the first infeasible value; while ``length`` shrinks below 3 x the base
+    depth, the depth follows (length / 3), as in Table 7.2 (6.0 x 2.0 cm). One ``feasible``
+    call for all axes. Returns dict(limits {name: (lo, hi)}, scenarios [m, k] (base first,
+    then the distinct min / max scenarios), names [m], axes {name: (values, feasible)})."""
+    base = np.asarray(space.base, float)
+    grids, spans = [], {}
+    for name, step in steps.items():
+        g = space.axis(name, step)
+        if name == "length" and "depth" in space.names and keep_aspect:
+            jd = space.index("depth")
+            g[:, jd] = np.minimum(g[:, jd], g[:, space.index("length")] / 3.0)
+        spans[name] = (len(np.concatenate(grids)) if grids else 0, len(g))
+        grids.append(g)
+    rows = np.concatenate(grids)
+    ok = np.asarray(feasible(rows), bool)
+    limits, out, names, axes = {}, [base], ["base"], {}
+    for name, (s, m) in spans.items():
+        j = space.index(name)
+        g, f = rows[s:s + m], ok[s:s + m]
+        b = int(np.argmin(np.abs(g[:, j] - base[j])))
+        axes[name] = (g[:, j], f)
+        if not f[b]:
+            raise ValueError(f"the base scenario is infeasible along {name}: boundary selection needs a feasible base")
+        lo = b
+        while lo > 0 and f[lo - 1]:
+            lo -= 1
+        hi = b
+        while hi < m - 1 and f[hi + 1]:
+            hi += 1
+        limits[name] = (float(g[lo, j]), float(g[hi, j]))
+        for i, tag in ((lo, "min"), (hi, "max")):
+            if i != b:
+                out.append(g[i])
+                names.append(f"{name}_{tag}")
+    return dict(limits=limits, scenarios=np.asarray(out), names=names, axes=axes)
+
+
+# ------------------------------------------------------------------------ the algorithm
+
+
+def _run_key(key, r):
+    return jax.random.fold_in(key, r)
+
+
+def _rng(key, r, it, purpose):
+    data = np.asarray(jax.random.key_data(jax.random.fold_in(jax.random.fold_in(_run_key(key, r), 1000 + it),
+                                                             purpose)))
+    return np.random.default_rng(data.astype(np.uint64).tolist())
+
+
+@dataclass
+class Discovery:
+    """Result of ``discover``: per run the final DE state, the scenario sets and every tested
+    scenario; ``best_genes`` [R, D] and ``best_cost`` [R] on each run's final set."""
+
+    best_genes: np.ndarray
+    best_cost: np.ndarray
+    scenario_sets: list  # R arrays [s_r, k]
+    tested: list  # R arrays [t_r, k]
+    tested_feasible: list  # R bool arrays [t_r]
+    best_per_generation: np.ndarray  # [G_total, R] best cost of the population on the current set
+    selection: str
+    info: dict = field(default_factory=dict)
+
+
+def discover(key, *, space: ScenarioSpace, selection, cost, feasible=None, num_dims: int = 9,
+             population: int = 90, iterations: int = 10, generations: int = 10, runs: int = 1,
+             max_scenarios: int | None = None, differential_weight=0.8, crossover_rate=0.7,
+             checkpoint: str | None = None, progress: bool = False) -> Discovery:
+    """Run the Mode Discovery Algorithm ``runs`` times (module docstring). ``feasible``
+    defaults to the chapter-7 fin test on ``space``; ``max_scenarios``: at most this many
+    scenarios of S (a random subset per iteration) in each fitness evaluation (volume
+    selection: 5)."""
+    from tqdm.auto import tqdm
+
+    if feasible is None:
+        feasible = lambda rows: scenario_feasibility(space, rows)["feasible"]
+    algo = DE(population, num_dims)
+    params = algo.default_params(differential_weight, crossover_rate)
+    ask, tell = jax.jit(algo.ask), jax.jit(algo.tell)
+    R, k = runs, len(space.names)
+    base = np.asarray(space.base, float)[None]
+    st = dict(it=0, gen=0, sets=[base.copy() for _ in range(R)], tested=[np.zeros((0, k)) for _ in range(R)],
+              tested_ok=[np.zeros(0, bool) for _ in range(R)], history=[], subsets=None,
+              states=[algo.init(jax.random.fold_in(_run_key(key, r), 0), params) for r in range(R)])
+    if checkpoint and os.path.exists(checkpoint):
+        st = _load(checkpoint, st, algo, params)
+
+    def fitness(genomes, subsets):
+        """Mean cost of each run's genomes [P, D] over its subset [s_r, k]: one cost call."""
+        g = [np.asarray(x, float) for x in genomes]
+        members = [(r, p, s) for r in range(R) for p in range(population) for s in range(len(subsets[r]))]
+        rr, pp, ss = (np.asarray(v) for v in zip(*members))
+        c = np.asarray(cost(np.stack([g[r][p] for r, p in zip(rr, pp)]),
+                            np.stack([subsets[r][s] for r, s in zip(rr, ss)])), float)
+        c = np.where(np.isfinite(c), c, np.nan)
+        out = np.zeros((R, population))
+        np.add.at(out, (rr, pp), c)  # NaN (diverged) anywhere -> NaN -> the worst fitness
+        return out / np.asarray([len(s) for s in subsets])[:, None]
+
+    def subsets_for(it):
+        out = []
+        for r, s in enumerate(st["sets"]):
+            if max_scenarios is not None and len(s) > max_scenarios:
+                pick = _rng(key, r, it, 2).choice(len(s), max_scenarios, replace=False)
+                s = s[np.sort(pick)]
+            out.append(s)
+        return out
+
+    total = iterations * generations
+    bar = tqdm(total=total, initial=st["it"] * generations + st["gen"], disable=not progress,
+               desc=f"mode discovery ({selection.name}, {R} runs)")
+    while st["it"] < iterations:
+        it = st["it"]
+        if st["gen"] == 0:
+            if it > 0:  # grow S, then re-score the population on the new set
+                for r in range(R):
+                    s_r = st["states"][r]
+                    best = np.asarray(s_r.population[int(np.nanargmin(np.asarray(s_r.fitness)))])
+                    new, tested, ok = selection.select(_rng(key, r, it, 1), space, st["sets"][r], best, cost, feasible)
+                    st["tested"][r] = np.concatenate([st["tested"][r], tested])
+                    st["tested_ok"][r] = np.concatenate([st["tested_ok"][r], ok])
+                    if new is not None:
+                        st["sets"][r] = np.concatenate([st["sets"][r], np.asarray(new)[None]])
+            st["subsets"] = subsets_for(it)
+            if it > 0:
+                f = fitness([s.population for s in st["states"]], st["subsets"])
+                st["states"] = [_rescore(s, f[r]) for r, s in enumerate(st["states"])]
+        keys = [jax.random.fold_in(_run_key(key, r), 1 + it * generations + st["gen"]) for r in range(R)]
+        asked = [ask(kk, s)[0] for kk, s in zip(keys, st["states"])]
+        f = fitness(asked, st["subsets"])
+        st["states"] = [tell(s, a, jnp.asarray(f[r], jnp.float32)) for r, (s, a) in enumerate(zip(st["states"], asked))]
+        st["history"].append([float(np.nanmin(np.where(np.isfinite(np.asarray(s.fitness)), s.fitness, np.nan)))
+                              if np.isfinite(np.asarray(s.fitness)).any() else np.nan for s in st["states"]])
+        st["gen"] += 1
+        if st["gen"] == generations:
+            st["it"], st["gen"] = it + 1, 0
+        if checkpoint:
+            _save(checkpoint, st)
+        bar.update(1)
+    bar.close()
+    best_idx = [int(np.argmin(np.where(np.isfinite(np.asarray(s.fitness)), s.fitness, np.inf))) for s in st["states"]]
+    return Discovery(
+        best_genes=np.stack([np.asarray(s.population[i], float) for s, i in zip(st["states"], best_idx)]),
+        best_cost=np.asarray([float(s.fitness[i]) for s, i in zip(st["states"], best_idx)]),
+        scenario_sets=st["sets"], tested=st["tested"], tested_feasible=st["tested_ok"],
+        best_per_generation=np.asarray(st["history"], float), selection=selection.name,
+        info=dict(population=population, iterations=iterations, generations=generations, runs=R,
+                  max_scenarios=max_scenarios))
+
+
+def _rescore(state, fitness):
+    """The population's fitness on a new scenario set; the best-ever is reset to this set."""
+    f = jnp.asarray(np.where(np.isfinite(fitness), fitness, np.inf), jnp.float32)
+    i = int(jnp.argmin(f))
+    return state.replace(fitness=f, cv=jnp.zeros_like(f), best_genome=state.population[i], best_fitness=f[i],
+                         best_cv=jnp.zeros((), jnp.float32))
+
+
+def _ragged(arrays):
+    return np.concatenate(arrays) if arrays else np.zeros((0,)), np.asarray([len(a) for a in arrays])
+
+
+def _save(path, st):
+    leaves = [jax.tree.leaves(s) for s in st["states"]]
+    arrays = {f"state_{j}": np.stack([np.asarray(lv[j]) for lv in leaves]) for j in range(len(leaves[0]))}
+    for name in ("sets", "tested", "tested_ok"):
+        arrays[name], arrays[name + "_n"] = _ragged(st[name])
+    arrays["history"] = np.asarray(st["history"], float).reshape(len(st["history"]), len(st["states"]))
+    meta = dict(it=st["it"], gen=st["gen"], n_subsets=[len(s) for s in st["subsets"]])
+    arrays["subsets"], _ = _ragged(st["subsets"])
+    tmp = f"{path}.tmp.npz"
+    np.savez(tmp, meta=np.asarray(json.dumps(meta)), **arrays)
+    os.replace(tmp, path)
+
+
+def _split(flat, counts):
+    return list(np.split(flat, np.cumsum(counts)[:-1])) if len(counts) else []
+
+
+def _load(path, st, algo, params):
+    try:
+        with np.load(path) as z:
+            d = {k: z[k] for k in z.files}
+        meta = json.loads(str(d["meta"]))
+    except Exception as e:  # noqa: BLE001 - any unreadable file gets the same clear message
+        raise ValueError(f"cannot read the mode-discovery checkpoint {path}: {e}; delete it to start afresh") from e
+    R = len(st["states"])
+    treedef = jax.tree.structure(st["states"][0])
+    n_leaves = treedef.num_leaves
+    if any(d[f"state_{j}"].shape[0] != R for j in range(n_leaves)):
+        raise ValueError(f"checkpoint {path} holds another number of runs than {R}; delete it or match runs")
+    st = dict(st)
+    st["states"] = [jax.tree.unflatten(treedef, [jnp.asarray(d[f"state_{j}"][r]) for j in range(n_leaves)])
+                    for r in range(R)]
+    k = st["sets"][0].shape[1]
+    for name in ("sets", "tested"):
+        st[name] = [x.reshape(-1, k) for x in _split(d[name], d[name + "_n"])]
+    st["tested_ok"] = [x.astype(bool) for x in _split(d["tested_ok"], d["tested_ok_n"])]
+    st["history"] = d["history"].tolist()
+    st["subsets"] = [x.reshape(-1, k) for x in _split(d["subsets"], np.asarray(meta["n_subsets"]))]
+    st["it"], st["gen"] = int(meta["it"]), int(meta["gen"])
+    return st
