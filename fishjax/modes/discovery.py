@@ -65,9 +65,11 @@ class Chapter7Tracking:
     amplitude: float = AMPLITUDE
     backend: str | None = None
 
-    def run(self, genes, rows, *, fish_after_rows=None, switch_time=math.inf, reference=scenario_reference,
-            duration=None, **track_kw):
-        """``track`` output for controllers ``genes`` [M, 9] on scenario ``rows`` [M, 8]."""
+    def run(self, genes, rows, *, fish_after_rows=None, switch_time=math.inf, freeze_after_switch=False,
+            reference=scenario_reference, duration=None, **track_kw):
+        """``track`` output for controllers ``genes`` [M, 9] on scenario ``rows`` [M, 8]; from
+        ``switch_time`` s on the fin of ``fish_after_rows`` (damage) and, with
+        ``freeze_after_switch``, eta = 0 (the MFAC stops learning: a non-adaptive contrast)."""
         from .. import robots
 
         genes = jnp.asarray(np.asarray(genes, float), jnp.result_type(float))
@@ -77,8 +79,10 @@ class Chapter7Tracking:
         key = jax.random.key(self.weight_seed)
         state = jax.vmap(lambda p: mfac_init(key, p))(params)
         after = None if fish_after_rows is None else fish(CHAPTER7.check(fish_after_rows))
+        frozen = params.replace(eta=jnp.zeros_like(params.eta)) if freeze_after_switch else None
         return track(fish(rows), params, state, reference, self.duration if duration is None else duration,
-                     reference_args=FourSegment(*(jnp.asarray(c) for c in reference_args(rows).T)), fish_after=after, switch_time=switch_time,
+                     reference_args=FourSegment(*(jnp.asarray(c) for c in reference_args(rows).T)), fish_after=after,
+                     controller_params_after=frozen, switch_time=switch_time,
                      amplitude=self.amplitude, dt=self.dt, backend=self.backend, **track_kw)
 
     def __call__(self, genes, rows):
@@ -130,7 +134,8 @@ def boundary_scenarios(space: ScenarioSpace, feasible, steps: dict, keep_aspect=
     down and up to the first infeasible value; while ``length`` shrinks below 3 x the base
     depth, the depth follows (length / 3), as in Table 7.2 (6.0 x 2.0 cm). One ``feasible``
     call for all axes. Returns dict(limits {name: (lo, hi)}, scenarios [m, k] (base first,
-    then the distinct min / max scenarios), names [m], axes {name: (values, feasible)})."""
+    then the distinct min / max scenarios), names [m], axes {name: (values, feasible)},
+    tested [n, k] and tested_feasible [n] (every row tried))."""
     base = np.asarray(space.base, float)
     grids, spans = [], {}
     for name, step in steps.items():
@@ -161,7 +166,7 @@ def boundary_scenarios(space: ScenarioSpace, feasible, steps: dict, keep_aspect=
             if i != b:
                 out.append(g[i])
                 names.append(f"{name}_{tag}")
-    return dict(limits=limits, scenarios=np.asarray(out), names=names, axes=axes)
+    return dict(limits=limits, scenarios=np.asarray(out), names=names, axes=axes, tested=rows, tested_feasible=ok)
 
 
 # ------------------------------------------------------------------------ the algorithm

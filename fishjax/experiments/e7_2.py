@@ -1,0 +1,71 @@
+"""Experiment 7.2: boundary scenario selection (section 7.3.1, Table 7.2, Fig. 7.6).
+
+The one-at-a-time limits of the base fin (1 mm, 1 mm, 0.5 MPa steps; the depth follows
+length / 3 when the length shrinks, as Table 7.2's 6.0 x 2.0 cm) give the boundary scenarios
+(base reference); the Mode Discovery Algorithm adds them one per iteration in random order.
+Saves the limits (``boundary.npz``), the runs (``data.npz``) and the mode (``mode.*``).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .. import modes
+from ..units import CM, GPA
+from . import register
+from .chapter7 import MDA_FULL, MDA_QUICK, TABLE_7_2, boundary, plot_convergence, run_discovery, save_discovery
+from .common import pyplot, row
+
+SHOW = {"length": 1 / CM, "depth": 1 / CM, "modulus": 1 / GPA}
+UNIT = {"length": "cm", "depth": "cm", "modulus": "GPa"}
+
+
+def plot_limits(path, b):
+    """Fig. 7.6: feasibility along each parameter line through the base."""
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 3, figsize=(12, 2.8))
+    for ax, (name, (v, ok)) in zip(axes, b["axes"].items()):
+        x = np.asarray(v) * SHOW[name]
+        ax.scatter(x[~ok], np.zeros((~ok).sum()), s=4, c="0.7", label="infeasible")
+        ax.scatter(x[ok], np.zeros(ok.sum()), s=4, c="tab:blue", label="feasible")
+        lo, hi = b["limits"][name]
+        ax.axvspan(lo * SHOW[name], hi * SHOW[name], color="tab:red", alpha=0.15, label="limits")
+        ax.set_yticks([])
+        ax.set_xlabel(f"{name} ({UNIT[name]})")
+    axes[0].legend(fontsize=7)
+    fig.suptitle("7.2 one-at-a-time feasibility limits of the base fin (Fig. 7.6)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+@register("7.2", "boundary selection: one-at-a-time limits (Table 7.2, Fig. 7.6) and mode discovery with them",
+          full=MDA_FULL, quick=MDA_QUICK)
+def boundary_selection(cfg, out_dir: Path, key):
+    b = boundary(cfg)
+    np.savez(out_dir / "boundary.npz", names=np.asarray(b["names"]), scenarios=b["scenarios"],
+             tested=b["tested"], tested_feasible=b["tested_feasible"])
+    plot_limits(out_dir / "limits.png", b)
+    run = run_discovery(cfg, out_dir, key, modes.BoundarySelection(b["scenarios"][1:]))
+    mode = save_discovery(out_dir, run, cfg, b["tested"], b["tested_feasible"])
+    plot_convergence(out_dir / "convergence.png", run.best_per_generation,
+                     f"7.2 boundary selection: {cfg['runs']} runs x {cfg['population']}")
+    rows = []
+    for name in modes.FIN:
+        lo, hi = b["limits"][name]
+        theirs_lo = TABLE_7_2[f"{name}_min"][modes.FIN.index(name)]
+        rows.append(row(f"{name} lower limit ({UNIT[name]})", lo * SHOW[name], theirs_lo, rtol=0.1))
+        if name == "modulus":  # the base sits on the 3.0 GPa fabrication limit: no search upward
+            rows.append(row("modulus upper limit (GPa) = the 3.0 GPa bound", hi * SHOW[name], 3.0,
+                            verdict="definition: the range's upper bound"))
+        else:
+            rows.append(row(f"{name} upper limit ({UNIT[name]})", hi * SHOW[name],
+                            TABLE_7_2[f"{name}_max"][modes.FIN.index(name)], rtol=0.1))
+    best = int(np.nanargmin(run.best_cost))
+    rows.append(row("best boundary controller: mean MAE over its scenarios (% of 20 cm/s)",
+                    100 * run.best_cost[best] / modes.FULL_SCALE, np.nan, verdict="-"))
+    return dict(rows=rows, limits={k: list(v) for k, v in b["limits"].items()}, scenario_names=b["names"],
+                best_cost_pct=(100 * run.best_cost / modes.FULL_SCALE).tolist(),
+                files=["summary.json", "data.npz", "boundary.npz", "mode.npz", "mode.json", "limits.png",
+                       "convergence.png"])
