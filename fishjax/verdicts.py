@@ -736,3 +736,108 @@ def _j6_7(s):
            lambda: (after(2), holds(not tracks(after(2)))))
     yield "typical MFAC after damage (cm/s)", "-", lambda: (after(3), INFO)
     yield "tuned PID after damage (cm/s)", "-", lambda: (after(4), INFO)
+
+
+# ------------------------------------------------------------------------------ chapter 7
+
+#: Table 7.2 limits (cm, cm, GPa) and Table 7.4 MAE (%): (boundary, volume).
+TABLE_7_2_LIMITS = {"length": (6.0, 8.4), "depth": (1.0, 2.7), "modulus": (2.5, 3.0)}
+TABLE_7_4 = {"base": (2.76, 2.60), "length_min": (9.30, 7.63), "length_max": (2.74, 2.73),
+             "depth_min": (6.23, 4.87), "depth_max": (3.12, 2.92), "modulus_min": (2.98, 2.93),
+             "rand_boundary": (4.70, 4.54), "rand_volume": (3.19, 3.14)}
+#: 7.3 "much larger" feasible region: at least this many times the feasible fins inside the
+#: one-at-a-time box. 7.4 "same boundaries": balanced accuracy on the sweep grid (good, fair).
+MUCH_LARGER = 2.0
+SAME_BOUNDARIES = (0.9, 0.75)
+#: 7.6 "quickly adapts and re-establishes tracking": MAE after the damage <= this x before.
+RECOVERY_FACTOR = 1.5
+
+
+@judges("7.1")
+def _j7_1(s):
+    d = lambda k: float(s["median_design"][k])  # noqa: E731
+
+    def within_10():
+        m = np.asarray(s["mean_best_per_generation_cm_s"], float)
+        r = 100 * m[min(10, len(m)) - 1] / m[-1]
+        return r, holds(r >= 95.0)
+
+    yield "best speed (cm/s), mean of runs", 22.0, lambda: (_median(s["best_speed_cm_s"]), CALIBRATED + ": C_D fitted to it")
+    yield "converged within 10 generations (mean best at 10 / final, %)", ">= 95", within_10
+    yield "evolved fin length (cm), median", 8.0, lambda: scored(d("length_cm"), 8.0, rtol=0.15)
+    yield "evolved fin depth (cm), median", 2.6, lambda: scored(d("depth_cm"), 2.6, rtol=0.15)
+    yield "evolved modulus (GPa), median: at the 3.0 GPa fabrication limit", 3.0, \
+        lambda: scored(d("modulus_gpa"), 3.0, rtol=0.05)
+
+
+@judges("7.2")
+def _j7_2(s):
+    lim = lambda n, i: float(s["limits"][n][i])  # noqa: E731
+    unit = {"length": "cm", "depth": "cm", "modulus": "GPa"}
+    for n in ("length", "depth", "modulus"):
+        yield f"{n} lower limit ({unit[n]})", TABLE_7_2_LIMITS[n][0], \
+            (lambda n=n: scored(lim(n, 0), TABLE_7_2_LIMITS[n][0], rtol=0.1))
+        if n == "modulus":
+            yield "modulus upper limit (GPa)", 3.0, lambda: (lim("modulus", 1), DEFINITION + ": the range's upper bound")
+        else:
+            yield f"{n} upper limit ({unit[n]})", TABLE_7_2_LIMITS[n][1], \
+                (lambda n=n: scored(lim(n, 1), TABLE_7_2_LIMITS[n][1], rtol=0.1))
+    yield "best boundary controller: mean MAE over its scenarios (% of 20 cm/s)", "-", \
+        lambda: (float(np.nanmin(s["best_cost_pct"])), INFO)
+
+
+@judges("7.3")
+def _j7_3(s):
+    def larger():
+        r = float(s["feasible"]) / max(1, int(s["feasible_in_box"]))
+        return r, holds(r >= MUCH_LARGER)
+
+    yield f"feasible fins in the sweep / inside the one-at-a-time box (much larger: >= {MUCH_LARGER:g})", \
+        "much larger", larger
+    yield "fin 6.4 x 2.1 cm, 2.1 GPa (outside the box) is feasible", "feasible", \
+        lambda: (bool(s["damaged_fin_feasible"]), holds(s["damaged_fin_feasible"]))
+    yield "fins simulated in the sweep (x 3 frequencies)", 62068, lambda: (int(s["simulated_fins"]), INFO)
+    yield "sweep wall time (s)", "-", lambda: (float(s["sweep_wall_s"]), INFO)
+
+
+@judges("7.4")
+def _j7_4(s):
+    def same():
+        b = float(s["agreement_with_sweep"]["balanced_accuracy"])
+        return b, at_least(b, *SAME_BOUNDARIES)
+
+    yield "same boundaries as the sweep: balanced accuracy of the mode on the 7.3 grid", "same", same
+    yield "tested scenarios", 10000, lambda: (int(s["n_tested"]), INFO)
+
+
+@judges("7.5")
+def _j7_5(s):
+    rows = s["mae_pct"]
+
+    def one(name):
+        b, v = rows[name]["boundary"], rows[name]["volume"]
+        _, p_b = mann_whitney_u(b, v, "less")  # boundary MAE lower: volume worse
+        _, p_v = mann_whitney_u(v, b, "less")
+        value = f"{_median(b):.2f} / {_median(v):.2f} (p boundary better {p_b:.2g}, volume better {p_v:.2g})"
+        return value, holds(not p_b < ALPHA)
+
+    for name in rows:
+        theirs = TABLE_7_4.get(name)
+        yield (f"{name}: MAE % boundary / volume, median of runs (volume not significantly worse)",
+               "-" if theirs is None else f"{theirs[0]:.2f} / {theirs[1]:.2f}", lambda name=name: one(name))
+
+    def everywhere():
+        worse = [n for n in rows if mann_whitney_u(rows[n]["boundary"], rows[n]["volume"], "less")[1] < ALPHA]
+        return ", ".join(worse) or "every row", holds(not worse)
+
+    yield "volume equal or better in every case", "every row", everywhere
+
+
+@judges("7.6")
+def _j7_6(s):
+    def recovers():
+        before, after = (float(x) for x in s["mae_cm_s"]["adaptive"])
+        return after / before, holds(after <= RECOVERY_FACTOR * before)
+
+    yield f"adaptive: MAE after / before the damage (recovers: <= {RECOVERY_FACTOR:g})", "quick recovery", recovers
+    yield "learning stopped at the damage: MAE after (cm/s)", "-", lambda: (float(s["mae_cm_s"]["frozen"][1]), INFO)

@@ -22,7 +22,7 @@ from ..control.signals import Sinusoid
 from ..search import DE, Problem, run
 from ..units import CM, GPA
 from . import register
-from .common import checkpoint, pyplot, row
+from .common import checkpoint, pyplot
 
 LOWER = (2.0 * CM, 0.5 * CM, 0.1 * GPA, 0.0, 0.1)
 UPPER = (20.0 * CM, 4.0 * CM, 3.0 * GPA, math.radians(55.0), 3.5)
@@ -82,20 +82,15 @@ def base_morphology(cfg, out_dir: Path, key):
     axes[0].set_ylabel("best speed (cm/s)")
     axes[0].grid(alpha=0.3)
     norm = (best - np.asarray(LOWER)) / (np.asarray(UPPER) - np.asarray(LOWER))
-    axes[1].boxplot(norm, labels=[n.split(" (")[0] for n in NAMES])
+    axes[1].boxplot(norm)
+    axes[1].set_xticks(np.arange(1, 6), [n.split(" (")[0] for n in NAMES], fontsize=8)
     axes[1].set_ylabel("evolved value (fraction of its range)")
     fig.suptitle(f"7.1 base morphology: {cfg['runs']} DE runs (Fig. 7.2)", fontsize=10)
     fig.tight_layout()
     fig.savefig(out_dir / "base_morphology.png", dpi=120)
     plt.close(fig)
     med = np.median(best, axis=0) * SHOW
-    g10 = min(10, len(traj)) - 1
-    converged = bool(m[g10] >= 0.95 * m[-1])
-    rows = [row("best speed (cm/s), mean of runs", speed_cm.mean(), 22.0, verdict="calibrated: C_D fitted to it"),
-            row("mean best speed at generation 10 / final (%)", 100 * m[g10] / m[-1], 100.0,
-                verdict="reproduced" if converged else "not"),
-            row("evolved fin length (cm), median", med[0], 8.0, rtol=0.15),
-            row("evolved fin depth (cm), median", med[1], 2.6, rtol=0.15),
-            row("evolved modulus (GPa), median (3.0 = fabrication limit)", med[2], 3.0, rtol=0.05)]
-    return dict(rows=rows, median_design=dict(zip(NAMES, med.tolist())),
+    return dict(best_speed_cm_s=speed_cm.tolist(), mean_best_per_generation_cm_s=m.tolist(),
+                median_design=dict(zip(("length_cm", "depth_cm", "modulus_gpa", "amplitude_deg", "frequency_hz"),
+                                       med.tolist())),
                 files=["summary.json", "data.npz", "base_morphology.png"])

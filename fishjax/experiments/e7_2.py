@@ -14,8 +14,8 @@ import numpy as np
 from .. import modes
 from ..units import CM, GPA
 from . import register
-from .chapter7 import MDA_FULL, MDA_QUICK, TABLE_7_2, boundary, plot_convergence, run_discovery, save_discovery
-from .common import pyplot, row
+from .chapter7 import MDA_FULL, MDA_QUICK, boundary, plot_convergence, run_discovery, save_discovery
+from .common import pyplot
 
 SHOW = {"length": 1 / CM, "depth": 1 / CM, "modulus": 1 / GPA}
 UNIT = {"length": "cm", "depth": "cm", "modulus": "GPa"}
@@ -51,21 +51,8 @@ def boundary_selection(cfg, out_dir: Path, key):
     mode = save_discovery(out_dir, run, cfg, b["tested"], b["tested_feasible"])
     plot_convergence(out_dir / "convergence.png", run.best_per_generation,
                      f"7.2 boundary selection: {cfg['runs']} runs x {cfg['population']}")
-    rows = []
-    for name in modes.FIN:
-        lo, hi = b["limits"][name]
-        theirs_lo = TABLE_7_2[f"{name}_min"][modes.FIN.index(name)]
-        rows.append(row(f"{name} lower limit ({UNIT[name]})", lo * SHOW[name], theirs_lo, rtol=0.1))
-        if name == "modulus":  # the base sits on the 3.0 GPa fabrication limit: no search upward
-            rows.append(row("modulus upper limit (GPa) = the 3.0 GPa bound", hi * SHOW[name], 3.0,
-                            verdict="definition: the range's upper bound"))
-        else:
-            rows.append(row(f"{name} upper limit ({UNIT[name]})", hi * SHOW[name],
-                            TABLE_7_2[f"{name}_max"][modes.FIN.index(name)], rtol=0.1))
-    best = int(np.nanargmin(run.best_cost))
-    rows.append(row("best boundary controller: mean MAE over its scenarios (% of 20 cm/s)",
-                    100 * run.best_cost[best] / modes.FULL_SCALE, np.nan, verdict="-"))
-    return dict(rows=rows, limits={k: list(v) for k, v in b["limits"].items()}, scenario_names=b["names"],
+    show = {n: [v * SHOW[n] for v in b["limits"][n]] for n in modes.FIN}
+    return dict(limits=show, limit_units=UNIT, scenario_names=b["names"],
                 best_cost_pct=(100 * run.best_cost / modes.FULL_SCALE).tolist(),
                 files=["summary.json", "data.npz", "boundary.npz", "mode.npz", "mode.json", "limits.png",
                        "convergence.png"])

@@ -21,7 +21,6 @@ from .. import modes
 from ..units import CM, GPA
 from . import register
 from .chapter7 import DAMAGED_FIN, plot_projections
-from .common import row
 
 
 def grid(length_step, depth_step, modulus_step):
@@ -82,12 +81,6 @@ def sweep(cfg, out_dir: Path, key):
     (out_dir / "sweep.json").write_text(json.dumps(info, indent=1, default=float))
     plot_projections(out_dir / "sweep.png", fins, ok, f"7.3 parameter sweep: {len(fins)} fins, {int(ok.sum())} "
                      "feasible; red: one-at-a-time limits (Fig. 7.7)", box=box, sizes=(1, 2))
-    # the claim: the sweep's feasible region is much larger than the boundary boxes
-    ratio = ok.sum() / max(1, (ok & in_box).sum())
-    probe = modes.fin_feasibility(*DAMAGED_FIN)["feasible"][0]  # section 7.3.1's example, off the grid
-    rows = [row("feasible fins in the sweep / feasible fins inside the one-at-a-time box", ratio, np.nan,
-                verdict="reproduced" if ratio >= 2.0 else "not"),
-            row("fin 6.4 x 2.1 cm, 2.1 GPa (outside the one-at-a-time box) is feasible", float(probe), 1.0,
-                verdict="reproduced" if probe else "not"),
-            row("simulations in the sweep (fins x 3 frequencies / fins)", n_sim, 62068, verdict="-")]
-    return dict(rows=rows, **info, files=["summary.json", "data.npz", "sweep.npz", "sweep.json", "sweep.png"])
+    probe = bool(modes.fin_feasibility(*DAMAGED_FIN)["feasible"][0])  # section 7.3.1's example, off the grid
+    return dict(feasible_in_box=int((ok & in_box).sum()), damaged_fin_feasible=probe, **info,
+                files=["summary.json", "data.npz", "sweep.npz", "sweep.json", "sweep.png"])

@@ -15,7 +15,6 @@ import numpy as np
 from .. import modes
 from . import register
 from .chapter7 import MDA_FULL, MDA_QUICK, plot_convergence, plot_projections, run_discovery, save_discovery, sibling
-from .common import row
 
 
 def agreement(mode: modes.Mode, fins, feasible) -> dict:
@@ -43,19 +42,8 @@ def volume_selection(cfg, out_dir: Path, key):
     plot_projections(out_dir / "volume.png", tested[:, :3], ok,
                      f"7.4 volume selection: {len(tested)} tested scenarios, {int(ok.sum())} feasible (Fig. 7.8)",
                      sizes=(4, 6))
-    rows = [row("tested scenarios (runs x iterations x candidates)", len(tested), 10000, verdict="-")]
-    try:
-        with np.load(sibling(out_dir, "7.3", cfg, "sweep.npz")) as z:
-            fins, feasible = z["fins"], z["feasible"]
-    except FileNotFoundError as e:
-        rows.append(dict(quantity="same boundaries as the 7.3 sweep", fishjax=np.nan, dissertation="same",
-                         verdict=f"not run: {e}"))
-        return dict(rows=rows, files=["summary.json", "data.npz", "mode.npz", "mode.json", "convergence.png",
-                                      "volume.png"])
-    a = agreement(mode, fins, feasible)
-    b = a["balanced_accuracy"]
-    rows.append(row("same boundaries as the sweep: balanced accuracy of the mode on the sweep grid", b, 1.0,
-                    verdict="reproduced" if b >= 0.9 else ("partly" if b >= 0.75 else "not")))
-    return dict(rows=rows, agreement_with_sweep=a, n_tested=int(len(tested)), n_feasible=int(ok.sum()),
+    with np.load(sibling(out_dir, "7.3", cfg, "sweep.npz")) as z:
+        a = agreement(mode, z["fins"], z["feasible"])
+    return dict(agreement_with_sweep=a, n_tested=int(len(tested)), n_feasible=int(ok.sum()),
                 best_cost_pct=(100 * run.best_cost / modes.FULL_SCALE).tolist(),
                 files=["summary.json", "data.npz", "mode.npz", "mode.json", "convergence.png", "volume.png"])

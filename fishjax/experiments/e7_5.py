@@ -16,9 +16,8 @@ import numpy as np
 
 from .. import modes
 from . import register
-from .chapter7 import MDA_FULL, MDA_QUICK, TABLE_7_4, feasible_fn, sibling, tracking
+from .chapter7 import MDA_FULL, MDA_QUICK, feasible_fn, sibling, tracking
 from .common import pyplot
-from .verdicts import ALPHA, mann_whitney_u
 
 
 def random_feasible(rng, n, inside, feasible, batch=200, max_tries=50):
@@ -68,23 +67,6 @@ def table_7_4(cfg, out_dir: Path, key):
     best_v = nb + int(np.nanargmin(np.nanmean(pct[nb:], axis=1)))
     np.savez(out_dir / "data.npz", mae_pct=pct, cases=np.asarray(cases), genes=genes, n_boundary_runs=nb,
              row_names=np.asarray(list(per_row)))
-    rows, worse = [], []
-    for nm, v in per_row.items():
-        b, vv = v[:nb], v[nb:]
-        p_b_better = mann_whitney_u(b, vv, alternative="less")["p"]  # boundary MAE lower
-        p_v_better = mann_whitney_u(vv, b, alternative="less")["p"]
-        ok = not p_b_better < ALPHA
-        worse += [] if ok else [nm]
-        theirs = TABLE_7_4.get(nm)
-        rows.append(dict(quantity=f"{nm}: MAE % boundary / volume (median of runs; best run {v[best_b]:.2f} / "
-                                  f"{v[best_v]:.2f}); p(boundary better) = {p_b_better:.3g}, "
-                                  f"p(volume better) = {p_v_better:.3g}",
-                         fishjax=f"{np.nanmedian(b):.2f} / {np.nanmedian(vv):.2f}",
-                         dissertation="-" if theirs is None else f"{theirs[0]:.2f} / {theirs[1]:.2f}",
-                         verdict="reproduced" if ok else "not"))
-    rows.append(dict(quantity="volume equal or better in every case (no row with boundary significantly better, "
-                              f"one-sided Mann-Whitney, alpha {ALPHA})", fishjax=", ".join(worse) or "every row",
-                     dissertation="every row", verdict="not" if worse else "reproduced"))
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(10, 3.8))
     pos = np.arange(len(per_row))
@@ -98,6 +80,6 @@ def table_7_4(cfg, out_dir: Path, key):
     fig.tight_layout()
     fig.savefig(out_dir / "table_7_4.png", dpi=120)
     plt.close(fig)
-    return dict(rows=rows, alpha=ALPHA, median_pct={k: [float(np.nanmedian(v[:nb])), float(np.nanmedian(v[nb:]))]
-                                                       for k, v in per_row.items()},
+    return dict(mae_pct={k: dict(boundary=v[:nb].tolist(), volume=v[nb:].tolist(),
+                                 best_run=[float(v[best_b]), float(v[best_v])]) for k, v in per_row.items()},
                 files=["summary.json", "data.npz", "table_7_4.png"])

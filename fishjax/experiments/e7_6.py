@@ -15,10 +15,7 @@ from .. import modes
 from ..units import CM, GPA
 from . import register
 from .chapter7 import DAMAGED_FIN, MDA_FULL, MDA_QUICK, sibling, tracking
-from .common import pyplot, row
-
-RECOVERY_FACTOR = 1.5
-
+from .common import pyplot
 
 @register("7.6", "damage at 60 s: the volume controller recovers (Fig. 7.9)",
           full=dict(MDA_FULL, switch_time=60.0), quick=dict(MDA_QUICK, switch_time=10.0), requires=("7.4",))
@@ -66,11 +63,5 @@ def damage(cfg, out_dir: Path, key):
     fig.tight_layout()
     fig.savefig(out_dir / "damage.png", dpi=120)
     plt.close(fig)
-    before, after = err["adaptive"]
-    ratio = after / before
-    rows = [row(f"adaptive: MAE after / before the damage (recovered if <= {RECOVERY_FACTOR})", ratio, 1.0,
-                verdict="reproduced" if ratio <= RECOVERY_FACTOR else "not"),
-            row("eta = 0 after the damage: MAE after / before", err["eta = 0 after damage"][1] / before, np.nan,
-                verdict="-")]
-    return dict(rows=rows, mae_cm_s={k: [v[0] / CM, v[1] / CM] for k, v in err.items()},
+    return dict(mae_cm_s={("adaptive" if k == "adaptive" else "frozen"): [v[0] / CM, v[1] / CM] for k, v in err.items()},
                 files=["summary.json", "data.npz", "damage.png"])
