@@ -16,9 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import robots
-from ..batch import evaluate
-from ..control.signals import Sinusoid
+from ..modes.feasibility import open_loop_speed
 from ..search import DE, Problem, run
 from ..units import CM, GPA
 from . import register
@@ -30,13 +28,10 @@ NAMES = ("length (cm)", "depth (cm)", "modulus (GPa)", "amplitude (deg)", "frequ
 SHOW = np.asarray([1 / CM, 1 / CM, 1 / GPA, 180 / math.pi, 1.0])
 
 
-def speeds(x, dt=2e-3, duration=15.0, window=5.0):
-    """Mean speed [P] m/s over the last ``window`` s of designs x [P, 5] (SI); NaN if diverged."""
+def speeds(x, dt=2e-3):
+    """Mean speed [P] m/s over the last 5 s of 15 s swims of designs x [P, 5] (SI); NaN if diverged."""
     x = np.asarray(x, float)
-    fish = robots.chapter7_fish(jnp.asarray(x[:, 0]), jnp.asarray(x[:, 1]), jnp.asarray(x[:, 2]))
-    out = evaluate(fish, Sinusoid(jnp.asarray(x[:, 3]), jnp.asarray(x[:, 4])), duration, dt=dt,
-                   window_start=duration - window, record_dt=duration)
-    return np.where(np.asarray(out["feasible"]), np.asarray(out["speed"], float), np.nan)
+    return open_loop_speed(*(x[:, j] for j in range(5)), dt=dt)
 
 
 @functools.lru_cache(maxsize=4)

@@ -9,8 +9,10 @@ the mean over the last ``window`` = 5 s. The fin is **feasible** iff
 - the fastest of the three speeds reaches ``min_speed`` = 15 cm/s;
 - length >= 3 x depth (the slender-body fin model's limit; such fins are not simulated).
 
-A swim that diverges at ``dt`` is re-run at dt/2 and dt/4; one still diverged is reported in
-``diverged`` (and infeasible), never scored as a speed. Any number of fins is one call: the
+Each fin swims at the step ``physics.simulate.stable_dt`` gives it (``dt`` = 2 ms for most,
+a power-of-two fraction for short stiff fins, whose fastest joint mode would otherwise make a
+bounded, spurious swim); a swim that diverges is re-run at half and a quarter of its step; one
+still diverged is reported in ``diverged`` (and infeasible), never scored as a speed. Any number of fins is one call: the
 members (fin x frequency) go to ``fishjax.evaluate`` in chunks.
 """
 from __future__ import annotations
@@ -35,16 +37,28 @@ DT = 2e-3  # s, RK4 (docs/chapter7.md: the 3-segment fin; stiff short fins need 
 SEGMENTS = 3
 
 
-def _speeds(length, depth, modulus, frequencies, amplitude, duration, window, dt, n_segments, backend):
-    """Mean speed [n, F] m/s over the last ``window`` s, NaN where the swim diverged."""
-    f = np.asarray(frequencies, float)
-    rep = lambda x: jnp.asarray(np.repeat(x, len(f)))
-    fish = robots.chapter7_fish(rep(length), rep(depth), rep(modulus), n_segments)
-    ctrl = Sinusoid(jnp.full(len(length) * len(f), amplitude), jnp.asarray(np.tile(f, len(length))))
-    out = evaluate(fish, ctrl, duration, dt=dt, window_start=duration - window, record_dt=duration,
-                   backend=backend)
-    speed = np.where(np.asarray(out["feasible"]), np.asarray(out["speed"], float), np.nan)
-    return speed.reshape(len(length), len(f))
+def open_loop_speed(length, depth, modulus, amplitude, frequency, *, duration=DURATION, window=WINDOW, dt=DT,
+                    n_segments=SEGMENTS, backend=None):
+    """Mean speed [n] m/s over the last ``window`` s of ``robots.chapter7_fish`` fins driven by
+    sinusoids (``amplitude`` rad, ``frequency`` Hz), all broadcast to [n]. Each fin runs at
+    ``physics.simulate.stable_dt`` (``dt`` or a power-of-two fraction, from its fastest joint);
+    a swim that still diverges is re-run at half and a quarter of its step; NaN if it never
+    swims."""
+    from ..physics.simulate import stable_dt
+
+    cols = [np.asarray(x, float).ravel() for x in np.broadcast_arrays(length, depth, modulus, amplitude, frequency)]
+    steps = stable_dt(robots.chapter7_fish(*(jnp.asarray(c) for c in cols[:3]), n_segments).fin, dt)
+    speed = np.full(len(cols[0]), np.nan)
+    for div in (1, 2, 4):
+        for step in np.unique(steps):
+            idx = np.flatnonzero((steps == step) & np.isnan(speed))
+            if len(idx) == 0:
+                continue
+            c = [jnp.asarray(x[idx]) for x in cols]
+            out = evaluate(robots.chapter7_fish(*c[:3], n_segments), Sinusoid(c[3], c[4]), duration,
+                           dt=float(step) / div, window_start=duration - window, record_dt=duration, backend=backend)
+            speed[idx] = np.where(np.asarray(out["feasible"]), np.asarray(out["speed"], float), np.nan)
+    return speed
 
 
 def fin_feasibility(length, depth, modulus, *, frequencies=FREQUENCIES, amplitude=AMPLITUDE,
@@ -68,19 +82,16 @@ def fin_feasibility(length, depth, modulus, *, frequencies=FREQUENCIES, amplitud
     todo = np.flatnonzero(aspect_ok)
     from tqdm.auto import tqdm
 
+    f = np.asarray(frequencies, float)
     bar = tqdm(total=len(todo), disable=not progress, desc="feasibility", unit="fin")
     for s in range(0, len(todo), chunk):
         idx = todo[s:s + chunk]
-        speed[idx] = _speeds(L[idx], D[idx], E[idx], frequencies, amplitude, duration, window, dt, n_segments,
-                             backend)
+        rep = lambda x: np.repeat(x[idx], len(f))  # noqa: E731
+        v = open_loop_speed(rep(L), rep(D), rep(E), amplitude, np.tile(f, len(idx)), duration=duration,
+                            window=window, dt=dt, n_segments=n_segments, backend=backend)
+        speed[idx] = v.reshape(len(idx), len(f))
         bar.update(len(idx))
     bar.close()
-    for div in (2, 4):  # diverged swims: retry with a smaller step
-        idx = np.flatnonzero(aspect_ok & np.any(np.isnan(speed), axis=1))
-        if len(idx) == 0:
-            break
-        speed[idx] = _speeds(L[idx], D[idx], E[idx], frequencies, amplitude, duration, window, dt / div,
-                             n_segments, backend)
     diverged = aspect_ok & np.any(np.isnan(speed), axis=1)
     with np.errstate(invalid="ignore"):
         d = np.diff(speed, axis=1)

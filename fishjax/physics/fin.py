@@ -159,6 +159,17 @@ def rectangular_fin(
 # --------------------------------------------------------------------- irregular fins (3.4)
 
 
+def joint_rates(fin, water_density=WATER_DENSITY):
+    """Local natural frequency sqrt(K / I) (rad/s) of each passive joint, shape (..., N-1):
+    I is the inertia (fin material + Lighthill added mass) of the segment beyond the joint
+    about it, as for the damping. The fastest of them bounds a stable explicit step
+    (``physics.simulate.stable_dt``)."""
+    seg_l, seg_d = jnp.asarray(fin.segment_length), jnp.asarray(fin.segment_depth)
+    line_mass = 0.25 * jnp.pi * water_density * seg_d**2 + fin.density * seg_d * fin.thickness
+    inertia = (line_mass * seg_l**3 / 3.0)[..., 1:]
+    return jnp.sqrt(jnp.asarray(fin.joint_stiffness) / inertia)
+
+
 def joint_spans(segment_length):
     """Share of the fin length, m, whose bending compliance joint k carries: (..., N-1).
 

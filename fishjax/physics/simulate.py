@@ -12,6 +12,7 @@ import math
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from .. import validate
 from ..engine import Loop, scan
@@ -31,6 +32,24 @@ def default_dt(n_segments: int) -> float:
         if n_segments <= most:
             return dt
     return STABLE_DT[-1][1]
+#: RK4 step bound: fastest joint rate (``fin.joint_rates``) x dt <= this. Measured on the
+#: chapter-7 3-segment fins (session 6): at 2 ms a 3 cm x 0.5 cm, 3 GPa fin (rate x dt 1.03)
+#: swims as at 0.25 ms, while a 2 cm x 0.5 cm, 0.825 GPa fin (1.21) swims a spurious, bounded
+#: 4.9 cm/s at every frequency (0.02-0.43 cm/s at 1 ms and below) that no divergence test
+#: catches; 0.5 keeps a factor 2 from that edge.
+STABLE_RATE_DT = 0.5
+
+
+def stable_dt(fin, dt_max: float, limit: float = STABLE_RATE_DT):
+    """Per member, the largest ``dt_max / 2**k`` (k >= 0) with fastest joint rate x dt <=
+    ``limit``: an array over the fin's batch shape (s)."""
+    from .fin import joint_rates
+
+    rate = np.asarray(jnp.max(joint_rates(fin), axis=-1, initial=0.0), float)
+    k = np.maximum(0, np.ceil(np.log2(np.maximum(rate * dt_max / limit, 1e-300))))
+    return dt_max / 2.0 ** k
+
+
 MAX_SPEED = 5.0  # m/s; a body speed above this is divergence, not swimming
 MAX_RATE = 2e3  # rad/s; a joint rate above this is divergence
 
