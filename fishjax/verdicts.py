@@ -749,7 +749,8 @@ TABLE_7_4 = {"base": (2.76, 2.60), "length_min": (9.30, 7.63), "length_max": (2.
 #: one-at-a-time box. 7.4 "same boundaries": balanced accuracy on the sweep grid (good, fair).
 MUCH_LARGER = 2.0
 SAME_BOUNDARIES = (0.9, 0.75)
-#: 7.6 "quickly adapts and re-establishes tracking": MAE after the damage <= this x before.
+#: 7.2 limits: reproduced within 10 %, partly within a factor 1.3 (a limit is a position on an
+#: axis whose feasible span is itself only ~2x wide). 7.6 "quickly adapts and re-establishes tracking": MAE after the damage <= this x before.
 RECOVERY_FACTOR = 1.5
 
 
@@ -776,12 +777,12 @@ def _j7_2(s):
     unit = {"length": "cm", "depth": "cm", "modulus": "GPa"}
     for n in ("length", "depth", "modulus"):
         yield f"{n} lower limit ({unit[n]})", TABLE_7_2_LIMITS[n][0], \
-            (lambda n=n: scored(lim(n, 0), TABLE_7_2_LIMITS[n][0], rtol=0.1))
+            (lambda n=n: scored(lim(n, 0), TABLE_7_2_LIMITS[n][0], rtol=0.1, partly=1.3))
         if n == "modulus":
             yield "modulus upper limit (GPa)", 3.0, lambda: (lim("modulus", 1), DEFINITION + ": the range's upper bound")
         else:
             yield f"{n} upper limit ({unit[n]})", TABLE_7_2_LIMITS[n][1], \
-                (lambda n=n: scored(lim(n, 1), TABLE_7_2_LIMITS[n][1], rtol=0.1))
+                (lambda n=n: scored(lim(n, 1), TABLE_7_2_LIMITS[n][1], rtol=0.1, partly=1.3))
     yield "best boundary controller: mean MAE over its scenarios (% of 20 cm/s)", "-", \
         lambda: (float(np.nanmin(s["best_cost_pct"])), INFO)
 

@@ -27,8 +27,8 @@ DAMAGED_FIN = (6.4 * CM, 2.1 * CM, 2.1 * GPA)
 
 MDA_FULL = dict(runs=40, population=90, iterations=10, generations=10, duration=60.0, dt=2e-3, weight_seed=0,
                 candidates=25, max_scenarios=5, length_step=1e-3, depth_step=1e-3, modulus_step=0.5e6)
-MDA_QUICK = dict(MDA_FULL, runs=2, population=8, iterations=3, generations=2, duration=20.0, candidates=6,
-                 length_step=2e-3, depth_step=2e-3, modulus_step=50e6)
+MDA_QUICK = dict(MDA_FULL, runs=2, population=6, iterations=3, generations=1, duration=8.0, candidates=6,
+                 length_step=4e-3, depth_step=2e-3, modulus_step=0.1e9)
 
 
 def feasible_fn(cfg=None):

@@ -59,7 +59,7 @@ def inside(fins, box):
 
 @register("7.3", "simultaneous parameter sweep over fin length, depth and modulus (Fig. 7.7)",
           full=dict(length_step=1e-3, depth_step=1e-3, modulus_step=0.1e9, chunk=16384),
-          quick=dict(length_step=1e-2, depth_step=3e-3, modulus_step=0.725e9, chunk=16384))
+          quick=dict(length_step=2e-2, depth_step=7e-3, modulus_step=0.725e9, chunk=16384))
 def sweep(cfg, out_dir: Path, key):
     fins, axes = grid(float(cfg["length_step"]), float(cfg["depth_step"]), float(cfg["modulus_step"]))
     t0 = time.time()
