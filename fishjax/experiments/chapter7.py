@@ -62,20 +62,13 @@ def save_discovery(out_dir: Path, run: modes.Discovery, cfg, tested=None, tested
     """data.npz (best genes / costs per run, convergence, every run's scenario set and tested
     scenarios) and the mode (all runs' tested scenarios and ``tested`` rows, the best run's
     controller) as ``mode.npz`` + ``mode.json``. Returns the mode."""
-    b = int(np.nanargmin(run.best_cost))
     counts = lambda xs: np.asarray([len(x) for x in xs])
     np.savez(out_dir / "data.npz", best_genes=run.best_genes, best_cost=run.best_cost,
              best_per_generation=run.best_per_generation,
              scenario_sets=np.concatenate(run.scenario_sets), scenario_set_sizes=counts(run.scenario_sets),
              tested=np.concatenate(run.tested), tested_feasible=np.concatenate(run.tested_feasible),
              tested_sizes=counts(run.tested))
-    extra = [] if tested is None else [np.asarray(tested, float)]
-    extra_ok = [] if tested is None else [np.asarray(tested_feasible, bool)]
-    tested = np.concatenate(extra + run.tested + run.scenario_sets)
-    ok = np.concatenate(extra_ok + run.tested_feasible + [np.ones(len(s), bool) for s in run.scenario_sets])
-    mode = modes.Mode(modes.CHAPTER7, tested, ok, run.best_genes[b], int(cfg["weight_seed"]),
-                      info=dict(selection=run.selection, best_run=b, best_cost_m_s=float(run.best_cost[b]),
-                                **run.info))
+    mode = run.mode(modes.CHAPTER7, int(cfg["weight_seed"]), tested, tested_feasible)
     mode.save(out_dir / "mode")
     return mode
 

@@ -5,8 +5,8 @@ and volume scenario selection, the Mode Discovery Algorithm and modes as data.
     lim = modes.boundary_scenarios(modes.CHAPTER7, feasible, {"length": 1e-3, ...})
     run = modes.discover(key, space=modes.CHAPTER7, selection=modes.VolumeSelection(25),
                          cost=modes.Chapter7Tracking(), max_scenarios=5, runs=40)
-    mode = modes.Mode(modes.CHAPTER7, run.tested[0], run.tested_feasible[0], run.best_genes[0])
-    mode.contains([[6.4e-2, 2.1e-2, 2.1e9]])
+    mode = run.mode(modes.CHAPTER7, weight_seed=0)       # feasible region + its controller
+    mode.save("vol"); modes.Mode.load("vol").contains([[6.4e-2, 2.1e-2, 2.1e9]])
 """
 from .discovery import (FULL_SCALE, BoundarySelection, Chapter7Tracking, Discovery, VolumeSelection,
                         boundary_scenarios, discover, repeated_reference, scenario_reference)

@@ -196,6 +196,19 @@ class Discovery:
     selection: str
     info: dict = field(default_factory=dict)
 
+    def mode(self, space: ScenarioSpace, weight_seed=None, tested=None, tested_feasible=None):
+        """The discovered mode: every run's tested scenarios and scenario set (feasible by
+        construction), plus ``tested`` rows, with the best run's controller."""
+        from .mode import Mode
+
+        b = int(np.nanargmin(self.best_cost))
+        extra = [] if tested is None else [np.asarray(tested, float)]
+        extra_ok = [] if tested is None else [np.asarray(tested_feasible, bool)]
+        rows = np.concatenate(extra + self.tested + self.scenario_sets)
+        ok = np.concatenate(extra_ok + self.tested_feasible + [np.ones(len(s), bool) for s in self.scenario_sets])
+        return Mode(space, rows, ok, self.best_genes[b], weight_seed,
+                    info=dict(selection=self.selection, best_run=b, best_cost=float(self.best_cost[b]), **self.info))
+
 
 def discover(key, *, space: ScenarioSpace, selection, cost, feasible=None, num_dims: int = 9,
              population: int = 90, iterations: int = 10, generations: int = 10, runs: int = 1,
