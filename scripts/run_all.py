@@ -42,7 +42,7 @@ ORDER = ["3.1", "5.3", "6.6", "6.1", "3.2", "5.1", "5.2", "6.2", "3.3", "3.4", "
 SAVED = Path(__file__).resolve().parents[1] / "checkpoints"
 #: The reduced chapter-6 scale of the committed results (docs/REPRODUCTION.md).
 REDUCED = {"6.2": dict(runs=2, generations=100), "6.3": dict(runs=1, generations=40),
-           "6.5": dict(runs=1, generations=6)}
+           "6.5": dict(runs=1, generations=6), **{e: dict(runs=4) for e in ("7.2", "7.4", "7.5", "7.6")}}
 
 
 def _summary(directory: Path) -> dict | None:
