@@ -2,7 +2,8 @@
 from results/<id>/ into docs/results/<id>/ and regenerate the generated block of
 docs/REPRODUCTION.md (verdict counts per chapter and every row, from the published
 summaries only). Bulky raw data (data.npz) stays in results/; the small search checkpoints
-are copied so a later session can resume.
+are copied so a later session can resume, and chapter 7's modes, limits and sweep (its data
+product, ~2 MB compressed) are copied whole.
 
 ``--rejudge`` re-derives every published verdict from the published numbers with the
 current verdict functions (``fishjax.verdicts``) and rewrites the published summary.json /
@@ -22,7 +23,8 @@ from fishjax import report, verdicts
 
 #: Search checkpoints are a few kB: publishing them lets a fresh clone resume a reduced run
 #: towards the full size (copy them back into results/<id>/ and add --resume).
-KEEP = ("summary.json", "controller.json", "*.png", "checkpoint_*.npz")
+KEEP = ("summary.json", "controller.json", "*.png", "checkpoint_*.npz", "mode.json", "mode.npz", "sweep.json",
+        "sweep.npz", "boundary.npz")
 
 
 def rejudge(dest_root: Path) -> int:

@@ -67,8 +67,9 @@ def sweep(cfg, out_dir: Path, key):
                               progress=bool(cfg.get("progress", True)))
     wall = time.time() - t0
     ok = r["feasible"]
-    np.savez(out_dir / "sweep.npz", fins=fins, feasible=ok, acting=r["acting"], reaches=r["reaches"],
-             aspect_ok=r["aspect_ok"], diverged=r["diverged"], speed=r["speed"])
+    np.savez_compressed(out_dir / "sweep.npz", fins=fins, feasible=ok, acting=r["acting"].astype(np.int8),
+                        reaches=r["reaches"], aspect_ok=r["aspect_ok"], diverged=r["diverged"],
+                        speed=r["speed"].astype(np.float32))
     np.savez(out_dir / "data.npz", fins=fins, feasible=ok)
     box = one_at_a_time_box(fins, ok)
     in_box = inside(fins, box)
