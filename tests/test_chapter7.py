@@ -106,6 +106,8 @@ def test_discovery_is_reproducible_across_runs_and_resumes(tmp_path):
     np.testing.assert_array_equal(resumed.best_per_generation, two.best_per_generation)
     for a, b in zip(resumed.tested, two.tested):
         np.testing.assert_array_equal(a, b)
+    with pytest.raises(ValueError, match="other settings"):
+        modes.discover(key, iterations=3, runs=2, checkpoint=ck, **(kw | dict(population=7)))
     (tmp_path / "bad.npz").write_bytes(b"not a checkpoint")
     with pytest.raises(ValueError, match="bad.npz"):
         modes.discover(key, iterations=1, runs=1, checkpoint=str(tmp_path / "bad.npz"), **kw)

@@ -230,6 +230,11 @@ def discover(key, *, space: ScenarioSpace, selection, cost, feasible=None, num_d
     st = dict(it=0, gen=0, sets=[base.copy() for _ in range(R)], tested=[np.zeros((0, k)) for _ in range(R)],
               tested_ok=[np.zeros(0, bool) for _ in range(R)], history=[], subsets=None,
               states=[algo.init(jax.random.fold_in(_run_key(key, r), 0), params) for r in range(R)])
+    settings = dict(selection=repr(selection)[:2000], cost=repr(cost)[:2000], population=population,
+                    generations=generations, runs=runs, max_scenarios=max_scenarios, num_dims=num_dims,
+                    differential_weight=float(differential_weight), crossover_rate=float(crossover_rate),
+                    space=list(space.names), key=np.asarray(jax.random.key_data(key)).tolist())
+    st["settings"] = settings
     if checkpoint and os.path.exists(checkpoint):
         st = _load(checkpoint, st, algo, params)
 
@@ -314,7 +319,7 @@ def _save(path, st):
     for name in ("sets", "tested", "tested_ok"):
         arrays[name], arrays[name + "_n"] = _ragged(st[name])
     arrays["history"] = np.asarray(st["history"], float).reshape(len(st["history"]), len(st["states"]))
-    meta = dict(it=st["it"], gen=st["gen"], n_subsets=[len(s) for s in st["subsets"]])
+    meta = dict(it=st["it"], gen=st["gen"], n_subsets=[len(s) for s in st["subsets"]], settings=st["settings"])
     arrays["subsets"], _ = _ragged(st["subsets"])
     tmp = f"{path}.tmp.npz"
     np.savez(tmp, meta=np.asarray(json.dumps(meta)), **arrays)
@@ -333,6 +338,11 @@ def _load(path, st, algo, params):
     except Exception as e:  # noqa: BLE001 - any unreadable file gets the same clear message
         raise ValueError(f"cannot read the mode-discovery checkpoint {path}: {e}; delete it to start afresh") from e
     R = len(st["states"])
+    saved = meta.get("settings", {})
+    diff = sorted(k for k in set(saved) | set(st["settings"]) if saved.get(k) != st["settings"].get(k))
+    if diff:
+        raise ValueError(f"checkpoint {path} was written with other settings ({', '.join(diff)}); delete it to "
+                         "start afresh or use the same settings")
     treedef = jax.tree.structure(st["states"][0])
     n_leaves = treedef.num_leaves
     if any(d[f"state_{j}"].shape[0] != R for j in range(n_leaves)):
