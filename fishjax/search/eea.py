@@ -1,0 +1,414 @@
+"""The Estimation-Exploration Algorithm (dissertation section 7.4.2, Fig. 7.11; Bongard &
+Lipson) on the aquatic robot of ``fishjax.physics.aquatic``, with the flipper-position
+inference of section 7.4.3.
+
+One *round*:
+
+1. exploration -- a GA over actions (``action_population`` x ``action_generations``;
+   25 x 25 in the text); an action's fitness is the disagreement among the current model
+   hypotheses: the variance over the models of their predicted observations (each IMU
+   channel divided by ``aquatic.OBSERVATION_SCALE``), averaged over channels and samples;
+2. the best action is run on the target from a random heading (the target's orientation is
+   randomised between actions; the IMU reports it, so models start from it too) and from
+   random initial flipper angles; action, heading and response are recorded: an
+   *experiment*;
+3. estimation -- a GA over models (``model_population`` x ``model_generations``; 25 x 100)
+   whose fitness is the mean error (mean squared scaled difference of the observations)
+   reproducing every recorded experiment. The model population carries over between rounds
+   and is re-scored when an experiment is added.
+
+Both GAs are ``fishjax.search.GA`` with the text's settings: tournament size 2, crossover
+rate 0.75, one mutated gene per genome on average. (The text encodes models as binary
+strings; here genes are reals in [0, 1] mapped linearly to ``MODEL_BOUNDS`` / the
+``Action`` ranges, with the GA's Gaussian mutation, its 1-D trivial geography and one
+elite.)
+
+Initial flipper positions, ``positions``:
+
+- ``"known"``: the target's initial angles of each experiment are given to the models;
+- ``"unknown"``: the models assume both flippers start at 0 rad (horizontal, outward);
+- ``"inference"`` (section 7.4.3): as unknown, but every ``inference_every`` estimation
+  generations (35 in the text) the estimation pauses and, for every recorded experiment,
+  a GA (``inference_population`` x ``inference_generations``, same operators) evolves the
+  pair of initial angles that lets the current best model reproduce that experiment best;
+  the experiment's assumed angles are replaced by the best pair (the current pair is a
+  member of the initial population, so the fit never gets worse) and the model
+  population is re-scored.
+
+Pure and resumable: everything a round needs is in :class:`EEAState` (a pytree), every
+random draw comes from ``fold_in(state.key, round, ...)``, and ``EEA.run`` checkpoints the
+state after every round (a resumed run is bit-identical). All simulations of a call go to
+one compiled ``aquatic.simulate`` of a fixed batch (padded), so a run compiles it once;
+the host loops over generations (as ``fishjax.modes.discovery`` does).
+"""
+from __future__ import annotations
+
+import functools
+import os
+import dataclasses
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from ..physics import aquatic
+from .base import SOState
+from .ga import GA
+from .operators import check_int
+
+#: (low, high) in m of each ``aquatic.Morphology`` field, the models' search space
+MODEL_BOUNDS = dict(
+    left_flipper_length=(0.02, 0.12), left_flipper_width=(0.01, 0.04),
+    right_flipper_length=(0.02, 0.12), right_flipper_width=(0.01, 0.04),
+    caudal_length=(0.02, 0.08), caudal_depth=(0.01, 0.06),
+)
+#: (low, high) of each ``aquatic.Action`` field (rad/s, rad/s, rad, Hz): its full range
+ACTION_BOUNDS = dict(
+    left_speed=(-aquatic.MAX_FLIPPER_SPEED, aquatic.MAX_FLIPPER_SPEED),
+    right_speed=(-aquatic.MAX_FLIPPER_SPEED, aquatic.MAX_FLIPPER_SPEED),
+    caudal_amplitude=(0.0, aquatic.MAX_CAUDAL_AMPLITUDE),
+    caudal_frequency=(0.0, aquatic.MAX_CAUDAL_FREQUENCY),
+)
+POSITIONS = ("known", "unknown", "inference")
+
+
+def _decode(cls, bounds, genes):
+    genes = jnp.asarray(genes)
+    return cls(*(lo + (hi - lo) * genes[..., j] for j, (lo, hi) in enumerate(bounds.values())))
+
+
+def decode_model(genes) -> aquatic.Morphology:
+    """Model genes [..., 6] in [0, 1] -> ``Morphology`` (m) via ``MODEL_BOUNDS``."""
+    return _decode(aquatic.Morphology, MODEL_BOUNDS, genes)
+
+
+def encode_model(morph: aquatic.Morphology):
+    """``Morphology`` -> genes [..., 6] (inverse of :func:`decode_model`; may leave [0, 1])."""
+    return jnp.stack([(jnp.asarray(getattr(morph, k)) - lo) / (hi - lo) for k, (lo, hi) in MODEL_BOUNDS.items()], -1)
+
+
+def decode_action(genes) -> aquatic.Action:
+    """Action genes [..., 4] in [0, 1] -> ``Action`` via ``ACTION_BOUNDS``."""
+    return _decode(aquatic.Action, ACTION_BOUNDS, genes)
+
+
+def observation_error(predicted, observed):
+    """Mean squared difference of observations [..., S, 6] in units of
+    ``aquatic.OBSERVATION_SCALE`` (dimensionless; NaN where either diverged)."""
+    d = (predicted - observed) / jnp.asarray(aquatic.OBSERVATION_SCALE)
+    return jnp.mean(d * d, axis=(-2, -1))
+
+
+def disagreement(predicted):
+    """Variance over the models (axis -3) of scaled observations [..., H, S, 6], averaged
+    over samples and channels (dimensionless)."""
+    x = predicted / jnp.asarray(aquatic.OBSERVATION_SCALE)
+    return jnp.mean(jnp.var(x, axis=-3), axis=(-2, -1))
+
+
+@struct.dataclass
+class EEAState:
+    """Everything a run carries between rounds (E = ``max_experiments``)."""
+
+    key: jax.Array
+    round: jax.Array  # [] int32, rounds done = experiments recorded
+    models: SOState  # the model GA's population [P, 6] and its fitness on the experiments
+    target: aquatic.Morphology  # the (damaged) robot being modelled
+    actions: jax.Array  # [E, 4] action genes of each experiment
+    headings: jax.Array  # [E] rad, the target's initial yaw
+    true_angles: jax.Array  # [E, 2] rad, the target's initial flipper angles (hidden unless "known")
+    assumed_angles: jax.Array  # [E, 2] rad, the initial angles the models use
+    observed: jax.Array  # [E, S, 6] the target's IMU record
+    best_error: jax.Array  # [E] best model's error on the recorded experiments after each round
+    best_model: jax.Array  # [E, 6] that model's genes
+
+
+@dataclass(frozen=True)
+class EEA:
+    """Settings of one EEA run (defaults: the text's sizes); see the module docstring."""
+
+    action_population: int = 25
+    action_generations: int = 25
+    model_population: int = 25
+    model_generations: int = 100
+    max_experiments: int = 25  # = the number of rounds a run can hold (25 in the text)
+    positions: str = "known"
+    n_hypotheses: int | None = None  # models whose disagreement scores an action; None: all
+    inference_every: int = 35
+    inference_population: int = 10
+    inference_generations: int = 10
+    crossover_rate: float = 0.75
+    tournament_size: int = 2
+    duration: float = 4.0  # s, one action
+    dt: float = 0.01  # s
+    n_samples: int = 8  # IMU records per action
+
+    def __post_init__(self):
+        for name in ("action_population", "model_population", "inference_population"):
+            check_int(name, getattr(self, name), 3)
+        for name in ("action_generations", "model_generations", "max_experiments", "inference_every",
+                     "inference_generations"):
+            check_int(name, getattr(self, name), 1)
+        if self.positions not in POSITIONS:
+            raise ValueError(f"positions must be one of {POSITIONS}, got {self.positions!r}")
+        if self.n_hypotheses is not None:
+            check_int("n_hypotheses", self.n_hypotheses, 2, self.model_population)
+        aquatic._check_clock(self.duration, self.dt, self.n_samples)
+
+    # ------------------------------------------------------------------ pieces
+    # Every generation is three calls of fixed shapes: a jitted ask that also lays out the
+    # simulations (padded to ``batch``), one compiled ``aquatic.simulate`` of ``batch``
+    # robots, and a jitted scoring + tell. Experiments live in fixed [E] arrays with a mask.
+
+    @property
+    def batch(self) -> int:
+        """Simulations per compiled call (the largest a generation needs)."""
+        E = self.max_experiments
+        return max(self.action_population * self._h, self.model_population * E, self.inference_population * E)
+
+    @property
+    def _h(self) -> int:
+        return self.n_hypotheses or self.model_population
+
+    @property
+    def _fn(self):
+        # shared by every EEA with the same sizes and clock (positions and generation counts
+        # do not change the compiled functions)
+        return _compiled(dataclasses.replace(self, positions="known", action_generations=1, model_generations=1,
+                                             inference_every=1, inference_generations=1))
+
+    def _build(self):
+        mk = lambda p, d: GA(p, d, tournament_size=self.tournament_size)
+        ga = dict(action=mk(self.action_population, 4), model=mk(self.model_population, 6),
+                  angles=mk(self.inference_population, 2))
+        params = {k: g.default_params(crossover_rate=self.crossover_rate) for k, g in ga.items()}
+        B, S, E = self.batch, self.n_samples, self.max_experiments
+        Pa, Pm, Pi, H = self.action_population, self.model_population, self.inference_population, self._h
+
+        def pad(mg, ag, an, hd):
+            n = mg.shape[0]
+            fill = lambda x: jnp.concatenate([x, jnp.repeat(x[:1], B - n, 0)]) if B > n else x
+            return tuple(fill(jnp.asarray(x, jnp.float32)) for x in (mg, ag, an, hd))
+
+        def sim(mg, ag, an, hd):
+            return aquatic.simulate(decode_model(mg), decode_action(ag), an, heading=hd, duration=self.duration,
+                                    dt=self.dt, n_samples=self.n_samples)["observation"]
+
+        def model_layout(genes, actions, angles, headings):  # [P, 6] x experiments [E] -> [P E]
+            p = genes.shape[0]
+            rep = lambda x: jnp.tile(x, (p,) + (1,) * (x.ndim - 1))
+            return pad(jnp.repeat(genes, E, 0), rep(actions), rep(angles), rep(headings))
+
+        def model_score(obs, observed, mask):  # -> [P] masked mean error
+            err = observation_error(obs[:Pm * E].reshape(Pm, E, S, 6), observed)
+            err = jnp.where(mask, err, 0.0)
+            return jnp.sum(err, 1) / jnp.maximum(jnp.sum(mask), 1)
+
+        def explore_ask(key, st, hyp, angles):
+            genomes, st = ga["action"].ask(key, st)
+            inputs = pad(jnp.tile(hyp, (Pa, 1)), jnp.repeat(genomes, H, 0), jnp.tile(angles, (Pa * H, 1)),
+                         jnp.zeros(Pa * H))
+            return genomes, st, inputs
+
+        def explore_tell(st, genomes, obs):
+            return ga["action"].tell(st, genomes, -disagreement(obs[:Pa * H].reshape(Pa, H, S, 6)))
+
+        def model_ask(key, st, actions, angles, headings):
+            genomes, st = ga["model"].ask(key, st)
+            return genomes, st, model_layout(genomes, actions, angles, headings)
+
+        def model_tell(st, genomes, obs, observed, mask):
+            return ga["model"].tell(st, genomes, model_score(obs, observed, mask))
+
+        def angles_init(key, current):  # one GA per experiment, its current pair as member 0
+            st = jax.vmap(lambda k: ga["angles"].init(k, params["angles"]))(jax.random.split(key, E))
+            return st.replace(population=st.population.at[:, 0].set(jnp.mod(current, 2 * jnp.pi) / (2 * jnp.pi)))
+
+        def angles_ask(key, st, best, actions, headings):
+            genomes, st = jax.vmap(ga["angles"].ask)(jax.random.split(key, E), st)
+            inputs = pad(jnp.tile(best, (E * Pi, 1)), jnp.repeat(actions, Pi, 0), 2 * jnp.pi * genomes.reshape(-1, 2),
+                         jnp.repeat(headings, Pi))
+            return genomes, st, inputs
+
+        def angles_tell(st, genomes, obs, observed):
+            err = observation_error(obs[:E * Pi].reshape(E, Pi, S, 6), observed[:, None])
+            return jax.vmap(ga["angles"].tell)(st, genomes, err)
+
+        def rescore(st, obs, observed, mask):
+            f = model_score(obs, observed, mask)
+            f = jnp.where(jnp.isnan(f), jnp.inf, f).astype(jnp.float32)
+            i = jnp.argmin(f)
+            return st.replace(fitness=f, cv=jnp.zeros_like(f), best_genome=st.population[i], best_fitness=f[i],
+                              best_cv=jnp.zeros((), jnp.float32), generation=jnp.maximum(st.generation, 1))
+
+        jit = jax.jit
+        return dict(
+            ga=ga, params=params, pad=jit(pad), sim=jit(sim), model_layout=jit(model_layout), rescore=jit(rescore),
+            explore_ask=jit(explore_ask), explore_tell=jit(explore_tell), model_ask=jit(model_ask),
+            model_tell=jit(model_tell), angles_init=jit(angles_init), angles_ask=jit(angles_ask),
+            angles_tell=jit(angles_tell),
+            action_init=jit(lambda k: ga["action"].init(k, params["action"])),
+        )
+
+    def predict(self, model_genes, action_genes, angles, headings):
+        """Observations [n, S, 6] of models [n, 6] (genes) doing actions [n, 4] (genes) from
+        initial flipper angles [n, 2] (rad) and headings [n] (rad); NaN where a run
+        diverged. Runs in chunks of ``batch`` (the one compiled simulation)."""
+        f, b = self._fn, self.batch
+        n = model_genes.shape[0]
+        outs = [f["sim"](*f["pad"](*(jnp.asarray(x)[i:i + b] for x in (model_genes, action_genes, angles, headings))))
+                for i in range(0, n, b)]
+        return jnp.concatenate(outs)[:n]
+
+    @staticmethod
+    def _mask(state):
+        return jnp.arange(state.headings.shape[0]) < state.round
+
+    def model_errors(self, genes, state: EEAState):
+        """Mean error [P] of models ``genes`` [P, 6] over the recorded experiments, with the
+        initial angles the models assume (a host-side helper, any P)."""
+        e, p = int(state.round), genes.shape[0]
+        rep = lambda x: jnp.tile(x[:e], (p,) + (1,) * (x.ndim - 1))
+        pred = self.predict(jnp.repeat(genes, e, 0), rep(state.actions), rep(state.assumed_angles),
+                            rep(state.headings))
+        return jnp.mean(observation_error(pred.reshape(p, e, self.n_samples, 6), state.observed[:e]), 1)
+
+    # ------------------------------------------------------------------ phases
+
+    def init(self, key, target: aquatic.Morphology) -> EEAState:
+        """A fresh run on ``target`` (a single, concrete ``Morphology``)."""
+        f = self._fn
+        E, S = self.max_experiments, self.n_samples
+        target = jax.tree.map(lambda x: jnp.asarray(x, jnp.float32), target)
+        if any(jnp.shape(x) != () for x in jax.tree.leaves(target)):
+            raise ValueError("target must be a single Morphology (scalar fields)")
+        return EEAState(
+            key=key, round=jnp.asarray(0, jnp.int32),
+            models=f["ga"]["model"].init(jax.random.fold_in(key, 0), f["params"]["model"]),
+            target=target, actions=jnp.zeros((E, 4)), headings=jnp.zeros(E), true_angles=jnp.zeros((E, 2)),
+            assumed_angles=jnp.zeros((E, 2)), observed=jnp.zeros((E, S, 6)), best_error=jnp.full(E, jnp.nan),
+            best_model=jnp.full((E, 6), jnp.nan))
+
+    def explore(self, key, state: EEAState, angles):
+        """The action genes [4] that most divide the current models (``angles`` [2] rad:
+        the initial flipper angles the models assume)."""
+        f = self._fn
+        hyp = state.models.population
+        if self.n_hypotheses is not None:
+            hyp = hyp[jnp.argsort(state.models.fitness)[: self.n_hypotheses]]
+        st = f["action_init"](jax.random.fold_in(key, 0))
+        for g in range(self.action_generations):
+            genomes, st, inputs = f["explore_ask"](jax.random.fold_in(key, 1 + g), st, hyp, angles)
+            st = f["explore_tell"](st, genomes, f["sim"](*inputs))
+        return st.best_genome
+
+    def rescore(self, state: EEAState) -> EEAState:
+        """The model population's fitness on the current experiments (best reset to it)."""
+        f = self._fn
+        m = state.models
+        obs = f["sim"](*f["model_layout"](m.population, state.actions, state.assumed_angles, state.headings))
+        return state.replace(models=f["rescore"](m, obs, state.observed, self._mask(state)))
+
+    def infer_positions(self, key, state: EEAState) -> EEAState:
+        """Section 7.4.3: evolve each recorded experiment's initial flipper angles for the
+        current best model; keep the best pair per experiment, then re-score the models."""
+        f = self._fn
+        best = state.models.population[jnp.argmin(state.models.fitness)]
+        st = f["angles_init"](jax.random.fold_in(key, 0), state.assumed_angles)
+        for g in range(self.inference_generations):
+            genomes, st, inputs = f["angles_ask"](jax.random.fold_in(key, 1 + g), st, best, state.actions,
+                                                  state.headings)
+            st = f["angles_tell"](st, genomes, f["sim"](*inputs), state.observed)
+        assumed = jnp.where(self._mask(state)[:, None], 2 * jnp.pi * st.best_genome, state.assumed_angles)
+        return self.rescore(state.replace(assumed_angles=assumed))
+
+    def estimate(self, key, state: EEAState) -> EEAState:
+        """``model_generations`` of the model GA on the recorded experiments (with the
+        position inference every ``inference_every`` generations when enabled)."""
+        f = self._fn
+        state = self.rescore(state)
+        mask = self._mask(state)
+        for g in range(self.model_generations):
+            if self.positions == "inference" and g % self.inference_every == self.inference_every - 1:
+                state = self.infer_positions(jax.random.fold_in(key, 10_000 + g), state)
+            genomes, st, inputs = f["model_ask"](jax.random.fold_in(key, g), state.models, state.actions,
+                                                 state.assumed_angles, state.headings)
+            st = f["model_tell"](st, genomes, f["sim"](*inputs), state.observed, mask)
+            state = state.replace(models=st)
+        return state
+
+    def round(self, state: EEAState) -> EEAState:
+        """One round: explore, run the action on the target, estimate (module docstring)."""
+        r = int(state.round)
+        if r >= self.max_experiments:
+            raise ValueError(f"the run already holds max_experiments={self.max_experiments} experiments")
+        key = jax.random.fold_in(state.key, 1 + r)
+        u = jax.random.uniform(jax.random.fold_in(key, 0), (3,))
+        true_angles, heading = 2 * jnp.pi * u[:2], 2 * jnp.pi * u[2] - jnp.pi
+        assumed = true_angles if self.positions == "known" else jnp.zeros(2)
+        action = self.explore(jax.random.fold_in(key, 1), state, assumed)
+        observed = self.predict(encode_model(state.target)[None], action[None], true_angles[None], heading[None])[0]
+        if not bool(jnp.all(jnp.isfinite(observed))):
+            raise FloatingPointError(f"round {r}: the target's simulation diverged (action genes {action})")
+        state = state.replace(
+            round=jnp.asarray(r + 1, jnp.int32), actions=state.actions.at[r].set(action),
+            headings=state.headings.at[r].set(heading), true_angles=state.true_angles.at[r].set(true_angles),
+            assumed_angles=state.assumed_angles.at[r].set(assumed), observed=state.observed.at[r].set(observed))
+        state = self.estimate(jax.random.fold_in(key, 2), state)
+        m = state.models
+        i = jnp.argmin(m.fitness)
+        return state.replace(best_error=state.best_error.at[r].set(m.fitness[i]),
+                             best_model=state.best_model.at[r].set(m.population[i]))
+
+    def run(self, key, target: aquatic.Morphology, rounds: int, *, checkpoint: str | None = None) -> EEAState:
+        """``rounds`` rounds from a fresh state (or from ``checkpoint`` if it exists; the
+        state is saved there after every round)."""
+        rounds = check_int("rounds", rounds, 1, self.max_experiments)
+        state = self.init(key, target)
+        if checkpoint and os.path.exists(checkpoint):
+            state = load_state(checkpoint, state)
+        while int(state.round) < rounds:
+            state = self.round(state)
+            if checkpoint:
+                save_state(checkpoint, state)
+        return state
+
+    def best(self, state: EEAState) -> aquatic.Morphology:
+        """The best model of the current population (``Morphology``, m)."""
+        return decode_model(state.models.population[jnp.argmin(state.models.fitness)])
+
+
+@functools.lru_cache(maxsize=16)
+def _compiled(cfg: EEA):
+    return cfg._build()
+
+
+def save_state(path: str, state: EEAState) -> None:
+    """Write ``state`` atomically to ``path`` (npz of its leaves)."""
+    leaves = jax.tree.leaves(state)
+    arrays = {f"leaf_{i}": np.asarray(jax.random.key_data(x) if jnp.issubdtype(x.dtype, jax.dtypes.prng_key)
+                                      else x) for i, x in enumerate(leaves)}
+    tmp = f"{path}.tmp.npz"
+    np.savez(tmp, **arrays)
+    os.replace(tmp, path)
+
+
+def load_state(path: str, like: EEAState) -> EEAState:
+    """The state saved at ``path``, structured like ``like`` (a fresh ``EEA.init``)."""
+    leaves, treedef = jax.tree.flatten(like)
+    try:
+        with np.load(path) as z:
+            arrays = [z[f"leaf_{i}"] for i in range(len(leaves))]
+    except Exception as e:  # noqa: BLE001 - any unreadable file gets the same message
+        raise ValueError(f"cannot read the EEA checkpoint {path}: {e}; delete it to start afresh") from e
+    out = []
+    for a, x in zip(arrays, leaves):
+        if jnp.issubdtype(x.dtype, jax.dtypes.prng_key):
+            out.append(jax.random.wrap_key_data(jnp.asarray(a), impl=jax.random.key_impl(x)))
+        elif a.shape != x.shape:
+            raise ValueError(f"checkpoint {path} does not match these EEA settings (shape {a.shape} != {x.shape})")
+        else:
+            out.append(jnp.asarray(a, x.dtype))
+    return jax.tree.unflatten(treedef, out)
