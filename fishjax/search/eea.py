@@ -247,7 +247,7 @@ class EEA:
         return dict(
             ga=ga, params=params, pad=jit(pad), sim=jit(sim), model_layout=jit(model_layout), rescore=jit(rescore),
             explore_ask=jit(explore_ask), explore_tell=jit(explore_tell), model_ask=jit(model_ask),
-            model_tell=jit(model_tell), angles_init=jit(angles_init), angles_ask=jit(angles_ask),
+            model_tell=jit(model_tell), model_score=jit(model_score), angles_init=jit(angles_init), angles_ask=jit(angles_ask),
             angles_tell=jit(angles_tell),
             action_init=jit(lambda k: ga["action"].init(k, params["action"])),
         )
@@ -267,13 +267,18 @@ class EEA:
         return jnp.arange(state.headings.shape[0]) < state.round
 
     def model_errors(self, genes, state: EEAState):
-        """Mean error [P] of models ``genes`` [P, 6] over the recorded experiments, with the
-        initial angles the models assume (a host-side helper, any P)."""
-        e, p = int(state.round), genes.shape[0]
-        rep = lambda x: jnp.tile(x[:e], (p,) + (1,) * (x.ndim - 1))
-        pred = self.predict(jnp.repeat(genes, e, 0), rep(state.actions), rep(state.assumed_angles),
-                            rep(state.headings))
-        return jnp.mean(observation_error(pred.reshape(p, e, self.n_samples, 6), state.observed[:e]), 1)
+        """Mean error [n] of any number of models ``genes`` [n, 6] over the recorded
+        experiments, with the initial angles the models assume (NaN: diverged). Runs in
+        chunks of ``model_population`` through the estimation's compiled functions."""
+        f, p = self._fn, self.model_population
+        genes = jnp.asarray(genes, jnp.float32)
+        n = genes.shape[0]
+        genes = jnp.concatenate([genes, jnp.repeat(genes[:1], -n % p, 0)])
+        out = []
+        for i in range(0, genes.shape[0], p):
+            obs = f["sim"](*f["model_layout"](genes[i:i + p], state.actions, state.assumed_angles, state.headings))
+            out.append(f["model_score"](obs, state.observed, self._mask(state)))
+        return jnp.concatenate(out)[:n]
 
     # ------------------------------------------------------------------ phases
 
@@ -311,11 +316,12 @@ class EEA:
         obs = f["sim"](*f["model_layout"](m.population, state.actions, state.assumed_angles, state.headings))
         return state.replace(models=f["rescore"](m, obs, state.observed, self._mask(state)))
 
-    def infer_positions(self, key, state: EEAState) -> EEAState:
+    def infer_positions(self, key, state: EEAState, model=None) -> EEAState:
         """Section 7.4.3: evolve each recorded experiment's initial flipper angles for the
-        current best model; keep the best pair per experiment, then re-score the models."""
+        current best model (or ``model`` genes [6]); keep the best pair per experiment,
+        then re-score the models."""
         f = self._fn
-        best = state.models.population[jnp.argmin(state.models.fitness)]
+        best = state.models.population[jnp.argmin(state.models.fitness)] if model is None else jnp.asarray(model)
         st = f["angles_init"](jax.random.fold_in(key, 0), state.assumed_angles)
         for g in range(self.inference_generations):
             genomes, st, inputs = f["angles_ask"](jax.random.fold_in(key, 1 + g), st, best, state.actions,
@@ -405,7 +411,9 @@ def load_state(path: str, like: EEAState) -> EEAState:
         raise ValueError(f"cannot read the EEA checkpoint {path}: {e}; delete it to start afresh") from e
     out = []
     for a, x in zip(arrays, leaves):
-        if jnp.issubdtype(x.dtype, jax.dtypes.prng_key):
+        if not hasattr(x, "dtype"):  # a Python number (the GA settings)
+            out.append(type(x)(a))
+        elif jnp.issubdtype(x.dtype, jax.dtypes.prng_key):
             out.append(jax.random.wrap_key_data(jnp.asarray(a), impl=jax.random.key_impl(x)))
         elif a.shape != x.shape:
             raise ValueError(f"checkpoint {path} does not match these EEA settings (shape {a.shape} != {x.shape})")
