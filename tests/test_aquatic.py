@@ -92,6 +92,26 @@ def test_no_command_no_motion_and_a_coasting_robot_loses_energy(runs):
     np.testing.assert_allclose(_get(runs, "coast", "flipper"), np.broadcast_to([0.7, 2.0], (6, 2)), atol=1e-6)
 
 
+def test_inertial_terms_do_no_work_and_still_fins_only_dissipate():
+    """At random states: dE/dt from the equations of motion equals the power of the
+    hydrodynamic wrench (Kirchhoff's terms conserve energy), and with the actuators idle
+    that power is negative (drag only; lift does no work)."""
+    u = np.random.default_rng(0).uniform(-1, 1, (32, 8)) * [0, 0, 3, 0.3, 0.2, 2.0, 6.3, 6.3]
+    y = jnp.asarray(u, jnp.float32)
+    idle = aq.Action()
+
+    def rates(y):
+        dy, _ = aq._rhs(HALF, idle, 0.0, y)
+        X, Y, N = aq.wrench(HALF, idle, 0.0, y)
+        m = aq.BODY
+        e_dot = m["m11"] * y[3] * dy[3] + m["m22"] * y[4] * dy[4] + m["m33"] * y[5] * dy[5]
+        return e_dot, X * y[3] + Y * y[4] + N * y[5]
+
+    e_dot, power = (np.asarray(x) for x in jax.jit(jax.vmap(rates))(y))
+    np.testing.assert_allclose(e_dot, power, rtol=1e-4, atol=1e-7)
+    assert np.all(power < 0)
+
+
 def test_divergence_is_flagged_not_returned(runs):
     assert runs["diverged"][NAMES.index("spin_blowup")]
     assert np.all(np.isnan(_get(runs, "spin_blowup")))

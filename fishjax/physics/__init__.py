@@ -2,3 +2,4 @@
 from .fin import rectangular_fin, segment_fin, spring_coefficient
 from .model import Body, ElectromagneticActuator, Fin, Fish, Servo, dynamics
 from .simulate import DEFAULT_DT, simulate
+from . import aquatic

@@ -234,21 +234,29 @@ def caudal_wrench(length, depth, phi, phi_rate, u, v, r):
     return jnp.sum(fx), jnp.sum(fy), jnp.sum(px * fy - py * fx)
 
 
-def _rhs(morph: Morphology, action: Action, t, y):
-    """Time derivative of ``y = (x, y, psi, u, v, r, theta_l, theta_r)`` (one robot)."""
-    psi, u, v, r, th_l, th_r = y[2], y[3], y[4], y[5], y[6], y[7]
+def wrench(morph: Morphology, action: Action, t, y):
+    """Hydrodynamic force (X, Y in N, body frame) and yaw moment (N m) on one robot in
+    state ``y = (x, y, psi, u, v, r, theta_l, theta_r)`` at time ``t`` (s)."""
+    u, v, r, th_l, th_r = y[3], y[4], y[5], y[6], y[7]
     w = 2 * jnp.pi * action.caudal_frequency
     phi = action.caudal_amplitude * jnp.sin(w * t)
     phi_rate = action.caudal_amplitude * w * jnp.cos(w * t)
     X = -BODY["surge_drag"] * jnp.abs(u) * u
     Y = -BODY["sway_drag"] * jnp.abs(v) * v
     N = -BODY["yaw_drag"] * jnp.abs(r) * r
-    for wrench in (
+    for part in (
         flipper_wrench(1.0, morph.left_flipper_length, morph.left_flipper_width, th_l, action.left_speed, u, v, r),
         flipper_wrench(-1.0, morph.right_flipper_length, morph.right_flipper_width, th_r, action.right_speed, u, v, r),
         caudal_wrench(morph.caudal_length, morph.caudal_depth, phi, phi_rate, u, v, r),
     ):
-        X, Y, N = X + wrench[0], Y + wrench[1], N + wrench[2]
+        X, Y, N = X + part[0], Y + part[1], N + part[2]
+    return X, Y, N
+
+
+def _rhs(morph: Morphology, action: Action, t, y):
+    """Time derivative of ``y = (x, y, psi, u, v, r, theta_l, theta_r)`` (one robot)."""
+    psi, u, v, r = y[2], y[3], y[4], y[5]
+    X, Y, N = wrench(morph, action, t, y)
     m11, m22, m33 = BODY["m11"], BODY["m22"], BODY["m33"]
     cp, sp = jnp.cos(psi), jnp.sin(psi)
     return jnp.stack([
