@@ -93,6 +93,9 @@ N_ELEMENTS = 5  # blade elements per fin
 MAX_FLIPPER_SPEED = 2 * math.pi  # rad/s, 60 rpm: a hobby continuous-rotation servo
 MAX_CAUDAL_AMPLITUDE = math.pi / 4  # rad
 MAX_CAUDAL_FREQUENCY = 2.0  # Hz
+#: RK4 step (s). Over 200 random models x actions x angles (4 s, 8 samples) the observation
+#: error (``eea.observation_error``) against dt = 5 ms is at most 8e-7 at 20 ms, 6e-6 at 25 ms.
+DEFAULT_DT = 0.02
 MAX_BODY_SPEED = 3.0  # m/s: faster is divergence, not swimming
 MAX_YAW_RATE = 100.0  # rad/s: faster is divergence
 #: IMU channels of an observation and the scale that makes each dimensionless in errors
@@ -307,7 +310,7 @@ def _one(morph, action, y0, dt, n_samples, per_sample):
 
 
 def simulate(morph: Morphology, action: Action, flipper_angles, *, heading=0.0, velocity=(0.0, 0.0, 0.0),
-             duration: float = 4.0, dt: float = 0.01, n_samples: int = 8):
+             duration: float = 4.0, dt: float = DEFAULT_DT, n_samples: int = 8):
     """Simulate robots from the origin for ``duration`` s, batched over the leading axes of
     every input (broadcast together; e.g. robots x actions as ``[R, 1]`` and ``[1, A]``).
 

@@ -56,7 +56,7 @@ from flax import struct
 from ..physics import aquatic
 from .base import SOState
 from .ga import GA
-from .operators import check_int
+from .operators import check_float, check_int
 
 #: (low, high) in m of each ``aquatic.Morphology`` field, the models' search space
 MODEL_BOUNDS = dict(
@@ -142,7 +142,7 @@ class EEA:
     crossover_rate: float = 0.75
     tournament_size: int = 2
     duration: float = 4.0  # s, one action
-    dt: float = 0.01  # s
+    dt: float = aquatic.DEFAULT_DT  # s
     n_samples: int = 8  # IMU records per action
 
     def __post_init__(self):
@@ -155,6 +155,7 @@ class EEA:
             raise ValueError(f"positions must be one of {POSITIONS}, got {self.positions!r}")
         if self.n_hypotheses is not None:
             check_int("n_hypotheses", self.n_hypotheses, 2, self.model_population)
+        check_float("crossover_rate", self.crossover_rate, 0.0, 1.0)
         aquatic._check_clock(self.duration, self.dt, self.n_samples)
 
     # ------------------------------------------------------------------ pieces
@@ -394,7 +395,7 @@ def _compiled(cfg: EEA):
 def save_state(path: str, state: EEAState) -> None:
     """Write ``state`` atomically to ``path`` (npz of its leaves)."""
     leaves = jax.tree.leaves(state)
-    arrays = {f"leaf_{i}": np.asarray(jax.random.key_data(x) if jnp.issubdtype(x.dtype, jax.dtypes.prng_key)
+    arrays = {f"leaf_{i}": np.asarray(jax.random.key_data(x) if jnp.issubdtype(getattr(x, "dtype", float), jax.dtypes.prng_key)
                                       else x) for i, x in enumerate(leaves)}
     tmp = f"{path}.tmp.npz"
     np.savez(tmp, **arrays)
