@@ -188,6 +188,8 @@ def test_eea_is_reproducible_and_resumes_bit_identically(known_run, tmp_path):
     for a, b in zip(jax.tree.leaves(resumed), jax.tree.leaves(known_run)):
         a, b = (jax.random.key_data(x) if jnp.issubdtype(x.dtype, jax.dtypes.prng_key) else x for x in (a, b))
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    with pytest.raises(ValueError, match="another key or target"):
+        QUICK.run(jax.random.key(1), FULL, 3, checkpoint=path)
     other = QUICK.run(jax.random.key(2), HALF, 1)
     assert not np.array_equal(np.asarray(other.actions[0]), np.asarray(known_run.actions[0]))
 

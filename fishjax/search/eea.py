@@ -375,7 +375,11 @@ class EEA:
         rounds = check_int("rounds", rounds, 1, self.max_experiments)
         state = self.init(key, target)
         if checkpoint and os.path.exists(checkpoint):
-            state = load_state(checkpoint, state)
+            fresh, state = state, load_state(checkpoint, state)
+            same = lambda a, b: all(np.array_equal(_raw(x), _raw(y)) for x, y in
+                                    zip(jax.tree.leaves(a), jax.tree.leaves(b)))
+            if not (same(fresh.target, state.target) and same(fresh.key, state.key)):
+                raise ValueError(f"checkpoint {checkpoint} belongs to another key or target; delete it or match them")
         while int(state.round) < rounds:
             state = self.round(state)
             if checkpoint:
@@ -392,11 +396,17 @@ def _compiled(cfg: EEA):
     return cfg._build()
 
 
+def _raw(x):
+    """A leaf as a NumPy array (a typed PRNG key as its key data)."""
+    if jnp.issubdtype(getattr(x, "dtype", float), jax.dtypes.prng_key):
+        x = jax.random.key_data(x)
+    return np.asarray(x)
+
+
 def save_state(path: str, state: EEAState) -> None:
     """Write ``state`` atomically to ``path`` (npz of its leaves)."""
     leaves = jax.tree.leaves(state)
-    arrays = {f"leaf_{i}": np.asarray(jax.random.key_data(x) if jnp.issubdtype(getattr(x, "dtype", float), jax.dtypes.prng_key)
-                                      else x) for i, x in enumerate(leaves)}
+    arrays = {f"leaf_{i}": _raw(x) for i, x in enumerate(leaves)}
     tmp = f"{path}.tmp.npz"
     np.savez(tmp, **arrays)
     os.replace(tmp, path)
