@@ -248,8 +248,8 @@ class EEA:
         return dict(
             ga=ga, params=params, pad=jit(pad), sim=jit(sim), model_layout=jit(model_layout), rescore=jit(rescore),
             explore_ask=jit(explore_ask), explore_tell=jit(explore_tell), model_ask=jit(model_ask),
-            model_tell=jit(model_tell), model_score=jit(model_score), angles_init=jit(angles_init), angles_ask=jit(angles_ask),
-            angles_tell=jit(angles_tell),
+            model_tell=jit(model_tell), model_score=jit(model_score), angles_init=jit(angles_init),
+            angles_ask=jit(angles_ask), angles_tell=jit(angles_tell),
             action_init=jit(lambda k: ga["action"].init(k, params["action"])),
         )
 
