@@ -32,7 +32,12 @@ from .lower import MATH_FUNCTIONS, Lowering, ctype, tag
 
 LANES = {"float": 16, "double": 8}  # members per block: one 64-byte C vector (an AVX-512 register)
 FLAGS = ["-O3", "-march=native", "-fopenmp", "-fno-math-errno", "-fno-trapping-math", "-freciprocal-math",
-         "-fPIC", "-shared", "-w"]  # reciprocal-math: x / y as x * (1 / y) (1.7x: divisions bound the step)
+         "-fschedule-insns", "-fsched-pressure", "-fPIC", "-shared", "-w"]
+# reciprocal-math: x / y as x * (1 / y) (1.7x: divisions bound the step); schedule-insns with
+# sched-pressure: the step is one huge basic block, scheduled before register allocation
+# with an eye on register pressure (fewer spills)
+if platform.machine() in ("x86_64", "AMD64"):
+    FLAGS.append("-mprefer-vector-width=512")  # the lane helpers' loops and libmvec calls in one zmm, not two ymm
 LIBS = ["-lmvec", "-lm"]
 _MVEC_2_22 = {"sin", "cos", "exp", "log", "pow"}  # glibc's libmvec since 2.22
 _MVEC_2_35 = {"tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "expm1", "log1p", "erf", "cbrt"}
