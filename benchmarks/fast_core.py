@@ -12,6 +12,8 @@ Every ratio below is measured in this one run, alternating the backends (medians
   chapter-6 reference), 5 s loops at dt 2 ms, batch 450 (a DE population of 50 x 9 fins).
 - ``search``: a chapter-6 DE generation (the 6.3 objective: pop 50 x 9 fins, 5 s) through
   ``fishjax.search.run`` vs the same batch through ``track`` directly.
+- ``build_flags``: the kernel built with session 5's gcc flags vs the current ones,
+  evaluate (1024) and track (450), alternating.
 - ``first_call``: a fresh process with an empty kernel cache (trace, lower, gcc, run) and a
   second fresh process with the cache warm.
 
@@ -64,7 +66,7 @@ def median_times(fns, repeats=REPEATS):
 
 def entry(results, kind, backend, B, duration, seconds):
     results[kind].append(dict(backend=backend, batch=B, duration_s=duration, dt_s=DT, wall_s=seconds,
-                              fish_seconds_per_second=B * duration / seconds))
+                              fish_seconds_per_second=B * duration / seconds, load_average=os.getloadavg()[0]))
     print(f"{kind} {backend:10s} B={B:5d}: {B * duration / seconds:10.0f} fish-s/s")
     save(results)
 
@@ -79,6 +81,50 @@ def evaluate_entries(results):
             fns["jax"] = lambda f=f, d=jax_duration: fj.evaluate(f, CTRL, d, dt=DT, backend="jax")
         for backend, seconds in median_times(fns).items():
             entry(results, "evaluate", backend, B, duration if backend == "cpu-kernel" else jax_duration, seconds)
+
+
+#: the kernel's gcc flags of session 5, before the pre-RA scheduling and 512-bit preference
+SESSION5_FLAGS = ["-O3", "-march=native", "-fopenmp", "-fno-math-errno", "-fno-trapping-math", "-freciprocal-math",
+                  "-fPIC", "-shared", "-w"]
+
+
+def build_flags_entry(results):
+    """The kernel built with session 5's flags vs the current ``build.FLAGS``: evaluate
+    (B = 1024, 5 s) and track (B = 450, 5 s), the two builds alternating in this process."""
+    from fishjax import engine
+    from fishjax.closed_loop import track
+    from fishjax.experiments.speed_control import REFERENCES
+    from fishjax.kernel import build
+
+    f, (tf, tp, ts) = fish(1024), tracking_inputs(450)
+    runs = {"evaluate": (1024, lambda: fj.evaluate(f, CTRL, 5.0, dt=DT, backend="cpu-kernel")),
+            "track": (450, lambda: track(tf, tp, ts, REFERENCES["ch6"], 5.0, dt=DT, backend="cpu-kernel"))}
+    current, kernels = engine._kernels, {}
+    for name, flags in (("session-5 flags", SESSION5_FLAGS), ("current flags", build.FLAGS)):
+        saved, build.FLAGS, engine._kernels = build.FLAGS, flags, {}
+        try:
+            for _, fn in runs.values():
+                fn()  # build (or load from the cache) with these flags
+        finally:
+            build.FLAGS = saved
+        kernels[name] = engine._kernels
+
+    def using(k, fn):
+        engine._kernels = k
+        return fn()
+
+    out = results["build_flags"] = dict(session5_flags=SESSION5_FLAGS, current_flags=build.FLAGS,
+                                        load_average_at_start=os.getloadavg()[0])
+    try:
+        for kind, (B, fn) in runs.items():
+            times = median_times({name: lambda k=k, fn=fn: using(k, fn) for name, k in kernels.items()}, repeats=5)
+            out[kind] = {name: dict(wall_s=t, fish_seconds_per_second=B * 5.0 / t) for name, t in times.items()}
+            out[kind]["speedup"] = times["session-5 flags"] / times["current flags"]
+            print(f"{kind}: current flags {out[kind]['speedup']:.2f}x session 5's")
+    finally:
+        engine._kernels = current
+    out["load_average_at_end"] = os.getloadavg()[0]
+    save(results)
 
 
 def experiment_rates(results):
@@ -241,6 +287,7 @@ if __name__ == "__main__":
         cores=os.cpu_count(), jax=jax.__version__, evaluate=[], track=[],
         load_average_at_start=os.getloadavg()[0],
     )
+    build_flags_entry(results)
     evaluate_entries(results)
     dense_entry(results)
     baseline_entry(results, sys.argv[1] if len(sys.argv) > 1 else "d76e7bf")
