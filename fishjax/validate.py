@@ -112,7 +112,7 @@ def unchecked():
 # Frames that only pass the construction through: this module, dataclass-generated
 # __init__ ("<string>"), dataclasses.replace, flax's replace, our classes' own
 # __init__/__post_init__.
-_THROUGH_MODULES = {__name__, "dataclasses", "flax.struct"}
+_THROUGH_MODULES = {__name__, "dataclasses", "flax.struct", "fishjax.struct"}
 _THROUGH_FUNCTIONS = {"__init__", "__post_init__", "replace"}
 # Callers that rebuild pytrees rather than take user input. ``fishjax.batch`` builds trees
 # of core ranks (ints, e.g. 0 for a mass) with ``.replace`` in ``_leaf_ranks``.

@@ -10,7 +10,7 @@ same fixed-step scheme, so an oscillator with dynamics is just more ODE state.
 from __future__ import annotations
 
 import jax.numpy as jnp
-from flax import struct
+from .. import struct
 
 from .. import validate
 from ..validate import nonnegative, positive, real

@@ -33,7 +33,7 @@ from types import SimpleNamespace
 
 import jax
 import numpy as np
-from flax import struct
+from .. import struct
 
 from .. import validate
 from ..validate import nonnegative, positive

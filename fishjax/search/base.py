@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-from flax import struct
+from .. import struct
 
 from .operators import as_single_objective, lex_argmin, lex_less, uniform_population, violation
 

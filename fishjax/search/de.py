@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
-from flax import struct
+from .. import struct
 
 from .base import SOState, greedy_tell, so_init
 from .operators import check_float, check_int, first_ask, lex_argmin, randint_from, uniforms

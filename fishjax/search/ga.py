@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
-from flax import struct
+from .. import struct
 
 from .base import SOState, evaluated, so_finish, so_init
 from .operators import (

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
-from flax import struct
+from .. import struct
 
 from .operators import (
     check_even,
