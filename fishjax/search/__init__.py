@@ -1,4 +1,4 @@
-"""Search machinery: problems, optimisers (init / ask / tell over flax.struct states),
+"""Search machinery: problems, optimisers (init / ask / tell over fishjax.struct states),
 hypervolume and the run driver. All optimisers minimise; genomes live in [0, 1]."""
 from .de import DE, DEParams, sample_distinct
 from .driver import CheckpointError, RunResult, load_checkpoint, make_step, run, run_scan, save_checkpoint
