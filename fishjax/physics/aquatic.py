@@ -70,7 +70,7 @@ import math
 
 import jax
 import jax.numpy as jnp
-from flax import struct
+from .. import struct
 
 from .. import validate
 from ..validate import positive, real

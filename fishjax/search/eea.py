@@ -51,7 +51,7 @@ from dataclasses import dataclass
 import jax
 import jax.numpy as jnp
 import numpy as np
-from flax import struct
+from .. import struct
 
 from ..physics import aquatic
 from .base import SOState
