@@ -96,6 +96,7 @@ def test_sample_four_segment():
     t = jnp.linspace(0.0, 60.0, 61)
     r = jax.vmap(ref.four_segment_reference, in_axes=(0, None))(ps, t)
     assert r.shape == (500, 61)
-    np.testing.assert_allclose(np.asarray(r[:, -1]), np.asarray(ps.s2), rtol=1e-6)
+    done = t3 <= 60.0  # the reference has reached s2 by 60 s (t3 may lie beyond: 15-75 s)
+    np.testing.assert_allclose(np.asarray(r[done, -1]), np.asarray(ps.s2)[done], rtol=1e-6)
     np.testing.assert_allclose(np.asarray(r[3]), np.asarray(ref.four_segment_reference(
         jax.tree_util.tree_map(lambda x: x[3], ps), t)), rtol=1e-6)
