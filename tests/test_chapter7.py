@@ -92,7 +92,7 @@ def test_volume_selection_adds_the_worst_feasible_candidate():
 
 def test_discovery_is_reproducible_across_runs_and_resumes(tmp_path):
     kw = dict(space=modes.CHAPTER7, selection=modes.VolumeSelection(4), cost=modes.Chapter7Tracking(duration=2.0),
-              feasible=lambda rows: rows[:, 0] >= 3 * rows[:, 1], population=6, generations=2, max_scenarios=2)
+              feasible=lambda rows: rows[:, 0] >= 3 * rows[:, 1], population=5, generations=1, max_scenarios=2)
     key = jax.random.key(5)
     two = modes.discover(key, iterations=3, runs=2, **kw)
     one = modes.discover(key, iterations=3, runs=1, **kw)

@@ -27,13 +27,20 @@ DAMAGED_FIN = (6.4 * CM, 2.1 * CM, 2.1 * GPA)
 
 MDA_FULL = dict(runs=40, population=90, iterations=10, generations=10, duration=60.0, dt=2e-3, weight_seed=0,
                 candidates=25, max_scenarios=5, length_step=1e-3, depth_step=1e-3, modulus_step=0.5e6)
-MDA_QUICK = dict(MDA_FULL, runs=2, population=6, iterations=3, generations=1, duration=8.0, candidates=6,
-                 length_step=4e-3, depth_step=2e-3, modulus_step=0.1e9)
+MDA_QUICK = dict(MDA_FULL, runs=2, population=5, iterations=3, generations=1, duration=6.0, candidates=6,
+                 length_step=4e-3, depth_step=2e-3, modulus_step=0.1e9, feasibility_duration=6.0,
+                 feasibility_window=2.0)
 
 
-def feasible_fn(cfg=None):
+def feasibility_settings(cfg) -> dict:
+    """The feasibility test's swim (15 s, the last 5 s; quick settings shorten it)."""
+    return dict(duration=float(cfg.get("feasibility_duration", 15.0)), window=float(cfg.get("feasibility_window", 5.0)))
+
+
+def feasible_fn(cfg):
     """rows -> feasible (the section 7.2.2 test on the rows' fins)."""
-    return lambda rows: modes.scenario_feasibility(modes.CHAPTER7, rows)["feasible"]
+    kw = feasibility_settings(cfg)
+    return lambda rows: modes.scenario_feasibility(modes.CHAPTER7, rows, **kw)["feasible"]
 
 
 def tracking(cfg) -> modes.Chapter7Tracking:

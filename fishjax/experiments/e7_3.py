@@ -20,7 +20,7 @@ import numpy as np
 from .. import modes
 from ..units import CM, GPA
 from . import register
-from .chapter7 import DAMAGED_FIN, plot_projections
+from .chapter7 import DAMAGED_FIN, feasibility_settings, plot_projections
 
 
 def grid(length_step, depth_step, modulus_step):
@@ -59,12 +59,13 @@ def inside(fins, box):
 
 @register("7.3", "simultaneous parameter sweep over fin length, depth and modulus (Fig. 7.7)",
           full=dict(length_step=1e-3, depth_step=1e-3, modulus_step=0.1e9, chunk=16384),
-          quick=dict(length_step=2e-2, depth_step=7e-3, modulus_step=0.725e9, chunk=16384))
+          quick=dict(length_step=2e-2, depth_step=7e-3, modulus_step=0.725e9, chunk=16384, feasibility_duration=6.0,
+                     feasibility_window=2.0))
 def sweep(cfg, out_dir: Path, key):
     fins, axes = grid(float(cfg["length_step"]), float(cfg["depth_step"]), float(cfg["modulus_step"]))
     t0 = time.time()
     r = modes.fin_feasibility(fins[:, 0], fins[:, 1], fins[:, 2], chunk=int(cfg["chunk"]),
-                              progress=bool(cfg.get("progress", True)))
+                              progress=bool(cfg.get("progress", True)), **feasibility_settings(cfg))
     wall = time.time() - t0
     ok = r["feasible"]
     np.savez_compressed(out_dir / "sweep.npz", fins=fins, feasible=ok, acting=r["acting"].astype(np.int8),
@@ -82,6 +83,6 @@ def sweep(cfg, out_dir: Path, key):
     (out_dir / "sweep.json").write_text(json.dumps(info, indent=1, default=float))
     plot_projections(out_dir / "sweep.png", fins, ok, f"7.3 parameter sweep: {len(fins)} fins, {int(ok.sum())} "
                      "feasible; red: one-at-a-time limits (Fig. 7.7)", box=box, sizes=(1, 2))
-    probe = bool(modes.fin_feasibility(*DAMAGED_FIN)["feasible"][0])  # section 7.3.1's example, off the grid
+    probe = bool(modes.fin_feasibility(*DAMAGED_FIN, **feasibility_settings(cfg))["feasible"][0])  # section 7.3.1's example, off the grid
     return dict(feasible_in_box=int((ok & in_box).sum()), damaged_fin_feasible=probe, **info,
                 files=["summary.json", "data.npz", "sweep.npz", "sweep.json", "sweep.png"])
