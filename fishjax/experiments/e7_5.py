@@ -20,11 +20,15 @@ from .chapter7 import MDA_FULL, MDA_QUICK, feasible_fn, sibling, tracking
 from .common import pyplot
 
 
-def random_feasible(rng, n, inside, feasible, batch=200, max_tries=50):
-    """``n`` random Table 7.3 scenarios whose fin satisfies ``inside`` and is feasible."""
+def random_feasible(rng, n, inside, feasible, box=None, batch=200, max_tries=200):
+    """``n`` random Table 7.3 scenarios whose fin satisfies ``inside`` and is feasible; fins
+    drawn uniformly in ``box`` ({name: (lo, hi)}, default Table 7.3's), references in Table 7.3."""
     got = []
     for _ in range(max_tries):
         cand = modes.CHAPTER7.sample(rng, batch)
+        if box is not None:
+            lo, hi = (np.asarray([box[n][i] for n in modes.FIN]) for i in (0, 1))
+            cand[:, :3] = lo + rng.random((batch, 3)) * (hi - lo)
         cand = cand[inside(cand[:, :3])]
         if len(cand):
             got.append(cand[np.asarray(feasible(cand), bool)])
@@ -52,7 +56,7 @@ def table_7_4(cfg, out_dir: Path, key):
     rng = np.random.default_rng(np.asarray(__import__("jax").random.key_data(key)).tolist())
     n = int(cfg["random_scenarios"])
     feas = feasible_fn(cfg)
-    rand_b = random_feasible(rng, n, in_box, feas)
+    rand_b = random_feasible(rng, n, in_box, feas, box=box)
     rand_v = random_feasible(rng, n, vmode.contains, feas)
     cases = list(scen) + list(rand_b) + list(rand_v)
     genes = np.concatenate([g_b, g_v])
