@@ -78,14 +78,19 @@ def mfac_fish(n_segments: int = 5, length: float = 7.6 * CM, depth: float = 2.5 
 CHAPTER7_DRAG_COEFFICIENT = 0.049
 
 
+def chapter7_fish_body() -> Body:
+    """The chapter-6 body with ``CHAPTER7_DRAG_COEFFICIENT``: the Simulink fish of sections 3.4
+    and 7 (the 3.10 baseline and the 7.1 base system both swim ~22 cm/s with a ~8 cm, 3 GPa fin)."""
+    return mfac_fish_body().replace(drag_coefficient=CHAPTER7_DRAG_COEFFICIENT)
+
+
 def chapter7_fish(length=8.0 * CM, depth=2.6 * CM, modulus=3.0 * GPA, n_segments: int = 3) -> Fish:
     """Chapter-7 fish: the chapter-6 body with ``CHAPTER7_DRAG_COEFFICIENT`` and a rectangular
     fin ``length`` x ``depth`` m at ``modulus`` Pa (base 8.0 x 2.6 cm, 3.0 GPa, Table 7.2).
     Leaves may be arrays (a batch of fins). The length >= 3 x depth limit of the fin model is
     not enforced here: the chapter-7 feasibility test (``fishjax.modes``) reports it."""
     fin = rectangular_fin(length, depth, n_segments, modulus=modulus, min_aspect=0.0)
-    body = mfac_fish_body().replace(drag_coefficient=CHAPTER7_DRAG_COEFFICIENT)
-    return Fish(body=body, fin=fin, servo=Servo())
+    return Fish(body=chapter7_fish_body(), fin=fin, servo=Servo())
 
 
 def electromagnetic_fish_body() -> Body:

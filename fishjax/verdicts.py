@@ -413,6 +413,10 @@ def _j3_10(s):
     ran = [r["treatment"] for r in s.get("table", [])] or list(TABLE_3_2)  # a run may take fewer treatments
     for name in ran:
         theirs = TABLE_3_2[name]
+        if name == "baseline":  # ~ the 7.1 base system the chapter-7 fish's C_D is fitted on
+            yield (f"{name}: best speed (cm/s)", theirs,
+                   lambda: (best("baseline"), CALIBRATED + ": C_D fitted on 7.1's ~22 cm/s, the same fish and fin"))
+            continue
         yield f"{name}: best speed (cm/s)", theirs, lambda name=name, theirs=theirs: scored(best(name), theirs)
     for name in ran:
         theirs = TABLE_3_2[name]

@@ -140,7 +140,7 @@ def test_quick_experiment_end_to_end(tmp_path):
     for f in s["files"]:
         assert (tmp_path / f).stat().st_size > 0, f
     assert json.loads((tmp_path / "summary.json").read_text())["id"] == "3.10"
-    assert {r["verdict"] for r in s["rows"]} <= {"reproduced", "partly", "not"}  # no stale row
+    assert {r["verdict"].split(":")[0] for r in s["rows"]} <= {"reproduced", "partly", "not", "calibrated"}  # no stale row
     assert [t["treatment"] for t in s["table"]] == ["baseline", "irregular"]
     with np.load(tmp_path / "data.npz") as z:
         for name, space in (("baseline", e3_10.BASELINE_GENES), ("irregular", e3_10.IRREGULAR_GENES)):

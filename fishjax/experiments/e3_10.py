@@ -1,6 +1,8 @@
 """Experiment 3.10: irregular fins (section 3.4, Fig. 3.15, Table 3.2, Figs 3.16-3.18).
 
-Five DE/best/2/bin treatments evolve a 5-segment fin on the servo prototype together with
+Five DE/best/2/bin treatments evolve a 5-segment fin on the chapter-6/7 Simulink fish
+(``robots.chapter7_fish_body``; section 3.4 uses the Simulink model, and its baseline, 7.8 cm,
+3 GPa, 22.1 cm/s, is chapter 7's base system, docs/irregular_fins.md) together with
 the sinusoid's amplitude and frequency, for maximum mean speed:
 
 - ``baseline``: one length (every segment), one depth, one modulus (every joint): the
@@ -29,7 +31,7 @@ from ..control.signals import Sinusoid
 from ..genes import GeneSpace
 from ..physics.fin import aspect_margin, irregular_fin
 from ..physics import DEFAULT_DT, Fish, Servo
-from ..robots import servo_prototype_body
+from ..robots import chapter7_fish_body
 from ..search import DE, Problem, run
 from ..units import CM, GPA, to_deg
 from ..verdicts import TABLE_3_2  # cm/s
@@ -87,7 +89,7 @@ def design(params: dict):
     """Decoded genes ``{name: [N]}`` -> (Fish batch, Sinusoid batch) of N servo prototypes."""
     lengths, depths, moduli = morphology(params)
     fin = irregular_fin(lengths, depths, moduli=moduli, min_aspect=0.0)  # elongation: a constraint
-    return Fish(servo_prototype_body(), fin, Servo()), Sinusoid(params["amplitude"], params["frequency"])
+    return Fish(chapter7_fish_body(), fin, Servo()), Sinusoid(params["amplitude"], params["frequency"])
 
 
 def elongation_constraint(space: GeneSpace):
