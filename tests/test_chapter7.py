@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from fishjax import modes, verdicts as v
-from fishjax.modes.feasibility import open_loop_speed
+from fishjax.modes import open_loop_speed
 from fishjax.units import CM, GPA
 from quick_runs import check_quick_outputs, run_quick
 

@@ -20,7 +20,7 @@ import numpy as np
 from .. import robots
 from ..control.signals import Matsuoka, Sinusoid
 from ..genes import GeneSpace
-from ..physics.simulate import DEFAULT_DT
+from ..physics import DEFAULT_DT
 from ..search import GA, Problem, run
 from ..units import DEG
 from .common import checkpoint, evaluate_designs, speed, swim_problem

@@ -21,7 +21,7 @@ from .. import units, verdicts
 from ..batch import evaluate
 from ..control.signals import Sinusoid
 from ..genes import GeneSpace
-from ..physics.simulate import DEFAULT_DT
+from ..physics import DEFAULT_DT
 from ..search import Problem
 
 

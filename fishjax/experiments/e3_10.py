@@ -29,8 +29,7 @@ import numpy as np
 
 from ..control.signals import Sinusoid
 from ..genes import GeneSpace
-from ..physics.fin import aspect_margin, irregular_fin
-from ..physics import DEFAULT_DT, Fish, Servo
+from ..physics import DEFAULT_DT, Fish, Servo, aspect_margin, irregular_fin
 from ..robots import chapter7_fish_body
 from ..search import DE, Problem, run
 from ..units import CM, GPA, to_deg

@@ -19,7 +19,7 @@ import numpy as np
 from .. import robots
 from ..control.signals import PWRSquareWave
 from ..genes import GeneSpace
-from ..physics.model import ElectromagneticActuator
+from ..physics import ElectromagneticActuator
 from ..search import NSGA2, Problem, run
 from ..search.nsga2 import rank_and_crowd
 from ..search.operators import lex_order, sanitize, violation

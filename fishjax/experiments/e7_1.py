@@ -16,7 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..modes.feasibility import open_loop_speed
+from ..modes import open_loop_speed
 from ..search import DE, Problem, run
 from ..units import CM, GPA
 from . import register

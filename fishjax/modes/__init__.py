@@ -10,10 +10,10 @@ and volume scenario selection, the Mode Discovery Algorithm and modes as data.
 """
 from .discovery import (FULL_SCALE, BoundarySelection, Chapter7Tracking, Discovery, VolumeSelection,
                         boundary_scenarios, discover, repeated_reference, scenario_reference)
-from .feasibility import fin_feasibility, scenario_feasibility
+from .feasibility import fin_feasibility, open_loop_speed, scenario_feasibility
 from .mode import Mode
 from .space import CHAPTER7, FIN, ScenarioSpace, chapter7_scenario, reference_args
 
 __all__ = ["CHAPTER7", "FIN", "ScenarioSpace", "chapter7_scenario", "reference_args", "fin_feasibility",
-           "scenario_feasibility", "Mode", "discover", "Discovery", "BoundarySelection", "VolumeSelection",
+           "scenario_feasibility", "open_loop_speed", "Mode", "discover", "Discovery", "BoundarySelection", "VolumeSelection",
            "boundary_scenarios", "Chapter7Tracking", "scenario_reference", "repeated_reference", "FULL_SCALE"]
