@@ -846,3 +846,28 @@ def _j7_6(s):
 
     yield f"adaptive: MAE after / before the damage (recovers: <= {RECOVERY_FACTOR:g})", "quick recovery", recovers
     yield "learning stopped at the damage: MAE after (cm/s)", "-", lambda: (float(s["mae_cm_s"]["frozen"][1]), INFO)
+
+
+#: 7.7 (section 7.4.4): median score of each treatment, % of the perfect score (the score:
+#: fishjax/experiments/e7_7.py), and the tolerance: reproduced within 15 % (relative) of the
+#: text's round numbers ("approximately"), partly within a factor 1.5.
+EEA_PCT = {"known": 100.0, "unknown": 70.0, "inference": 90.0}
+EEA_RTOL, EEA_PARTLY = 0.15, 1.5
+
+
+@judges("7.7")
+def _j7_7(s):
+    sc = lambda t: s["score_pct"][t]  # noqa: E731
+
+    def beats(a, b):
+        _, p = mann_whitney_u(sc(a), sc(b), "greater")
+        return f"{_median(sc(a)):.1f} vs {_median(sc(b)):.1f} % (p {p:.2g})", holds(p < ALPHA)
+
+    yield f"known beats unknown positions: one-sided Mann-Whitney over runs (alpha {ALPHA:g})", \
+        "100 % vs ~70 %", lambda: beats("known", "unknown")
+    yield f"inference beats unknown positions: one-sided Mann-Whitney over runs (alpha {ALPHA:g})", \
+        "~90 % vs ~70 %", lambda: beats("inference", "unknown")
+    for t, ref in EEA_PCT.items():
+        yield (f"{t} positions: median score (% of perfect; within {100 * EEA_RTOL:g} %)", ref,
+               lambda t=t, ref=ref: scored(_median(sc(t)), ref, rtol=EEA_RTOL, partly=EEA_PARTLY))
+    yield "intact robot's error on the test battery (the 0 % reference)", "-", lambda: (float(s["intact_error"]), INFO)

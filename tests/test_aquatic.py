@@ -205,3 +205,35 @@ def test_position_inference_improves_the_fit_of_the_true_model():
     after = float(cfg.model_errors(true_model[None], after_st)[0])
     assert after < 0.5 * before
     np.testing.assert_array_equal(np.asarray(after_st.assumed_angles[2:]), 0.0)  # unrecorded slots untouched
+
+
+# ------------------------------------------------------------------------------ experiment 7.7
+
+
+def test_7_7_quick_experiment_end_to_end(tmp_path):
+    """7.7 --quick through the CLI: outputs, one score per run and treatment, the scores
+    re-derived from the saved battery errors, and each run's checkpoint holds its rounds."""
+    from quick_runs import check_quick_outputs, run_quick
+
+    from fishjax.experiments import e7_7
+
+    run_quick(tmp_path, ["7.7"], "-quick")
+    d = tmp_path / "7.7-quick"
+    s = check_quick_outputs(d, "7.7")
+    q = e7_7.QUICK
+    assert set(s["score_pct"]) == set(e7_7.TREATMENTS)
+    assert all(len(v) == q["runs"] and np.all(np.isfinite(v)) for v in s["score_pct"].values())
+    assert s["intact_error"] > 0
+    z = np.load(d / "data.npz")
+    for t in e7_7.TREATMENTS:
+        np.testing.assert_allclose(z[f"score_{t}"], 100 * (1 - z[f"battery_error_{t}"] / z["intact_error"]))
+        assert z[f"in_run_error_{t}"].shape == (q["runs"], q["rounds"])
+    assert np.median(s["score_pct"]["known"]) > 0  # the known-positions model beats the intact self-model
+    assert z["paths"].shape == (4, 3, q["path_samples"], 2) and np.all(np.isfinite(z["paths"][0]))
+    rows = {r["quantity"].split(":")[0] for r in s["rows"]}
+    assert {"known beats unknown positions", "inference positions"} <= rows
+    ee = e7_7.eea_settings(q, "inference")
+    st = eea.load_state(str(d / "checkpoint_inference_1.npz"), ee.init(jax.random.key(0), e7_7.TARGET))
+    assert int(st.round) == q["rounds"]
+    np.testing.assert_allclose(np.asarray(st.models.population[np.argmin(st.models.fitness)]),
+                               z["best_genes_inference"][1])

@@ -176,6 +176,12 @@ CASES = {
             [("base:", R, N), ("volume equal or better", R, N)]),
     "7.6": (dict(mae_cm_s=dict(adaptive=[0.5, 0.6], frozen=[0.5, 2.0])),
             dict(mae_cm_s=dict(adaptive=[0.5, 2.0], frozen=[0.5, 2.0])), [("adaptive", R, N)]),
+    "7.7": (dict(score_pct=dict(known=list(np.linspace(96, 100, 12)), unknown=list(np.linspace(60, 80, 12)),
+                                inference=list(np.linspace(82, 98, 12))), intact_error=5.0),
+            dict(score_pct=dict(known=list(np.linspace(20, 60, 12)), unknown=list(np.linspace(80, 110, 12)),
+                                inference=list(np.linspace(10, 50, 12))), intact_error=5.0),
+            [("known beats unknown", R, N), ("inference beats unknown", R, N), ("known positions: median", R, N),
+             ("unknown positions: median", R, P), ("inference positions: median", R, N)]),
 }
 
 
