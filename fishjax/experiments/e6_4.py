@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..modes import contiguous_span
 from ..units import CM
 from . import register
 from .common import pyplot
@@ -23,11 +24,7 @@ def contiguous_range(x, mae, limit):
     i0 = int(np.argmin(np.abs(x - 100.0)))
     if not ok[i0]:
         return float("nan"), float("nan")
-    lo = hi = i0
-    while lo > 0 and ok[lo - 1]:
-        lo -= 1
-    while hi < len(x) - 1 and ok[hi + 1]:
-        hi += 1
+    lo, hi = contiguous_span(ok, i0)
     return float(x[lo]), float(x[hi])
 
 

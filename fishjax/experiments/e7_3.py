@@ -42,19 +42,9 @@ def one_at_a_time_box(fins, ok, base=modes.CHAPTER7.base[:3]):
         v, f = fins[on, j], ok[on]
         order = np.argsort(v)
         v, f = v[order], f[order]
-        b = int(np.argmin(np.abs(v - base[j])))
-        lo = hi = b
-        while lo > 0 and f[lo - 1]:
-            lo -= 1
-        while hi < len(v) - 1 and f[hi + 1]:
-            hi += 1
+        lo, hi = modes.contiguous_span(f, int(np.argmin(np.abs(v - base[j]))))
         box[name] = (float(v[lo]), float(v[hi]))
     return box
-
-
-def inside(fins, box):
-    return np.all([(fins[:, j] >= box[n][0] - 1e-12) & (fins[:, j] <= box[n][1] + 1e-12)
-                   for j, n in enumerate(modes.FIN)], axis=0)
 
 
 @register("7.3", "simultaneous parameter sweep over fin length, depth and modulus (Fig. 7.7)",
@@ -73,7 +63,7 @@ def sweep(cfg, out_dir: Path, key):
                         speed=r["speed"].astype(np.float32))
     np.savez(out_dir / "data.npz", fins=fins, feasible=ok)
     box = one_at_a_time_box(fins, ok)
-    in_box = inside(fins, box)
+    in_box = modes.inside_box(fins, box, modes.FIN)
     n_sim = int(r["aspect_ok"].sum())
     info = dict(grid_points=int(len(fins)), simulated_fins=n_sim, swims=3 * n_sim, feasible=int(ok.sum()),
                 diverged=int(r["diverged"].sum()), reverse_acting=int(np.sum(ok & (r["acting"] < 0))),

@@ -52,7 +52,7 @@ def table_7_4(cfg, out_dir: Path, key):
     bmode = modes.Mode.load(sibling(out_dir, "7.2", cfg, "mode.json").with_suffix(""))
     vmode = modes.Mode.load(sibling(out_dir, "7.4", cfg, "mode.json").with_suffix(""))
     box = bmode.box()
-    in_box = lambda f: np.all([(f[:, j] >= box[n][0]) & (f[:, j] <= box[n][1]) for j, n in enumerate(modes.FIN)], 0)
+    in_box = lambda f: modes.inside_box(f, box, modes.FIN)  # noqa: E731
     rng = np.random.default_rng(np.asarray(__import__("jax").random.key_data(key)).tolist())
     n = int(cfg["random_scenarios"])
     feas = feasible_fn(cfg)

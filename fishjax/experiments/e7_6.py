@@ -25,14 +25,12 @@ def damage(cfg, out_dir: Path, key):
     base = np.asarray(modes.CHAPTER7.base, float)
     hurt = base.copy()
     hurt[:3] = DAMAGED_FIN
-    genes = np.repeat(np.asarray(mode.controller_genes, float)[None], 2, 0)
+    genes = np.asarray(mode.controller_genes, float)[None]
     task = tracking(cfg)
-    out = task.run(genes[:1], base[None], fish_after_rows=hurt[None], switch_time=t_sw,
-                   reference=modes.repeated_reference if t_sw >= 60 else modes.scenario_reference,
-                   duration=2 * t_sw, record_dt=0.05)
-    frozen = task.run(genes[:1], base[None], fish_after_rows=hurt[None], switch_time=t_sw, freeze_after_switch=True,
-                      reference=modes.repeated_reference if t_sw >= 60 else modes.scenario_reference,
-                      duration=2 * t_sw, record_dt=0.05)
+    kw = dict(fish_after_rows=hurt[None], switch_time=t_sw, duration=2 * t_sw, record_dt=0.05,
+              reference=modes.repeated_reference if t_sw >= 60 else modes.scenario_reference)
+    out = task.run(genes, base[None], **kw)
+    frozen = task.run(genes, base[None], freeze_after_switch=True, **kw)
     recs = {name: {k: np.asarray(v)[0] for k, v in o["record"].items()} for name, o in
             (("adaptive", out), ("eta = 0 after damage", frozen))}
     settle = t_sw / 6  # 10 s of 60

@@ -12,8 +12,8 @@ from .discovery import (FULL_SCALE, BoundarySelection, Chapter7Tracking, Discove
                         boundary_scenarios, discover, repeated_reference, scenario_reference)
 from .feasibility import fin_feasibility, open_loop_speed, scenario_feasibility
 from .mode import Mode
-from .space import CHAPTER7, FIN, ScenarioSpace, chapter7_scenario, reference_args
+from .space import CHAPTER7, FIN, ScenarioSpace, chapter7_scenario, contiguous_span, inside_box, reference_args
 
 __all__ = ["CHAPTER7", "FIN", "ScenarioSpace", "chapter7_scenario", "reference_args", "fin_feasibility",
            "scenario_feasibility", "open_loop_speed", "Mode", "discover", "Discovery", "BoundarySelection", "VolumeSelection",
-           "boundary_scenarios", "Chapter7Tracking", "scenario_reference", "repeated_reference", "FULL_SCALE"]
+           "boundary_scenarios", "Chapter7Tracking", "contiguous_span", "inside_box", "scenario_reference", "repeated_reference", "FULL_SCALE"]

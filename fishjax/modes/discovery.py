@@ -36,7 +36,7 @@ from ..control.references import FourSegment, four_segment_reference
 from ..search import DE
 from ..units import CM
 from .feasibility import AMPLITUDE, SEGMENTS, scenario_feasibility
-from .space import CHAPTER7, ScenarioSpace, reference_args
+from .space import CHAPTER7, ScenarioSpace, contiguous_span, reference_args
 
 FULL_SCALE = 20.0 * CM  # m/s: MAE in % is 100 x MAE / 20 cm/s (Table 7.3's top reference speed)
 
@@ -155,12 +155,7 @@ def boundary_scenarios(space: ScenarioSpace, feasible, steps: dict, keep_aspect=
         axes[name] = (g[:, j], f)
         if not f[b]:
             raise ValueError(f"the base scenario is infeasible along {name}: boundary selection needs a feasible base")
-        lo = b
-        while lo > 0 and f[lo - 1]:
-            lo -= 1
-        hi = b
-        while hi < m - 1 and f[hi + 1]:
-            hi += 1
+        lo, hi = contiguous_span(f, b)
         limits[name] = (float(g[lo, j]), float(g[hi, j]))
         for i, tag in ((lo, "min"), (hi, "max")):
             if i != b:

@@ -84,6 +84,25 @@ class ScenarioSpace:
         return (np.asarray(rows, float)[..., idx] - lo) / (hi - lo)
 
 
+def contiguous_span(ok, i0: int) -> tuple[int, int]:
+    """(lo, hi): the indices bounding the run of True in ``ok`` that contains ``i0``
+    (``ok[i0]`` must be True)."""
+    ok = np.asarray(ok, bool)
+    lo = hi = int(i0)
+    while lo > 0 and ok[lo - 1]:
+        lo -= 1
+    while hi < len(ok) - 1 and ok[hi + 1]:
+        hi += 1
+    return lo, hi
+
+
+def inside_box(fins, box, names=None) -> np.ndarray:
+    """bool [n]: rows of ``fins`` [n, len(names)] within ``box`` {name: (lo, hi)} on every column."""
+    names = names or tuple(box)
+    x = np.asarray(fins, float)
+    return np.all([(x[:, j] >= box[n][0] - 1e-12) & (x[:, j] <= box[n][1] + 1e-12) for j, n in enumerate(names)], axis=0)
+
+
 CHAPTER7 = ScenarioSpace(
     names=("length", "depth", "modulus", "s1", "s2", "r1", "r2", "r3"),
     lower=(2.0 * CM, 0.5 * CM, 0.1 * GPA, 0.0, 0.0, 5.0, 5.0, 5.0),
