@@ -235,11 +235,12 @@ def discover(key, *, space: ScenarioSpace, selection, cost, feasible=None, num_d
 
     def fitness(genomes, subsets):
         """Mean cost of each run's genomes [P, D] over its subset [s_r, k]: one cost call."""
-        g = [np.asarray(x, float) for x in genomes]
-        members = [(r, p, s) for r in range(R) for p in range(population) for s in range(len(subsets[r]))]
-        rr, pp, ss = (np.asarray(v) for v in zip(*members))
-        c = np.asarray(cost(np.stack([g[r][p] for r, p in zip(rr, pp)]),
-                            np.stack([subsets[r][s] for r, s in zip(rr, ss)])), float)
+        n = [len(sub) for sub in subsets]  # members ordered (run, member, scenario)
+        rr = np.repeat(np.arange(R), [population * k for k in n])
+        pp = np.concatenate([np.repeat(np.arange(population), k) for k in n])
+        genes = np.concatenate([np.asarray(x, float)[np.repeat(np.arange(population), k)] for x, k in zip(genomes, n)])
+        rows = np.concatenate([sub[np.tile(np.arange(k), population)] for sub, k in zip(subsets, n)])
+        c = np.asarray(cost(genes, rows), float)
         c = np.where(np.isfinite(c), c, np.nan)
         out = np.zeros((R, population))
         np.add.at(out, (rr, pp), c)  # NaN (diverged) anywhere -> NaN -> the worst fitness
