@@ -248,20 +248,22 @@ def first_call(results):
 
 def search_entry(results):
     """A real search: chapter-6 DE (pop 50) on the 9 Table 6.2 fins (the 6.3 objective), 5 s
-    loops, through ``fishjax.search.run`` (driver, pure_callback, DE), vs ``track`` on the
-    same 450 members; rates in member-steps per second."""
+    loops, through ``fishjax.search.run`` (driver, pure_callback, DE; one generation in
+    steady state), vs ``track`` on the same 450 members; rates in member-steps per second."""
     from fishjax.closed_loop import track
     from fishjax.experiments.speed_control import REFERENCES, TABLE_6_2, tracking_problem
     from fishjax.search import DE, run
 
-    pop, duration, gens = 50, 5.0, 3
+    pop, duration, gens = 50, 5.0, 6
     prob = tracking_problem("bench", TABLE_6_2, jax.random.PRNGKey(1), "ch6", duration, dt=DT, segments=3)
     algo = DE(pop, 5)
     params = algo.default_params(0.8, 0.7)
-    run(algo, prob, jax.random.PRNGKey(0), 1, 1, params=params, progress=False)  # compile / build
-    t0 = time.perf_counter()
-    run(algo, prob, jax.random.PRNGKey(0), gens, 1, params=params, progress=False)
-    per_generation = (time.perf_counter() - t0) / gens
+    go = lambda g: run(algo, prob, jax.random.PRNGKey(0), g, 1, params=params, progress=False)
+    go(2)  # compile / build
+    # a generation in steady state: a run of 1 + gens generations minus a run of 1 (the
+    # run's fixed setup and the first evaluation cancel), medians of REPEATS
+    t = median_times({"one": lambda: go(1), "more": lambda: go(1 + gens)})
+    per_generation = (t["more"] - t["one"]) / gens
     B = pop * len(TABLE_6_2)
     f, mfac, state = tracking_inputs(B)
     direct = median_times({"track": lambda: track(f, mfac, state, REFERENCES["ch6"], duration, dt=DT)}, repeats=2)

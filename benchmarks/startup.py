@@ -1,6 +1,7 @@
 """A cached second process: ``import fishjax`` and a first ``evaluate`` in a fresh Python,
 with warm kernel and XLA caches, this tree vs the library at REV (a git worktree),
-alternating (medians of REPEATS). Writes benchmarks/results/startup.json.
+alternating (medians of REPEATS), and the import of ml_dtypes alone (jax imports it; version
+0.7.0 takes ~2 s here, which is why pyproject excludes it). Writes benchmarks/results/startup.json.
 
 ``python benchmarks/startup.py [REV]`` (default dea9b61, the last commit importing flax).
 """
@@ -47,8 +48,12 @@ def main(rev):
                     times[k].append(run(tree, env))
         finally:
             subprocess.run(["git", "-C", repo, "worktree", "remove", "--force", before], capture_output=True)
+    ml = "import time; t = time.perf_counter(); import ml_dtypes; print(time.perf_counter() - t, ml_dtypes.__version__)"
+    ml_runs = [subprocess.run([sys.executable, "-c", ml], capture_output=True, text=True, check=True).stdout.split()
+               for _ in range(REPEATS)]
     results = dict(when=datetime.datetime.now().isoformat(timespec="seconds"), rev=rev, repeats=REPEATS,
-                   load_average_at_start=load, load_average_at_end=os.getloadavg()[0])
+                   load_average_at_start=load, load_average_at_end=os.getloadavg()[0],
+                   ml_dtypes=ml_runs[0][1], import_ml_dtypes_s=statistics.median(float(r[0]) for r in ml_runs))
     for k, v in times.items():
         results[k] = {p: statistics.median(x[i] for x in v) for i, p in enumerate(PARTS)}
         results[k]["whole_process_s"] = statistics.median(sum(x) for x in v)

@@ -75,12 +75,19 @@ def scenario_fish(flex_pct, length_pct, segments: int = SIM["segments"], base_le
     return jax.tree.map(lambda *xs: jnp.stack(xs), *fish)
 
 
-def _tile(tree, reps):
-    return jax.tree.map(lambda x: jnp.tile(x, (reps,) + (1,) * (jnp.ndim(x) - 1)), tree)
+@functools.lru_cache(maxsize=16)
+def _scenario_batch(scenarios: tuple, segments: int):
+    """``scenario_fish`` of (flex %, length %) pairs as NumPy leaves, built once per set (a
+    search asks for the same fins every generation; building them costs more than a 5 s loop)."""
+    return jax.tree.map(np.asarray, scenario_fish(*zip(*scenarios), segments=segments))
+
+
+def _tile(tree, reps):  # NumPy on the host: no per-leaf device dispatch
+    return jax.tree.map(lambda x: np.tile(np.asarray(x), (reps,) + (1,) * (np.ndim(x) - 1)), tree)
 
 
 def _repeat(tree, reps):
-    return jax.tree.map(lambda x: jnp.repeat(x, reps, axis=0), tree)
+    return jax.tree.map(lambda x: np.repeat(np.asarray(x), reps, axis=0), tree)
 
 
 def run_controllers(params, state, scenarios, reference="ch6", duration=60.0, kind="mfac", **track_kw):
@@ -89,7 +96,7 @@ def run_controllers(params, state, scenarios, reference="ch6", duration=60.0, ki
     feasible [C, S] and record with leaves [C, S, samples]."""
     c = jnp.shape(params.k_c if kind == "mfac" else params.k_p)[0]
     s = len(scenarios)
-    fish = _tile(scenario_fish(*zip(*scenarios), segments=track_kw.pop("segments", SIM["segments"])), c)
+    fish = _tile(_scenario_batch(tuple(map(tuple, scenarios)), int(track_kw.pop("segments", SIM["segments"]))), c)
     kw = dict(dt=SIM["dt"]) | track_kw
     out = track(fish, _repeat(params, s), _repeat(state, s), REFERENCES[reference], duration, kind=kind, **kw)
     mae = np.where(np.asarray(out["feasible"]), np.asarray(out["mae"]), np.nan).reshape(c, s)
