@@ -875,3 +875,47 @@ def _j7_7(s):
         yield (f"{t} positions: median score (% of perfect; within {100 * EEA_RTOL:g} %)", ref,
                lambda t=t, ref=ref: scored(_median(sc(t)), ref, rtol=EEA_RTOL, partly=EEA_PARTLY))
     yield "intact robot's error on the test battery (the 0 % reference)", "-", lambda: (float(s["intact_error"]), INFO)
+
+
+# ------------------------------------------------------------------------------ chapter 8
+
+#: 8.1 (section 8.4): "in either case, the system will be able to continue operation despite
+#: significant damage". Judged per damage case of fishjax/experiments/e8_1.py: without damage
+#: no departure is detected; with it, the departure is detected after the damage and the
+#: recovered controller tracks better than the mode's controller kept (one-sided Mann-Whitney
+#: over the runs). Whether the 7.6 damage (which the adaptive controller rides out) is
+#: detected is shown, not scored.
+QUIET_CASE, RIDDEN_CASE = "none", "7.6 damage"
+
+
+@judges("8.1")
+def _j8_1(s):
+    t_sw = float(s["switch_time"])
+    for case, c in s["cases"].items():
+        det = c["detected_at"]
+        if case in (QUIET_CASE, RIDDEN_CASE):
+            quiet = all(d is None for d in det)
+            yield (f"{case}: no departure detected" + (" (no damage)" if case == QUIET_CASE else
+                                                       " (the adaptive controller rides it out, 7.6)"), "-",
+                   lambda det=det, quiet=quiet, case=case: ("none" if quiet else f"at {det[0]:g} s",
+                                                            holds(quiet) if case == QUIET_CASE else INFO))
+            continue
+        yield (f"{case}: departure detected after the damage at {t_sw:g} s (s)", "-",
+               lambda det=det: (_median([d if d is not None else np.nan for d in det]),
+                                holds(all(d is not None and d >= t_sw for d in det))))
+        if "mae_cm_s" not in c:  # never detected: the loop did not run
+            continue
+
+        def better(c=c):
+            m = c["mae_cm_s"]
+            _, p = mann_whitney_u(m["no_recovery"], m["recovery"], "greater")
+            return (f"{_median(m['recovery']):.2f} vs {_median(m['no_recovery']):.2f} cm/s (p {p:.2g})",
+                    holds(p < ALPHA))
+
+        yield (f"{case}: recovery tracks better than no recovery: one-sided Mann-Whitney over runs "
+               f"(alpha {ALPHA:g})", "continues operation despite damage", better)
+        yield (f"{case}: recovery / oracle MAE (median)", "-",
+               lambda c=c: (_median(c["mae_cm_s"]["recovery"]) / _median(c["mae_cm_s"]["oracle"]), INFO))
+        yield (f"{case}: self-model length / depth / modulus relative error (median)", "-",
+               lambda c=c: (" / ".join(f"{v:.2f}" for v in np.nanmedian(np.asarray(c["self_model_rel_error"]), 0)),
+                            INFO))

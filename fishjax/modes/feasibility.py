@@ -37,18 +37,21 @@ DT = 2e-3  # s, RK4 (docs/chapter7.md: the 3-segment fin; stiff short fins need 
 SEGMENTS = 3
 
 
-def open_loop_speed(length, depth, modulus, amplitude, frequency, *, duration=DURATION, window=WINDOW, dt=DT,
-                    n_segments=SEGMENTS, backend=None):
-    """Mean speed [n] m/s over the last ``window`` s of ``robots.chapter7_fish`` fins driven by
-    sinusoids (``amplitude`` rad, ``frequency`` Hz), all broadcast to [n]. Each fin runs at
-    ``physics.simulate.stable_dt`` (``dt`` or a power-of-two fraction, from its fastest joint);
-    a swim that still diverges is re-run at half and a quarter of its step; NaN if it never
-    swims."""
+def open_loop_swim(length, depth, modulus, amplitude, frequency, *, duration=DURATION, window=WINDOW, dt=DT,
+                   n_segments=SEGMENTS, record_dt=None, backend=None) -> dict:
+    """Open-loop swims of ``robots.chapter7_fish`` fins driven by sinusoids (``amplitude`` rad,
+    ``frequency`` Hz), all broadcast to [n]: ``speed`` [n] m/s, the mean over the last
+    ``window`` s, and ``record`` (``evaluate``'s trajectory every ``record_dt`` s, default one
+    record per swim; leaves [n, samples]). Each fin runs at ``physics.simulate.stable_dt``
+    (``dt`` or a power-of-two fraction, from its fastest joint); a swim that still diverges is
+    re-run at half and a quarter of its step; NaN (speed and record) if it never swims."""
     from ..physics.simulate import stable_dt
 
+    record_dt = duration if record_dt is None else record_dt
     cols = [np.asarray(x, float).ravel() for x in np.broadcast_arrays(length, depth, modulus, amplitude, frequency)]
     steps = stable_dt(robots.chapter7_fish(*(jnp.asarray(c) for c in cols[:3]), n_segments).fin, dt)
     speed = np.full(len(cols[0]), np.nan)
+    record = {}
     for div in (1, 2, 4):
         for step in np.unique(steps):
             idx = np.flatnonzero((steps == step) & np.isnan(speed))
@@ -56,9 +59,19 @@ def open_loop_speed(length, depth, modulus, amplitude, frequency, *, duration=DU
                 continue
             c = [jnp.asarray(x[idx]) for x in cols]
             out = evaluate(robots.chapter7_fish(*c[:3], n_segments), Sinusoid(c[3], c[4]), duration,
-                           dt=float(step) / div, window_start=duration - window, record_dt=duration, backend=backend)
-            speed[idx] = np.where(np.asarray(out["feasible"]), np.asarray(out["speed"], float), np.nan)
-    return speed
+                           dt=float(step) / div, window_start=duration - window, record_dt=record_dt, backend=backend)
+            ok = np.asarray(out["feasible"])
+            speed[idx] = np.where(ok, np.asarray(out["speed"], float), np.nan)
+            for k, v in out["record"].items():
+                v = np.asarray(v, float).reshape(len(idx), -1)
+                record.setdefault(k, np.full((len(speed), v.shape[1]), np.nan))[idx] = np.where(ok[:, None], v, np.nan)
+    return dict(speed=speed, record=record)
+
+
+def open_loop_speed(length, depth, modulus, amplitude, frequency, **kw):
+    """``open_loop_swim(...)["speed"]``: mean speed [n] m/s over the last ``window`` s (NaN if
+    the swim never runs)."""
+    return open_loop_swim(length, depth, modulus, amplitude, frequency, **kw)["speed"]
 
 
 def fin_feasibility(length, depth, modulus, *, frequencies=FREQUENCIES, amplitude=AMPLITUDE,

@@ -1,20 +1,21 @@
 """The Estimation-Exploration Algorithm (dissertation section 7.4.2, Fig. 7.11; Bongard &
-Lipson) on the aquatic robot of ``fishjax.physics.aquatic``, with the flipper-position
-inference of section 7.4.3.
+Lipson) on any :class:`Plant` -- the aquatic robot of ``fishjax.physics.aquatic``
+(``AQUATIC``, the default) or the chapter-7 fish (``fishjax.modes.selfmodel.FIN``) -- with the
+flipper-position inference of section 7.4.3.
 
 One *round*:
 
 1. exploration -- a GA over actions (``action_population`` x ``action_generations``;
    25 x 25 in the text); an action's fitness is the disagreement among the current model
-   hypotheses: the variance over the models of their predicted observations (each IMU
-   channel divided by ``aquatic.OBSERVATION_SCALE``), averaged over channels and samples;
+   hypotheses: the variance over the models of their predicted observations (each
+   channel divided by the plant's ``observation_scale``), averaged over channels and samples;
 2. the best action is run on the target from a random heading (the target's orientation is
    randomised between actions; the IMU reports it, so models start from it too) and from
    random initial flipper angles; action, heading and response are recorded: an
    *experiment*;
 3. estimation -- a GA over models (``model_population`` x ``model_generations``; 25 x 100)
-   whose fitness is the mean error (mean squared scaled difference of the observations)
-   reproducing every recorded experiment. The model population carries over between rounds
+   whose fitness is the mean error (mean squared difference of the observations, each
+   channel divided by the plant's ``observation_scale``) reproducing every recorded experiment. The model population carries over between rounds
    and is re-scored when an experiment is added.
 
 Both GAs are ``fishjax.search.GA`` with the text's settings: tournament size 2, crossover
@@ -23,7 +24,10 @@ strings; here genes are reals in [0, 1] mapped linearly to ``MODEL_BOUNDS`` / th
 ``Action`` ranges, with the GA's Gaussian mutation, its 1-D trivial geography and one
 elite.)
 
-Initial flipper positions, ``positions``:
+A plant (:class:`Plant`) says what a model and an action are (named gene bounds), how to
+simulate models doing actions, and how many initial-state values an experiment may hide from
+the models (the aquatic robot's two flipper angles; none for the fish). Initial flipper
+positions, ``positions`` (plants with hidden values only; a plant without them is "known"):
 
 - ``"known"``: the target's initial angles of each experiment are given to the models;
 - ``"unknown"``: the models assume both flippers start at 0 rad (horizontal, outward);
@@ -38,7 +42,7 @@ Initial flipper positions, ``positions``:
 Pure and resumable: everything a round needs is in :class:`EEAState` (a pytree), every
 random draw comes from ``fold_in(state.key, round, ...)``, and ``EEA.run`` checkpoints the
 state after every round (a resumed run is bit-identical). All simulations of a call go to
-one compiled ``aquatic.simulate`` of a fixed batch (padded), so a run compiles it once;
+one simulation of a fixed batch (padded; one compilation for a jittable plant);
 the host loops over generations (as ``fishjax.modes.discovery`` does).
 """
 from __future__ import annotations
@@ -79,32 +83,96 @@ def _decode(cls, bounds, genes):
     return cls(*(lo + (hi - lo) * genes[..., j] for j, (lo, hi) in enumerate(bounds.values())))
 
 
+class Plant:
+    """What the EEA models: a robot family whose models and actions are gene vectors in [0, 1].
+
+    Subclass as a frozen dataclass (instances are hashable: the compiled pieces are cached per
+    plant) and set the class attributes ``model_bounds`` / ``action_bounds`` ({name: (low,
+    high)}, SI units), ``observation_scale`` (one divisor per observation channel),
+    ``n_hidden`` (initial-state values an experiment may hide from the models: angles in rad
+    drawn uniformly in [0, 2 pi); 0 for none) and ``jittable`` (``simulate`` is pure JAX and
+    may be jitted whole). ``simulate(model_genes [B, Dm], action_genes [B, Da], hidden [B, H],
+    headings [B], *, duration, dt, n_samples)`` returns observations [B, n_samples, C], NaN
+    where a run diverged.
+    """
+
+    model_bounds: dict = {}
+    action_bounds: dict = {}
+    observation_scale: tuple = ()
+    n_hidden: int = 0
+    jittable: bool = True
+
+    def decode_model(self, genes):
+        raise NotImplementedError
+
+    def encode_model(self, model):
+        raise NotImplementedError
+
+    def simulate(self, model_genes, action_genes, hidden, headings, *, duration, dt, n_samples):
+        raise NotImplementedError
+
+    def check_clock(self, duration, dt, n_samples):
+        """Raise a ``ParameterError`` for a clock the plant cannot simulate."""
+
+
+@dataclass(frozen=True)
+class AquaticPlant(Plant):
+    """The pectoral-flipper robot (``fishjax.physics.aquatic``): models are ``Morphology``
+    (``MODEL_BOUNDS``), actions ``Action`` (``ACTION_BOUNDS``), observations the IMU's 6
+    channels; the two initial flipper angles are the hidden values."""
+
+    model_bounds = MODEL_BOUNDS
+    action_bounds = ACTION_BOUNDS
+    observation_scale = aquatic.OBSERVATION_SCALE
+    n_hidden = 2
+
+    def decode_model(self, genes) -> aquatic.Morphology:
+        return _decode(aquatic.Morphology, MODEL_BOUNDS, genes)
+
+    def encode_model(self, morph: aquatic.Morphology):
+        return jnp.stack([(jnp.asarray(getattr(morph, k)) - lo) / (hi - lo) for k, (lo, hi) in MODEL_BOUNDS.items()],
+                         -1)
+
+    def decode_action(self, genes) -> aquatic.Action:
+        return _decode(aquatic.Action, ACTION_BOUNDS, genes)
+
+    def simulate(self, model_genes, action_genes, hidden, headings, *, duration, dt, n_samples):
+        return aquatic.simulate(self.decode_model(model_genes), self.decode_action(action_genes), hidden,
+                                heading=headings, duration=duration, dt=dt, n_samples=n_samples)["observation"]
+
+    def check_clock(self, duration, dt, n_samples):
+        aquatic._check_clock(duration, dt, n_samples)
+
+
+AQUATIC = AquaticPlant()
+
+
 def decode_model(genes) -> aquatic.Morphology:
     """Model genes [..., 6] in [0, 1] -> ``Morphology`` (m) via ``MODEL_BOUNDS``."""
-    return _decode(aquatic.Morphology, MODEL_BOUNDS, genes)
+    return AQUATIC.decode_model(genes)
 
 
 def encode_model(morph: aquatic.Morphology):
     """``Morphology`` -> genes [..., 6] (inverse of :func:`decode_model`; may leave [0, 1])."""
-    return jnp.stack([(jnp.asarray(getattr(morph, k)) - lo) / (hi - lo) for k, (lo, hi) in MODEL_BOUNDS.items()], -1)
+    return AQUATIC.encode_model(morph)
 
 
 def decode_action(genes) -> aquatic.Action:
     """Action genes [..., 4] in [0, 1] -> ``Action`` via ``ACTION_BOUNDS``."""
-    return _decode(aquatic.Action, ACTION_BOUNDS, genes)
+    return AQUATIC.decode_action(genes)
 
 
-def observation_error(predicted, observed):
-    """Mean squared difference of observations [..., S, 6] in units of
-    ``aquatic.OBSERVATION_SCALE`` (dimensionless; NaN where either diverged)."""
-    d = (predicted - observed) / jnp.asarray(aquatic.OBSERVATION_SCALE)
+def observation_error(predicted, observed, scale=aquatic.OBSERVATION_SCALE):
+    """Mean squared difference of observations [..., S, C] in units of ``scale`` (one entry
+    per channel; default the aquatic IMU's) (dimensionless; NaN where either diverged)."""
+    d = (predicted - observed) / jnp.asarray(scale)
     return jnp.mean(d * d, axis=(-2, -1))
 
 
-def disagreement(predicted):
-    """Variance over the models (axis -3) of scaled observations [..., H, S, 6], averaged
+def disagreement(predicted, scale=aquatic.OBSERVATION_SCALE):
+    """Variance over the models (axis -3) of scaled observations [..., H, S, C], averaged
     over samples and channels (dimensionless)."""
-    x = predicted / jnp.asarray(aquatic.OBSERVATION_SCALE)
+    x = predicted / jnp.asarray(scale)
     return jnp.mean(jnp.var(x, axis=-3), axis=(-2, -1))
 
 
@@ -114,15 +182,15 @@ class EEAState:
 
     key: jax.Array
     round: jax.Array  # [] int32, rounds done = experiments recorded
-    models: SOState  # the model GA's population [P, 6] and its fitness on the experiments
-    target: aquatic.Morphology  # the (damaged) robot being modelled
-    actions: jax.Array  # [E, 4] action genes of each experiment
+    models: SOState  # the model GA's population [P, Dm] and its fitness on the experiments
+    target: object  # the (damaged) robot being modelled (the plant's model, e.g. aquatic.Morphology)
+    actions: jax.Array  # [E, Da] action genes of each experiment
     headings: jax.Array  # [E] rad, the target's initial yaw
-    true_angles: jax.Array  # [E, 2] rad, the target's initial flipper angles (hidden unless "known")
-    assumed_angles: jax.Array  # [E, 2] rad, the initial angles the models use
-    observed: jax.Array  # [E, S, 6] the target's IMU record
+    true_angles: jax.Array  # [E, H] rad, the target's hidden initial values (hidden unless "known")
+    assumed_angles: jax.Array  # [E, H] rad, the initial values the models use
+    observed: jax.Array  # [E, S, C] the target's recorded observations
     best_error: jax.Array  # [E] best model's error on the recorded experiments after each round
-    best_model: jax.Array  # [E, 6] that model's genes
+    best_model: jax.Array  # [E, Dm] that model's genes
 
 
 @dataclass(frozen=True)
@@ -143,7 +211,8 @@ class EEA:
     tournament_size: int = 2
     duration: float = 4.0  # s, one action
     dt: float = aquatic.DEFAULT_DT  # s
-    n_samples: int = 8  # IMU records per action
+    n_samples: int = 8  # observations per action
+    plant: Plant = AQUATIC
 
     def __post_init__(self):
         for name in ("action_population", "model_population", "inference_population"):
@@ -156,12 +225,18 @@ class EEA:
         if self.n_hypotheses is not None:
             check_int("n_hypotheses", self.n_hypotheses, 2, self.model_population)
         check_float("crossover_rate", self.crossover_rate, 0.0, 1.0)
-        aquatic._check_clock(self.duration, self.dt, self.n_samples)
+        if not isinstance(self.plant, Plant):
+            raise TypeError(f"plant must be a fishjax.search.eea.Plant, got {type(self.plant).__name__}")
+        if self.plant.n_hidden == 0 and self.positions != "known":
+            raise ValueError(f"positions={self.positions!r} needs a plant with hidden initial values; "
+                             f"{type(self.plant).__name__} has none (use 'known')")
+        self.plant.check_clock(self.duration, self.dt, self.n_samples)
 
     # ------------------------------------------------------------------ pieces
     # Every generation is three calls of fixed shapes: a jitted ask that also lays out the
-    # simulations (padded to ``batch``), one compiled ``aquatic.simulate`` of ``batch``
-    # robots, and a jitted scoring + tell. Experiments live in fixed [E] arrays with a mask.
+    # simulations (padded to ``batch``), one simulation of ``batch`` robots (compiled whole
+    # for a jittable plant), and a jitted scoring + tell. Experiments live in fixed [E]
+    # arrays with a mask.
 
     @property
     def batch(self) -> int:
@@ -181,11 +256,16 @@ class EEA:
                                              inference_every=1, inference_generations=1))
 
     def _build(self):
+        plant = self.plant
+        Dm, Da, Hd, C = (len(plant.model_bounds), len(plant.action_bounds), plant.n_hidden,
+                         len(plant.observation_scale))
         mk = lambda p, d: GA(p, d, tournament_size=self.tournament_size)
-        ga = dict(action=mk(self.action_population, 4), model=mk(self.model_population, 6),
-                  angles=mk(self.inference_population, 2))
+        ga = dict(action=mk(self.action_population, Da), model=mk(self.model_population, Dm))
+        if Hd:
+            ga["angles"] = mk(self.inference_population, Hd)
         params = {k: g.default_params(crossover_rate=self.crossover_rate) for k, g in ga.items()}
         B, S, E = self.batch, self.n_samples, self.max_experiments
+        scale = plant.observation_scale
         Pa, Pm, Pi, H = self.action_population, self.model_population, self.inference_population, self._h
 
         def pad(mg, ag, an, hd):
@@ -194,8 +274,7 @@ class EEA:
             return tuple(fill(jnp.asarray(x, jnp.float32)) for x in (mg, ag, an, hd))
 
         def sim(mg, ag, an, hd):
-            return aquatic.simulate(decode_model(mg), decode_action(ag), an, heading=hd, duration=self.duration,
-                                    dt=self.dt, n_samples=self.n_samples)["observation"]
+            return plant.simulate(mg, ag, an, hd, duration=self.duration, dt=self.dt, n_samples=self.n_samples)
 
         def model_layout(genes, actions, angles, headings):  # [P, 6] x experiments [E] -> [P E]
             p = genes.shape[0]
@@ -203,7 +282,7 @@ class EEA:
             return pad(jnp.repeat(genes, E, 0), rep(actions), rep(angles), rep(headings))
 
         def model_score(obs, observed, mask):  # -> [P] masked mean error
-            err = observation_error(obs[:Pm * E].reshape(Pm, E, S, 6), observed)
+            err = observation_error(obs[:Pm * E].reshape(Pm, E, S, C), observed, scale)
             err = jnp.where(mask, err, 0.0)
             return jnp.sum(err, 1) / jnp.maximum(jnp.sum(mask), 1)
 
@@ -214,7 +293,7 @@ class EEA:
             return genomes, st, inputs
 
         def explore_tell(st, genomes, obs):
-            return ga["action"].tell(st, genomes, -disagreement(obs[:Pa * H].reshape(Pa, H, S, 6)))
+            return ga["action"].tell(st, genomes, -disagreement(obs[:Pa * H].reshape(Pa, H, S, C), scale))
 
         def model_ask(key, st, actions, angles, headings):
             genomes, st = ga["model"].ask(key, st)
@@ -229,12 +308,12 @@ class EEA:
 
         def angles_ask(key, st, best, actions, headings):
             genomes, st = jax.vmap(ga["angles"].ask)(jax.random.split(key, E), st)
-            inputs = pad(jnp.tile(best, (E * Pi, 1)), jnp.repeat(actions, Pi, 0), 2 * jnp.pi * genomes.reshape(-1, 2),
+            inputs = pad(jnp.tile(best, (E * Pi, 1)), jnp.repeat(actions, Pi, 0), 2 * jnp.pi * genomes.reshape(-1, Hd),
                          jnp.repeat(headings, Pi))
             return genomes, st, inputs
 
         def angles_tell(st, genomes, obs, observed):
-            err = observation_error(obs[:E * Pi].reshape(E, Pi, S, 6), observed[:, None])
+            err = observation_error(obs[:E * Pi].reshape(E, Pi, S, C), observed[:, None], scale)
             return jax.vmap(ga["angles"].tell)(st, genomes, err)
 
         def rescore(st, obs, observed, mask):
@@ -245,18 +324,22 @@ class EEA:
                               best_cv=jnp.zeros((), jnp.float32), generation=jnp.maximum(st.generation, 1))
 
         jit = jax.jit
-        return dict(
-            ga=ga, params=params, pad=jit(pad), sim=jit(sim), model_layout=jit(model_layout), rescore=jit(rescore),
+        out = dict(
+            ga=ga, params=params, pad=jit(pad), sim=jit(sim) if plant.jittable else sim,
+            model_layout=jit(model_layout), rescore=jit(rescore),
             explore_ask=jit(explore_ask), explore_tell=jit(explore_tell), model_ask=jit(model_ask),
-            model_tell=jit(model_tell), model_score=jit(model_score), angles_init=jit(angles_init),
-            angles_ask=jit(angles_ask), angles_tell=jit(angles_tell),
+            model_tell=jit(model_tell), model_score=jit(model_score),
             action_init=jit(lambda k: ga["action"].init(k, params["action"])),
         )
+        if Hd:
+            out.update(angles_init=jit(angles_init), angles_ask=jit(angles_ask), angles_tell=jit(angles_tell))
+        return out
 
     def predict(self, model_genes, action_genes, angles, headings):
-        """Observations [n, S, 6] of models [n, 6] (genes) doing actions [n, 4] (genes) from
-        initial flipper angles [n, 2] (rad) and headings [n] (rad); NaN where a run
-        diverged. Runs in chunks of ``batch`` (the one compiled simulation)."""
+        """Observations [n, S, C] of models [n, Dm] (genes) doing actions [n, Da] (genes) from
+        hidden initial values [n, H] (rad; the aquatic robot's flipper angles) and headings
+        [n] (rad); NaN where a run diverged. Runs in chunks of ``batch`` (the one simulation
+        shape)."""
         f, b = self._fn, self.batch
         n = model_genes.shape[0]
         outs = [f["sim"](*f["pad"](*(jnp.asarray(x)[i:i + b] for x in (model_genes, action_genes, angles, headings))))
@@ -268,7 +351,7 @@ class EEA:
         return jnp.arange(state.headings.shape[0]) < state.round
 
     def model_errors(self, genes, state: EEAState):
-        """Mean error [n] of any number of models ``genes`` [n, 6] over the recorded
+        """Mean error [n] of any number of models ``genes`` [n, Dm] over the recorded
         experiments, with the initial angles the models assume (NaN: diverged). Runs in
         chunks of ``model_population`` through the estimation's compiled functions."""
         f, p = self._fn, self.model_population
@@ -283,23 +366,25 @@ class EEA:
 
     # ------------------------------------------------------------------ phases
 
-    def init(self, key, target: aquatic.Morphology) -> EEAState:
-        """A fresh run on ``target`` (a single, concrete ``Morphology``)."""
+    def init(self, key, target) -> EEAState:
+        """A fresh run on ``target`` (one concrete model of the plant, e.g. a ``Morphology``)."""
         f = self._fn
         E, S = self.max_experiments, self.n_samples
+        Dm, Da, Hd, C = (len(self.plant.model_bounds), len(self.plant.action_bounds), self.plant.n_hidden,
+                         len(self.plant.observation_scale))
         target = jax.tree.map(lambda x: jnp.asarray(x, jnp.float32), target)
         if any(jnp.shape(x) != () for x in jax.tree.leaves(target)):
-            raise ValueError("target must be a single Morphology (scalar fields)")
+            raise ValueError(f"target must be a single {type(target).__name__} (scalar fields)")
         return EEAState(
             key=key, round=jnp.asarray(0, jnp.int32),
             models=f["ga"]["model"].init(jax.random.fold_in(key, 0), f["params"]["model"]),
-            target=target, actions=jnp.zeros((E, 4)), headings=jnp.zeros(E), true_angles=jnp.zeros((E, 2)),
-            assumed_angles=jnp.zeros((E, 2)), observed=jnp.zeros((E, S, 6)), best_error=jnp.full(E, jnp.nan),
-            best_model=jnp.full((E, 6), jnp.nan))
+            target=target, actions=jnp.zeros((E, Da)), headings=jnp.zeros(E), true_angles=jnp.zeros((E, Hd)),
+            assumed_angles=jnp.zeros((E, Hd)), observed=jnp.zeros((E, S, C)), best_error=jnp.full(E, jnp.nan),
+            best_model=jnp.full((E, Dm), jnp.nan))
 
     def explore(self, key, state: EEAState, angles):
-        """The action genes [4] that most divide the current models (``angles`` [2] rad:
-        the initial flipper angles the models assume)."""
+        """The action genes [Da] that most divide the current models (``angles`` [H] rad:
+        the hidden initial values the models assume)."""
         f = self._fn
         hyp = state.models.population
         if self.n_hypotheses is not None:
@@ -319,7 +404,7 @@ class EEA:
 
     def infer_positions(self, key, state: EEAState, model=None) -> EEAState:
         """Section 7.4.3: evolve each recorded experiment's initial flipper angles for the
-        current best model (or ``model`` genes [6]); keep the best pair per experiment,
+        current best model (or ``model`` genes [Dm]); keep the best pair per experiment,
         then re-score the models."""
         f = self._fn
         best = state.models.population[jnp.argmin(state.models.fitness)] if model is None else jnp.asarray(model)
@@ -352,11 +437,13 @@ class EEA:
         if r >= self.max_experiments:
             raise ValueError(f"the run already holds max_experiments={self.max_experiments} experiments")
         key = jax.random.fold_in(state.key, 1 + r)
-        u = jax.random.uniform(jax.random.fold_in(key, 0), (3,))
-        true_angles, heading = 2 * jnp.pi * u[:2], 2 * jnp.pi * u[2] - jnp.pi
-        assumed = true_angles if self.positions == "known" else jnp.zeros(2)
+        h = self.plant.n_hidden
+        u = jax.random.uniform(jax.random.fold_in(key, 0), (h + 1,))
+        true_angles, heading = 2 * jnp.pi * u[:h], 2 * jnp.pi * u[h] - jnp.pi
+        assumed = true_angles if self.positions == "known" else jnp.zeros(h)
         action = self.explore(jax.random.fold_in(key, 1), state, assumed)
-        observed = self.predict(encode_model(state.target)[None], action[None], true_angles[None], heading[None])[0]
+        observed = self.predict(self.plant.encode_model(state.target)[None], action[None], true_angles[None],
+                                heading[None])[0]
         if not bool(jnp.all(jnp.isfinite(observed))):
             raise FloatingPointError(f"round {r}: the target's simulation diverged (action genes {action})")
         state = state.replace(
@@ -369,7 +456,7 @@ class EEA:
         return state.replace(best_error=state.best_error.at[r].set(m.fitness[i]),
                              best_model=state.best_model.at[r].set(m.population[i]))
 
-    def run(self, key, target: aquatic.Morphology, rounds: int, *, checkpoint: str | None = None) -> EEAState:
+    def run(self, key, target, rounds: int, *, checkpoint: str | None = None) -> EEAState:
         """``rounds`` rounds from a fresh state (or from ``checkpoint`` if it exists; the
         state is saved there after every round)."""
         rounds = check_int("rounds", rounds, 1, self.max_experiments)
@@ -386,9 +473,9 @@ class EEA:
                 save_state(checkpoint, state)
         return state
 
-    def best(self, state: EEAState) -> aquatic.Morphology:
-        """The best model of the current population (``Morphology``, m)."""
-        return decode_model(state.models.population[jnp.argmin(state.models.fitness)])
+    def best(self, state: EEAState):
+        """The best model of the current population (the plant's model, e.g. ``Morphology``, m)."""
+        return self.plant.decode_model(state.models.population[jnp.argmin(state.models.fitness)])
 
 
 @functools.lru_cache(maxsize=16)
