@@ -46,9 +46,9 @@ DAMAGE = {"softened": (8.0 * CM, 2.6 * CM, 1.5 * GPA), "torn short": (4.0 * CM, 
           "torn and softened": (5.0 * CM, 1.6 * CM, 1.0 * GPA), "7.6 damage": DAMAGED_FIN, "none": BASE_FIN}
 FULL = dict(runs=8, switch_time=120.0, horizon=180.0, carry_on=60.0, calibration=120.0, rounds=8,
             action_population=25, action_generations=25, model_population=25, model_generations=100,
-            population=90, generations=30, duration=60.0, dt=2e-3, from_7_4=None)
-QUICK = dict(FULL, runs=2, rounds=2, action_population=4, action_generations=2, model_population=6,
-             model_generations=4, population=6, generations=2)
+            population=90, generations=30, duration=60.0, dt=2e-3, cases=list(DAMAGE), from_7_4=None)
+QUICK = dict(FULL, runs=2, rounds=3, action_population=6, action_generations=3, model_population=10,
+             model_generations=10, population=20, generations=10)
 
 
 def settings(cfg) -> recovery.Recovery:
@@ -125,7 +125,12 @@ def recovery_loop(cfg, out_dir: Path, key):
         for f in list(out_dir.glob("run_*.json")) + list(out_dir.glob("eea_*.npz")):
             f.unlink()
     cases, files = {}, ["summary.json"]
+    unknown = sorted(set(cfg["cases"]) - set(DAMAGE))
+    if unknown:
+        raise ValueError(f"setting 'cases' of 8.1: unknown damage case(s) {unknown}; choose from {list(DAMAGE)}")
     for ci, (case, fin) in enumerate(DAMAGE.items()):
+        if case not in cfg["cases"]:
+            continue
         res = []
         for r in range(runs):
             path = out_dir / f"run_{_slug(case)}_{r}.json"

@@ -56,7 +56,9 @@ class Chapter7Tracking:
     """Cost of chapter-7 MFAC genes (``decode_ch7``, Table 7.1) on chapter-7 scenarios: the
     mean |r - y| (m/s) of a ``duration`` s closed speed loop on ``robots.chapter7_fish`` with
     the scenario's fin and reference (NCO at 20 deg, tail frequency 0-3.5 Hz, RK4 at ``dt``).
-    Every controller starts from the initial weights of ``weight_seed`` (``mfac_init``)."""
+    Every controller starts from the initial weights of ``weight_seed`` (``mfac_init``).
+    With ``amplitude_range`` (low, high) rad, a tenth gene in [0, 1] sets each controller's
+    NCO amplitude (a new gait, as the recovery loop may evolve) instead of ``amplitude``."""
 
     weight_seed: int = 0
     duration: float = 60.0
@@ -64,6 +66,12 @@ class Chapter7Tracking:
     n_segments: int = SEGMENTS
     amplitude: float = AMPLITUDE
     backend: str | None = None
+    amplitude_range: tuple | None = None
+
+    @property
+    def num_dims(self) -> int:
+        """Genes per controller: Table 7.1's 9 (+ the amplitude gene with ``amplitude_range``)."""
+        return 9 if self.amplitude_range is None else 10
 
     def run(self, genes, rows, *, fish_after_rows=None, switch_time=math.inf, freeze_after_switch=False,
             reference=scenario_reference, duration=None, **track_kw):
@@ -73,6 +81,12 @@ class Chapter7Tracking:
         from .. import robots
 
         genes = jnp.asarray(np.asarray(genes, float), jnp.result_type(float))
+        if genes.ndim != 2 or genes.shape[1] != self.num_dims:
+            raise ValueError(f"genes must have shape [M, {self.num_dims}] for this cost, got {genes.shape}")
+        amplitude = self.amplitude
+        if self.amplitude_range is not None:
+            lo, hi = self.amplitude_range
+            amplitude, genes = lo + (hi - lo) * jnp.clip(genes[:, 9], 0.0, 1.0), genes[:, :9]
         rows = CHAPTER7.check(rows)
         fish = lambda r: robots.chapter7_fish(*(jnp.asarray(r[:, j]) for j in range(3)), self.n_segments)
         params = decode_ch7(genes)
@@ -83,7 +97,7 @@ class Chapter7Tracking:
         return track(fish(rows), params, state, reference, self.duration if duration is None else duration,
                      reference_args=FourSegment(*(jnp.asarray(c) for c in reference_args(rows).T)), fish_after=after,
                      controller_params_after=frozen, switch_time=switch_time,
-                     amplitude=self.amplitude, dt=self.dt, backend=self.backend, **track_kw)
+                     amplitude=amplitude, dt=self.dt, backend=self.backend, **track_kw)
 
     def __call__(self, genes, rows):
         """MAE [M] m/s (NaN where the loop diverged)."""

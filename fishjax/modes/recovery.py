@@ -14,8 +14,9 @@ B. **Self-modelling.** The fish stops tracking and swims EEA experiments (open-l
 C. **Controller choice and carrying on.** The first mode of the library whose classifier
    (``Mode.contains``) holds the self-model gives its controller; if none does, a controller
    is evolved on the self-model (``discover`` with the self-model as the only scenario: DE
-   over the chapter-7 MFAC genes). The fish then tracks the reference again, from rest,
-   with the chosen controller.
+   over the chapter-7 MFAC genes and, with ``gait_amplitude``, the tail amplitude: a new
+   gait, since a fin that lost thrust cannot reach the reference at the modes' 20 deg). The
+   fish then tracks the reference again, from rest, with the chosen controller.
 
 The final tracking error (MAE over phase C after ``settle`` s) is compared with the same
 phase C run by *no recovery* (the mode's controller kept) and by an *oracle* that makes
@@ -101,7 +102,8 @@ def fin_row(fin) -> np.ndarray:
 class Recovery:
     """Settings of the recovery loop (module docstring). ``eea``: the self-modelling EEA
     (``selfmodel.fin_eea`` settings) and ``rounds`` of it; ``population`` x ``generations``:
-    the DE that evolves a controller on the self-model when no mode holds it."""
+    the DE that evolves a controller on the self-model when no mode holds it, with its NCO
+    amplitude in ``gait_amplitude`` (rad; None: the modes' 20 deg)."""
 
     switch_time: float = 60.0  # s, the damage (unknown to the fish)
     horizon: float = 120.0  # s, phase A's record (detection must fall inside it)
@@ -114,9 +116,13 @@ class Recovery:
     detector: DepartureDetector = DepartureDetector()
     duration: float = 60.0  # s, the tracking loop of the evolved controller's fitness
     dt: float = 2e-3
+    gait_amplitude: tuple | None = (math.radians(10.0), math.radians(40.0))
 
-    def tracking(self, weight_seed: int) -> Chapter7Tracking:
-        return Chapter7Tracking(weight_seed=int(weight_seed), duration=self.duration, dt=self.dt)
+    def tracking(self, weight_seed: int, evolved: bool = False) -> Chapter7Tracking:
+        """The chapter-7 tracking cost of a library controller (9 genes) or an evolved one
+        (with the amplitude gene when ``gait_amplitude`` is set)."""
+        return Chapter7Tracking(weight_seed=int(weight_seed), duration=self.duration, dt=self.dt,
+                                amplitude_range=self.gait_amplitude if evolved else None)
 
     def choose(self, key, library, fin) -> dict:
         """The controller for a fish whose fin is ``fin`` (m, m, Pa): the first library mode
@@ -128,7 +134,8 @@ class Recovery:
                             mode=i, evolved=False, cost=float("nan"))
         seed = int(library[0].weight_seed or 0) if library else 0
         space = dataclasses.replace(CHAPTER7, base=tuple(fin_row(fin)))
-        run = discover(key, space=space, selection=VolumeSelection(), cost=self.tracking(seed),
+        cost = self.tracking(seed, evolved=True)
+        run = discover(key, space=space, selection=VolumeSelection(), cost=cost, num_dims=cost.num_dims,
                        feasible=lambda rows: np.ones(len(rows), bool), population=self.population, iterations=1,
                        generations=self.generations, runs=1)
         return dict(genes=np.asarray(run.best_genes[0], float), weight_seed=seed, mode=None, evolved=True,
@@ -164,7 +171,7 @@ class Recovery:
         oracle = self.choose(jax.random.fold_in(key, 2), library, damaged[:3])  # same DE key: only the fin differs
         mae = {}
         for name, c in (("no_recovery", old), ("recovery", choice), ("oracle", oracle)):
-            r = self.tracking(c["weight_seed"]).run(c["genes"][None], damaged[None], duration=self.carry_on,
+            r = self.tracking(c["weight_seed"], c.get("evolved", False)).run(c["genes"][None], damaged[None], duration=self.carry_on,
                                                     record_dt=0.05, reference=repeated_reference)
             rec = {k: np.asarray(v)[0] for k, v in r["record"].items()}
             keep = rec["t"] >= self.settle
