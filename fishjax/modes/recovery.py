@@ -49,7 +49,7 @@ class DepartureDetector:
 
     window: float = 10.0  # s
     factor: float = 1.5  # the chapter's 1.5 x rule (7.6)
-    calibration: float = 60.0  # s
+    calibration: float = 120.0  # s: two periods of the reference restarted every 60 s
     settle: float = 10.0  # s
     floor: float = 0.5 * CM  # m/s
 
@@ -105,8 +105,8 @@ class Recovery:
     the DE that evolves a controller on the self-model when no mode holds it, with its NCO
     amplitude in ``gait_amplitude`` (rad; None: the modes' 20 deg)."""
 
-    switch_time: float = 60.0  # s, the damage (unknown to the fish)
-    horizon: float = 120.0  # s, phase A's record (detection must fall inside it)
+    switch_time: float = 120.0  # s, the damage (unknown to the fish), after the detector's calibration
+    horizon: float = 180.0  # s, phase A's record (detection must fall inside it)
     carry_on: float = 60.0  # s, phase C
     settle: float = 10.0  # s, phase C's error is taken after it
     rounds: int = 8
