@@ -37,13 +37,14 @@ from fishjax import experiments
 #: docs/runs.md); every experiment after the ones it requires.
 ORDER = ["3.1", "5.3", "6.6", "6.1", "3.2", "5.1", "5.2", "6.2", "3.3", "3.4", "3.6", "3.7", "3.8", "3.9",
          "3.5", "4.1", "4.2", "4.3", "3.10", "7.1", "7.3", "6.3", "6.4", "6.7", "6.5", "7.2", "7.4", "7.5",
-         "7.6", "7.7"]
+         "7.6", "7.7", "8.1"]
 #: Committed search checkpoints of unfinished runs (``--save-progress``).
 SAVED = Path(__file__).resolve().parents[1] / "checkpoints"
 #: The reduced chapter-6 scale of the committed results (docs/runs.md).
 REDUCED = {"6.2": dict(runs=2, generations=100), "6.3": dict(runs=1, generations=40),
            "6.5": dict(runs=1, generations=6), **{e: dict(runs=4) for e in ("7.2", "7.4", "7.5", "7.6")},
            # ~30 min (docs/aquatic.md): 5 runs x 8 rounds, 10 x 10 exploration, 12 x 40 estimation
+           "8.1": dict(runs=4),
            "7.7": dict(runs=5, rounds=8, action_population=10, action_generations=10, model_population=12,
                        model_generations=40, inference_every=14, inference_population=6, inference_generations=5)}
 

@@ -23,8 +23,9 @@ Damage cases (``DAMAGE``), all ours (the dissertation names none for this loop):
 - ``none``: no damage (the detector must stay quiet).
 
 ``runs`` replicate runs per case (EEA and DE keys ``fold_in(fold_in(key, case), run)``);
-each run is saved as it finishes (``run_<case>_<run>.json``) and its EEA checkpointed every
-round, so a rerun resumes.
+each run is saved as it finishes (``checkpoint_<case>_<run>_done.npz``) and its EEA
+checkpointed every round (``checkpoint_eea_<case>_<run>.npz``), so a rerun resumes (and
+``scripts/run_all.py --save-progress`` keeps both).
 """
 from __future__ import annotations
 
@@ -122,7 +123,7 @@ def recovery_loop(cfg, out_dir: Path, key):
     rec = settings(cfg)
     runs = int(cfg["runs"])
     if not cfg.get("resume", False):
-        for f in list(out_dir.glob("run_*.json")) + list(out_dir.glob("eea_*.npz")):
+        for f in out_dir.glob("checkpoint_*.npz"):
             f.unlink()
     cases, files = {}, ["summary.json"]
     unknown = sorted(set(cfg["cases"]) - set(DAMAGE))
@@ -133,17 +134,19 @@ def recovery_loop(cfg, out_dir: Path, key):
             continue
         res = []
         for r in range(runs):
-            path = out_dir / f"run_{_slug(case)}_{r}.json"
+            path = out_dir / f"checkpoint_{_slug(case)}_{r}_done.npz"
             if path.exists():
-                res.append(json.loads(path.read_text()))
+                with np.load(path) as z:
+                    res.append(json.loads(str(z["result"])))
                 continue
             k = jax.random.fold_in(jax.random.fold_in(key, ci), r)
-            m = rec.mission(k, library, 0, BASE_FIN, fin, checkpoint=str(out_dir / f"eea_{_slug(case)}_{r}.npz"))
+            m = rec.mission(k, library, 0, BASE_FIN, fin,
+                            checkpoint=str(out_dir / f"checkpoint_eea_{_slug(case)}_{r}.npz"))
             if r == 0:
                 plot(out_dir / f"mission_{_slug(case)}.png", case, m, rec, fin)
                 files.append(f"mission_{_slug(case)}.png")
             res.append(_jsonable(m))
-            path.write_text(json.dumps(res[-1], default=float))
+            np.savez(path, result=np.asarray(json.dumps(res[-1], default=float)))
             if cfg.get("progress", True):
                 print(f"[8.1] {case} run {r + 1}/{runs}: detected at {m['detected_at']} s; "
                       + (", ".join(f"{n} {v / CM:.2f}" for n, v in m["mae"].items()) + " cm/s"
