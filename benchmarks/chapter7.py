@@ -25,7 +25,7 @@ import jax
 import numpy as np
 
 from fishjax import modes
-from fishjax.experiments.e7_3 import grid
+from fishjax.experiments.chapter7.e7_3 import grid
 
 OUT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", "chapter7.json")
 

@@ -20,7 +20,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from fishjax import Sinusoid, evaluate
-from fishjax.experiments import e4_1, e5_1, speed_control
+from fishjax.experiments.chapter4 import e4_1
+from fishjax.experiments.chapter5 import e5_1
+from fishjax.experiments.chapter6 import speed_control
 from fishjax.search import NSGA2, Problem, make_step
 from fishjax.search.driver import _compiled_step, _init_states, _raw_keys
 

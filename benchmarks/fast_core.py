@@ -93,7 +93,7 @@ def build_flags_entry(results):
     (B = 1024, 5 s) and track (B = 450, 5 s), the two builds alternating in this process."""
     from fishjax import engine
     from fishjax.closed_loop import track
-    from fishjax.experiments.speed_control import REFERENCES
+    from fishjax.experiments.chapter6.speed_control import REFERENCES
     from fishjax.kernel import build
 
     f, (tf, tp, ts) = fish(1024), tracking_inputs(450)
@@ -219,7 +219,7 @@ def tracking_inputs(B):
 
 def track_entries(results):
     from fishjax.closed_loop import track
-    from fishjax.experiments.speed_control import REFERENCES
+    from fishjax.experiments.chapter6.speed_control import REFERENCES
 
     B, duration = 450, 5.0
     f, params, state = tracking_inputs(B)
@@ -251,7 +251,7 @@ def search_entry(results):
     loops, through ``fishjax.search.run`` (driver, pure_callback, DE; one generation in
     steady state), vs ``track`` on the same 450 members; rates in member-steps per second."""
     from fishjax.closed_loop import track
-    from fishjax.experiments.speed_control import REFERENCES, TABLE_6_2, tracking_problem
+    from fishjax.experiments.chapter6.speed_control import REFERENCES, TABLE_6_2, tracking_problem
     from fishjax.search import DE, run
 
     pop, duration, gens = 50, 5.0, 6

@@ -18,8 +18,8 @@ from pathlib import Path
 import jax.numpy as jnp
 import numpy as np
 
-from fishjax.experiments.e6_4 import FULL
-from fishjax.experiments.speed_control import scenario_fish
+from fishjax.experiments.chapter6.e6_4 import FULL
+from fishjax.experiments.chapter6.speed_control import scenario_fish
 from fishjax.units import CM
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -26,7 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from fishjax.control.mfac import decode_ch6
-from fishjax.experiments.speed_control import TABLE_6_2, initial_state, load_controller, run_controllers
+from fishjax.experiments.chapter6.speed_control import TABLE_6_2, initial_state, load_controller, run_controllers
 from fishjax.units import CM
 
 ROOT = Path(__file__).resolve().parents[1]

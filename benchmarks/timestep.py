@@ -26,7 +26,9 @@ import numpy as np
 from scipy.stats import spearmanr
 
 from fishjax import robots
-from fishjax.experiments import chapter3, e3_3, e3_4, e3_5, e3_7, e3_8, e3_9, e4_1
+from fishjax.experiments import chapter3
+from fishjax.experiments.chapter3 import e3_3, e3_4, e3_5, e3_7, e3_8, e3_9
+from fishjax.experiments.chapter4 import e4_1
 from fishjax.experiments.common import evaluate_designs, speed, turning_rate
 
 

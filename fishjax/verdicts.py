@@ -853,7 +853,7 @@ def _j7_6(s):
 
 
 #: 7.7 (section 7.4.4): median score of each treatment, % of the perfect score (the score:
-#: fishjax/experiments/e7_7.py), and the tolerance: reproduced within 15 % (relative) of the
+#: fishjax/experiments/chapter7/e7_7.py), and the tolerance: reproduced within 15 % (relative) of the
 #: text's round numbers ("approximately"), partly within a factor 1.5.
 EEA_PCT = {"known": 100.0, "unknown": 70.0, "inference": 90.0}
 EEA_RTOL, EEA_PARTLY = 0.15, 1.5
@@ -880,7 +880,7 @@ def _j7_7(s):
 # ------------------------------------------------------------------------------ chapter 8
 
 #: 8.1 (section 8.4): "in either case, the system will be able to continue operation despite
-#: significant damage". Judged per damage case of fishjax/experiments/e8_1.py: without damage
+#: significant damage". Judged per damage case of fishjax/experiments/chapter8/e8_1.py: without damage
 #: no departure is detected; with it, the departure is detected after the damage and the
 #: recovered controller tracks better than the mode's controller kept (one-sided Mann-Whitney
 #: over the runs). Whether the 7.6 damage (which the adaptive controller rides out) is

@@ -215,7 +215,7 @@ def test_7_7_quick_experiment_end_to_end(tmp_path):
     re-derived from the saved battery errors, and each run's checkpoint holds its rounds."""
     from quick_runs import check_quick_outputs, run_quick
 
-    from fishjax.experiments import e7_7
+    from fishjax.experiments.chapter7 import e7_7
 
     run_quick(tmp_path, ["7.7"], "-quick")
     d = tmp_path / "7.7-quick"

@@ -9,7 +9,7 @@ import pytest
 from quick_runs import check_quick_outputs, run_quick
 
 from fishjax import experiments
-from fishjax.experiments import e4_1
+from fishjax.experiments.chapter4 import e4_1
 from fishjax.units import CM, GPA
 
 QUICK = experiments.get("4.1").quick

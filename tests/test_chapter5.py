@@ -11,7 +11,7 @@ from quick_runs import check_quick_outputs, run_quick
 
 import fishjax as fj
 from fishjax.control.signals import PWRSquareWave
-from fishjax.experiments import e5_1
+from fishjax.experiments.chapter5 import e5_1
 from fishjax.physics.model import ElectromagneticActuator, Fish, Servo
 
 CFG = e5_1.NSGA_QUICK

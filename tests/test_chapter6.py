@@ -14,7 +14,7 @@ from fishjax import units
 from fishjax.closed_loop import track
 from fishjax.control.mfac import MFACParams, decode_ch6, mfac_init
 from fishjax.control.response import classify_response, speed_frequency_curve
-from fishjax.experiments.speed_control import run_controllers, scenario_fish
+from fishjax.experiments.chapter6.speed_control import run_controllers, scenario_fish
 
 CM = units.CM
 DT, SEGS = 5e-3, 3
@@ -66,7 +66,7 @@ def mfac_batch():
 
 def test_controllers_x_scenarios_equal_members(mfac_batch):
     params, state, out = mfac_batch
-    from fishjax.experiments.speed_control import REFERENCES
+    from fishjax.experiments.chapter6.speed_control import REFERENCES
 
     for c in range(2):
         for s, flex in enumerate((100.0, 150.0)):
@@ -122,7 +122,7 @@ def test_anti_windup_removes_the_repetition_failure():
     winds up while u sits at 0 Hz during the final deceleration of the chapter-6 reference
     and then fails the repetition; skipping updates while saturated (anti_windup) keeps the
     second 60 s as good as the first, and changes nothing before the saturation."""
-    from fishjax.experiments.speed_control import mae_halves
+    from fishjax.experiments.chapter6.speed_control import mae_halves
 
     ps = [MFACParams.create(k_c=0.81, e_b=0.073, eta=2.5, n_inputs=2, t_out=0.005, anti_windup=a)
           for a in (False, True)]

@@ -11,7 +11,8 @@ import pytest
 
 from fishjax import evaluate
 from fishjax.control.signals import Sinusoid
-from fishjax.experiments import e3_10, run_experiment
+from fishjax.experiments import run_experiment
+from fishjax.experiments.chapter3 import e3_10
 from fishjax.physics.fin import aspect_margin, irregular_fin, joint_spans, rectangular_fin
 from fishjax.physics.model import Fish, Servo
 from fishjax.robots import servo_prototype_body

@@ -274,7 +274,8 @@ def test_judge_reproduces_the_claim_and_fails_the_opposite(eid):
 
 def test_constants_agree_with_the_code_they_stand_for():
     from fishjax.control.references import CH6_V_CM
-    from fishjax.experiments import e3_4, e3_10, e5_1, e5_3
+    from fishjax.experiments.chapter3 import e3_4, e3_10
+    from fishjax.experiments.chapter5 import e5_1, e5_3
     from fishjax.units import CM
 
     assert v.CH6_REFERENCE_PEAK_CM_S == float(np.max(CH6_V_CM))

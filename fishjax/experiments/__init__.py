@@ -6,8 +6,9 @@
 ``list_experiments()`` gives the registered experiments in id order; ``get(id)`` one of them.
 ``run_experiment(id, ...)`` merges the settings, times the run, judges its claims
 (:func:`fishjax.verdicts.judge`, from the summary's numbers only) and writes ``summary.json``.
-One module per experiment id: ``e3_2.py`` registers "3.2" (imported automatically);
-shared helpers live in ``common.py``. Run them from the shell with ``fishjax run ID [--quick]`` (see :mod:`fishjax.cli`).
+One module per experiment id, grouped by chapter: ``chapter3/e3_2.py`` registers "3.2"
+(imported automatically); helpers shared by all live in ``common.py``, those of one chapter in
+its package (``chapter3``, ``chapter7``; chapter 6's in ``chapter6/speed_control.py``). Run them from the shell with ``fishjax run ID [--quick]`` (see :mod:`fishjax.cli`).
 """
 from __future__ import annotations
 
@@ -165,13 +166,14 @@ def run_experiment(eid: str, out_dir, *, quick: bool = False, seed: int = 0, res
 
 
 def _import_all():
-    """Import every ``e<chapter>_<n>.py`` module here; each registers its experiment id."""
+    """Import every ``chapter<c>/e<c>_<n>.py`` module; each registers its experiment id."""
     import importlib
     import pkgutil
 
-    for m in pkgutil.iter_modules(__path__):
-        if m.name.startswith("e") and m.name[1:2].isdigit():
-            importlib.import_module(f"{__name__}.{m.name}")
+    for m in pkgutil.walk_packages(__path__, prefix=f"{__name__}."):
+        leaf = m.name.rsplit(".", 1)[-1]
+        if leaf.startswith("e") and leaf[1:2].isdigit():
+            importlib.import_module(m.name)
 
 
 _import_all()

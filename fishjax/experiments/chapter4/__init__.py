@@ -1,0 +1,1 @@
+"""The chapter-4 experiments (one module per id)."""

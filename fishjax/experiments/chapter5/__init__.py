@@ -1,0 +1,1 @@
+"""The chapter-5 experiments (one module per id)."""

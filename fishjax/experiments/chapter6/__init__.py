@@ -1,0 +1,1 @@
+"""The chapter-6 experiments (one module per id)."""

@@ -1,0 +1,82 @@
+"""Experiment 6.7: fin damage at t = 30 s (8 -> 5.2 cm, 3.0 -> 2.1 GPa): a non-adaptive
+controller loses tracking, an adaptive one regains it (Fig. 6.4)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ... import robots
+from ...closed_loop import track
+from ...control.mfac import MFACParams
+from ...control.pid import pid_init
+from ...units import CM, GPA
+from .. import register
+from ..common import pyplot
+from .speed_control import (DE_FULL, DE_QUICK, REFERENCES, TABLE_6_2, evolved_controller, initial_state,
+                            pid_baseline, plot_tracking)
+
+FULL = dict(DE_FULL, damage_time=30.0, length_before=8.0, length_after=5.2, modulus_before=3.0, modulus_after=2.1)
+QUICK = dict(DE_QUICK, damage_time=5.0, length_before=8.0, length_after=5.2, modulus_before=3.0, modulus_after=2.1)
+
+
+def _damage_run(params, state, kind, cfg, params_after=None):
+    segs = int(cfg["segments"])
+    before = robots.mfac_fish(segs, length=cfg["length_before"] * CM, modulus=cfg["modulus_before"] * GPA)
+    after = robots.mfac_fish(segs, length=cfg["length_after"] * CM, modulus=cfg["modulus_after"] * GPA,
+                             min_aspect=0.0)  # 5.2 cm < 3 x 2.5 cm: the chapter's own damaged fin
+    return track(before, params, state, REFERENCES["ch6"], float(cfg["duration"]), kind=kind, fish_after=after,
+                 controller_params_after=params_after, switch_time=float(cfg["damage_time"]), dt=float(cfg["dt"]))
+
+
+def _windows(out, t_damage):
+    """MAE [cm/s] before and after the damage time (per member)."""
+    t, r, y = (np.asarray(out["record"][k]) for k in ("t", "r", "y"))
+    err = np.abs(r - y) / CM
+    pre, post = t < t_damage, t >= t_damage
+    return (err * pre).sum(-1) / pre.sum(-1), (err * post).sum(-1) / post.sum(-1)
+
+
+@register("6.7", "fin damage at 30 s: non-adaptive vs adaptive controllers (Fig. 6.4)", full=FULL, quick=QUICK,
+          requires=("6.2", "6.3"))
+def damage(cfg, out_dir: Path, key):
+    """Controllers on the chapter-6 reference with the fin cut and softened at ``damage_time``:
+    the best 6.3 (9-evaluation) MFAC, the same MFAC with learning switched off at the damage
+    (eta = 0 from then on: the network it had learnt, now non-adaptive), the best 6.2 (single-evaluation) MFAC, typical MFAC and
+    the PID tuned on the undamaged default fin. 6.2 / 6.3 controllers are read from their
+    sibling results directories when present, else evolved here with this config."""
+    k62, k63, k_typ = jax.random.split(key, 3)
+    p63, s63, how63 = evolved_controller(cfg, out_dir, k63, "6.3", TABLE_6_2)
+    p62, s62, how62 = evolved_controller(cfg, out_dir, k62, "6.2", [(100, 100)])
+    typ = jax.tree.map(lambda x: x[None], MFACParams.typical())
+    cat = lambda *trees: jax.tree.map(lambda *xs: jnp.concatenate(xs), *trees)
+    mfac = cat(p63, p63, p62, typ)
+    mfac_after = cat(p63, p63.replace(eta=jnp.zeros_like(p63.eta)), p62, typ)
+    mstate = cat(s63, s63, s62, initial_state(k_typ, typ))
+    names = ["9-evaluation MFAC (6.3)", "same, learning off at the damage", "single-evaluation MFAC (6.2)",
+             "typical MFAC"]
+    out = _damage_run(mfac, mstate, "mfac", cfg, mfac_after)
+    pid, _ = pid_baseline(float(cfg["duration"]), segments=int(cfg["segments"]))
+    pout = _damage_run(pid, jax.vmap(pid_init)(pid), "pid", cfg)
+    names.append("PID tuned on the default fin")
+    rec = jax.tree.map(lambda a, b: np.concatenate([np.asarray(a), np.asarray(b)]), out["record"], pout["record"])
+    feasible = np.concatenate([np.asarray(out["feasible"]), np.asarray(pout["feasible"])])
+    pre, post = _windows(dict(record=rec), float(cfg["damage_time"]))
+    pre, post = np.where(feasible, pre, np.nan), np.where(feasible, post, np.nan)
+    np.savez(out_dir / "data.npz", names=np.asarray(names), mae_before_cm_s=pre, mae_after_cm_s=post,
+             **{f"record_{k}": v for k, v in rec.items()})
+
+    plt = pyplot()
+    fig, axes = plt.subplots(len(names), 1, figsize=(8, 2.2 * len(names)), sharex=True)
+    for i, (ax, n) in enumerate(zip(axes, names)):
+        plot_tracking([ax], {k: v[i] for k, v in rec.items()},
+                      f"{n}: MAE {pre[i]:.2f} cm/s before, {post[i]:.2f} after damage", float(cfg["damage_time"]))
+    fig.tight_layout()
+    fig.savefig(out_dir / "damage.png", dpi=110)
+    plt.close(fig)
+
+    table = [dict(controller=n, mae_before_cm_s=float(a), mae_after_cm_s=float(b)) for n, a, b in zip(names, pre, post)]
+    return dict(table=table, controllers=dict(nine=how63, single=how62),
+                files=["summary.json", "data.npz", "damage.png"])

@@ -1,0 +1,1 @@
+"""The chapter-8 experiments (one module per id)."""
