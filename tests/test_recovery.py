@@ -139,3 +139,15 @@ def test_8_1_judge_reproduces_the_claim_and_fails_the_opposite():
     assert worse("softened: recovery tracks better") == v.NOT
     assert worse("softened: departure detected after") == v.NOT  # before the damage: a false alarm
     assert worse("none: no departure detected") == v.NOT
+
+
+def test_the_amplitude_gene_sets_the_gait_of_an_evolved_controller():
+    cost = modes.Chapter7Tracking(duration=10.0, amplitude_range=(math.radians(10.0), math.radians(40.0)))
+    assert cost.num_dims == 10
+    genes = np.full((2, 10), 0.5)
+    genes[:, 9] = (0.0, 1.0)  # 10 deg and 40 deg
+    row = np.repeat(recovery.fin_row(SOFT)[None], 2, 0)
+    top = np.asarray(cost.run(genes, row, record_dt=10.0)["max_speed"])
+    assert top[1] > 1.5 * top[0]  # a wider stroke swims faster at the same controller
+    with pytest.raises(ValueError, match="10"):
+        cost(np.full((1, 9), 0.5), row[:1])
