@@ -1,0 +1,180 @@
+"""Waypoint following: line-of-sight guidance over a speed and heading loop (beyond the
+dissertation; its section 8.5 names waypoint following and heading control as next steps).
+
+One physics step of ``dt`` (batched like ``closed_loop.track``):
+
+    target    w_i (the first waypoint not yet reached), segment from w_(i-1) (w_0 = start)
+    guidance  psi_d = a + atan2(-e, lookahead),   a = the segment's direction,
+              e = cross-track error (left of the segment positive)       [rad, m]
+              (line-of-sight with a lookahead distance: Fossen, *Handbook of Marine Craft
+              Hydrodynamics and Motion Control*, Wiley 2011, sec. 10.3.2)
+    switch    i += 1 once |p - w_i| < ``radius`` (its arrival time recorded)
+    control   u = (frequency Hz, turn rad) = mimo_control(kind, y = (surge m/s, psi rad),
+              r = (speed_ref, psi_d))   (``fishjax.control.mimo``)
+    command   servo target = amplitude sin(phase) - turn,   phase' = 2 pi frequency
+
+After the last waypoint the fish keeps the last segment's line. The waypoints are a fixed
+number W per call (a static shape), per member; the target is picked by one-hot sums, so
+the step stays elementwise and the C kernel runs it like the speed loop.
+
+Metrics: ``arrival`` [W] (s, inf if never reached), ``reached`` (all W), ``cross_track``
+(mean |e| over the swim, m), ``energy`` (actuator work, integral of |P| dt, J),
+``feasible``; ``record``: t, x, y, psi, psi_d, speed, frequency, turn, target index.
+A fin damage mid-course: ``fish_after`` from ``switch_time`` on, as in ``track``.
+"""
+from __future__ import annotations
+
+import functools
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import engine, validate
+from .batch import broadcast_batch, seconds
+from .closed_loop import DEFAULT_AMPLITUDE, measured_speed
+from .control.mimo import mimo_control, wrap
+from .engine import Loop
+from .physics.model import dynamics
+from .physics.simulate import MAX_RATE, MAX_SPEED, _steps, batch_last, clock_leaves, rk4_step
+
+
+def check_course(waypoints) -> np.ndarray:
+    """Waypoints as float [W, 2] (or [B, W, 2]) m; a ValueError names the problem."""
+    w = np.asarray(waypoints, dtype=float) if not isinstance(waypoints, jax.Array) else np.asarray(waypoints)
+    if w.ndim not in (2, 3) or w.shape[-1] != 2 or w.shape[-2] < 1:
+        raise ValueError(f"waypoints must have shape [W, 2] (or [batch, W, 2]) with W >= 1, in m; "
+                         f"got shape {w.shape}")
+    if not np.all(np.isfinite(w)):
+        raise ValueError("waypoints must be finite numbers (m); got NaN or inf")
+    return w
+
+
+def los_heading(x, y, x0, y0, x1, y1, lookahead):
+    """(desired heading [rad], cross-track error [m]) on the segment (x0, y0) -> (x1, y1)."""
+    a = jnp.arctan2(y1 - y0, x1 - x0)
+    e = -(x - x0) * jnp.sin(a) + (y - y0) * jnp.cos(a)
+    return a + jnp.arctan2(-e, lookahead), e
+
+
+def _fish_last(params):
+    fish, fish_after, *rest = params
+    return (batch_last(fish), batch_last(fish_after), *rest)
+
+
+@functools.lru_cache(maxsize=16)
+def _follow_loop(kind, n_wp, anchored, n_records, per_record):
+    control = jax.vmap(lambda p, s, y, r, dt: mimo_control(kind, p, s, y, r, dt))
+
+    def guidance(p, q, idx):
+        """(psi_d, e, target x, target y) for the current target index (one-hot sums)."""
+        wx, wy = p[4], p[5]  # [B, W]
+        x, y = q[0], q[1]
+        j = jnp.minimum(idx, n_wp - 1)
+        pick = lambda w, k: sum(jnp.where(k == i, w[:, i], 0.0) for i in range(n_wp))
+        x1, y1 = pick(wx, j), pick(wy, j)
+        x0 = jnp.where(j == 0, 0.0, pick(wx, j - 1))
+        y0 = jnp.where(j == 0, 0.0, pick(wy, j - 1))
+        psi_d, e = los_heading(x, y, x0, y0, x1, y1, p[9])
+        return psi_d, e, x1, y1
+
+    def signals(p, carry, k):
+        fish, fish_after, params, _, _, _, speed_ref, switch_time, _, _, _, clock = p
+        y_, cs, idx, _, _ = carry
+        q, qd, _ = y_
+        t = k * clock["dt"]
+        psi_d, e, x1, y1 = guidance(p, q, idx)
+        out = jnp.stack([measured_speed(q, qd), q[2]], -1)  # [B, 2]
+        ref = jnp.stack([speed_ref, q[2] + wrap(psi_d - q[2])], -1)
+        cs, u = control(params, cs, out, ref, clock["dt"])
+        return cs, u, e, psi_d, t, x1, y1, t >= switch_time
+
+    def init(p):
+        fish, _, _, cstate, wx, *_ = p
+        N, B = fish.n_segments, wx.shape[0]
+        dtype = jnp.result_type(fish.fin.segment_length)
+        zero = jnp.zeros((B,), dtype)
+        q0 = jnp.zeros((3 + N, B), dtype)
+        arrival = jnp.full((B, n_wp), jnp.inf, dtype)
+        sums = dict(cross=zero, energy=zero, max_speed=zero, max_rate=zero)
+        return (q0, q0, zero), cstate, jnp.zeros((B,), jnp.int32), arrival, sums
+
+    def step(p, carry, k):
+        fish, fish_after, _, _, _, _, _, _, amplitude, _, radius, clock = p
+        y, _, idx, arrival, sums = carry
+        cs, u, e, _, t, x1, y1, damaged = signals(p, carry, k)
+        f = jax.tree.map(lambda a, b: jnp.where(damaged, a, b), fish_after, fish)
+        dt = clock["dt"]
+        freq, turn = u[:, 0].astype(dt.dtype), u[:, 1].astype(dt.dtype)
+
+        def rhs(tt, z):
+            q, qd, phase = z
+            qdd, aux = dynamics(f, q, qd, amplitude * jnp.sin(phase) - turn, jnp, anchored)
+            return (qd, qdd, 2 * jnp.pi * freq), aux
+
+        y_next, aux = rk4_step(rhs, 0.0, y, dt)
+        q, qd, _ = y
+        near = (jnp.hypot(q[0] - x1, q[1] - y1) < radius) & (idx < n_wp)
+        arrival = jnp.stack([jnp.where(near & (idx == i), t, arrival[:, i]) for i in range(n_wp)], -1)
+        speed = jnp.sqrt(qd[0] ** 2 + qd[1] ** 2)
+        sums = dict(cross=sums["cross"] + dt * jnp.abs(e),
+                    energy=sums["energy"] + dt * jnp.abs(aux["actuator_power"]),
+                    max_speed=jnp.maximum(sums["max_speed"], speed),
+                    max_rate=jnp.maximum(sums["max_rate"], jnp.max(jnp.abs(qd[3:]), axis=0)))
+        return y_next, cs, idx + near.astype(jnp.int32), arrival, sums
+
+    def sample(p, carry, j):
+        _, u, e, psi_d, t, _, _, _ = signals(p, carry, j * p[11]["per_record"])
+        q, qd, _ = carry[0]
+        return dict(t=t, x=q[0], y=q[1], psi=q[2], psi_d=psi_d, speed=measured_speed(q, qd), frequency=u[:, 0],
+                    turn=u[:, 1], cross_track=e, target=carry[2])
+
+    def finish(p, carry, rec):
+        y_end, _, idx, arrival, sums = carry
+        q_end, qd_end, phase_end = y_end
+        finite = jnp.all(jnp.isfinite(q_end), axis=0) & jnp.all(jnp.isfinite(qd_end), axis=0) & jnp.isfinite(phase_end)
+        for v in sums.values():
+            finite &= jnp.isfinite(v)
+        feasible = finite & (sums["max_speed"] < MAX_SPEED) & (sums["max_rate"] < MAX_RATE)
+        feasible &= validate.within((p[0], p[1]))
+        bad = lambda x: jnp.where(feasible.reshape(feasible.shape + (1,) * (x.ndim - 1)), x, jnp.nan)
+        duration = p[11]["duration"]
+        return dict(arrival=bad(arrival), reached=feasible & (idx >= n_wp), cross_track=bad(sums["cross"] / duration),
+                    energy=bad(sums["energy"]), feasible=feasible, record={k: v.T for k, v in rec.items()})
+
+    return Loop(init=init, step=step, sample=sample, finish=finish, n_records=n_records, per_record=per_record,
+                layout=_fish_last)
+
+
+def follow(fish, controller_params, controller_state, waypoints, duration: float = 60.0, *, kind: str = "mfac",
+           speed_ref=0.1, lookahead=0.3, radius=0.15, amplitude=DEFAULT_AMPLITUDE, fish_after=None,
+           switch_time=math.inf, dt: float = 2e-3, record_dt: float = 0.1, anchored: bool = False, backend=None):
+    """Follow ``waypoints`` ([W, 2] or per member [B, W, 2], m, from the start at the origin
+    heading +x) for ``duration`` s with a ``kind`` ("mfac": ``MIMOMFACParams``; "pid":
+    ``control.mimo.pid_pair``) speed and heading controller. ``speed_ref`` (m/s),
+    ``lookahead`` and ``radius`` (m) may be per member. Returns the module docstring's
+    metrics with a leading batch axis (none if nothing was batched)."""
+    if kind not in ("mfac", "pid"):
+        raise ValueError(f"kind must be 'mfac' or 'pid', got {kind!r}")
+    w = check_course(waypoints)
+    for name, v, lo in (("speed_ref", speed_ref, 0.0), ("lookahead", lookahead, 1e-6), ("radius", radius, 1e-6)):
+        a = np.asarray(v, float)
+        if not np.all(np.isfinite(a)) or np.any(a < lo):
+            raise ValueError(f"{name} must be finite and >= {lo:g} m{'/s' if name == 'speed_ref' else ''}, got {v!r}")
+    n_wp = w.shape[-2]
+    fish_after = fish if fish_after is None else fish_after
+    dtype = jnp.result_type(float)
+    per_member_course = jnp.zeros((w.shape[0],), dtype) if w.ndim == 3 else jnp.zeros((), dtype)
+    (fish, fish_after, params, cstate, speed_ref, switch_time, amplitude, lookahead, radius, _), batch, unbatched = \
+        broadcast_batch(fish, fish_after, controller_params, controller_state, jnp.asarray(speed_ref, dtype),
+                        jnp.asarray(switch_time, dtype), jnp.asarray(amplitude, dtype),
+                        jnp.asarray(lookahead, dtype), jnp.asarray(radius, dtype), per_member_course)
+    wx, wy = (jnp.broadcast_to(jnp.asarray(w[..., c], dtype), (batch, n_wp)) for c in (0, 1))
+    duration, dt, record_dt = seconds("duration", duration), seconds("dt", dt), seconds("record_dt", record_dt)
+    n_records, per_record = _steps(duration, dt, record_dt)
+    loop = _follow_loop(kind, n_wp, bool(anchored), n_records, per_record)
+    clock = clock_leaves(dict(dt=dt, per_record=per_record, duration=duration), (batch,), dtype)
+    p = (fish, fish_after, params, cstate, wx, wy, speed_ref, switch_time, amplitude, lookahead, radius, clock)
+    out = engine.run(loop, p, batch, backend, None)
+    return jax.tree.map(lambda x: x[0], out) if unbatched else out
