@@ -37,7 +37,7 @@ from fishjax import experiments
 #: docs/runs.md); every experiment after the ones it requires.
 ORDER = ["3.1", "5.3", "6.6", "6.1", "3.2", "5.1", "5.2", "6.2", "3.3", "3.4", "3.6", "3.7", "3.8", "3.9",
          "3.5", "4.1", "4.2", "4.3", "3.10", "7.1", "7.3", "6.3", "6.4", "6.7", "6.5", "7.2", "7.4", "7.5",
-         "7.6", "7.7", "8.1"]
+         "7.6", "7.7", "8.1", "X.1"]
 #: Committed search checkpoints of unfinished runs (``--save-progress``).
 SAVED = Path(__file__).resolve().parents[1] / "checkpoints"
 #: The reduced chapter-6 scale of the committed results (docs/runs.md).

@@ -176,3 +176,26 @@ def mimo_control(kind: str, params, state, y, r, dt):
         s2, u2 = pid_control(params.heading, state.heading, wrap(r[1] - y[1]), dt)
         return PIDPair(s1, s2), jnp.stack([u1, u2])
     raise ValueError(f"kind must be 'mfac' or 'pid', got {kind!r}")
+
+
+#: MIMO MFAC genes in [0, 1] (our ranges): name -> (low, high, log-uniform?)
+GENES = {"eta": (0.01, 1.0, True), "mu": (0.01, 10.0, True), "rho_speed": (0.05, 1.0, False),
+         "rho_heading": (0.05, 1.0, False), "lam": (0.01, 10.0, True), "phi0_speed": (0.05, 5.0, True),
+         "phi0_heading": (0.05, 5.0, True), "t_s": (0.02, 0.2, False)}
+
+
+def decode_mimo(genes) -> MIMOMFACParams:
+    """Genes [..., 8] in [0, 1] -> ``MIMOMFACParams`` (``GENES`` order and ranges; batched)."""
+    g = jnp.clip(jnp.asarray(genes, jnp.result_type(float)), 0.0, 1.0)
+    if g.shape[-1] != len(GENES):
+        raise ValueError(f"MIMO MFAC genes must have a last axis of {len(GENES)} {tuple(GENES)}, got {g.shape}")
+    v = {}
+    for j, (name, (lo, hi, log)) in enumerate(GENES.items()):
+        v[name] = lo * (hi / lo) ** g[..., j] if log else lo + (hi - lo) * g[..., j]
+    batch = g.shape[:-1]
+    full = lambda x: jnp.broadcast_to(jnp.asarray(x, g.dtype), batch + jnp.shape(x))
+    zero = jnp.zeros(batch, g.dtype)
+    phi0 = jnp.stack([jnp.stack([v["phi0_speed"], zero], -1), jnp.stack([zero, v["phi0_heading"]], -1)], -2)
+    return MIMOMFACParams(eta=v["eta"], mu=v["mu"], rho=jnp.stack([v["rho_speed"], v["rho_heading"]], -1),
+                          lam=v["lam"], phi0=phi0, b=full(1e-3), t_s=v["t_s"], u_min=full(U_MIN), u_max=full(U_MAX),
+                          y_scale=full(Y_SCALE), u_scale=full(U_SCALE))

@@ -166,13 +166,14 @@ def run_experiment(eid: str, out_dir, *, quick: bool = False, seed: int = 0, res
 
 
 def _import_all():
-    """Import every ``chapter<c>/e<c>_<n>.py`` module; each registers its experiment id."""
+    """Import every ``chapter<c>/e<c>_<n>.py`` (and ``beyond/ex_<n>.py``) module; each registers
+    its experiment id."""
     import importlib
     import pkgutil
 
     for m in pkgutil.walk_packages(__path__, prefix=f"{__name__}."):
         leaf = m.name.rsplit(".", 1)[-1]
-        if leaf.startswith("e") and leaf[1:2].isdigit():
+        if leaf.startswith("e") and (leaf[1:2].isdigit() or leaf.startswith("ex_")):
             importlib.import_module(m.name)
 
 
