@@ -919,3 +919,21 @@ def _j8_1(s):
         yield (f"{case}: self-model length / depth / modulus relative error (median)", "-",
                lambda c=c: (" / ".join(f"{v:.2f}" for v in np.nanmedian(np.asarray(c["self_model_rel_error"]), 0)),
                             INFO))
+
+
+# ------------------------------------------------------------------------------ beyond
+
+@judges("X.1")
+def _jx_1(s):
+    """Beyond the dissertation: no claim to test; the measured comparison, information only."""
+    for swim in ("slalom", "slalom, damaged", "mirrored slalom"):
+        yield (f"{swim}: cost, MIMO MFAC / PID (s; finish time + 20 s per m of cross-track)", "-",
+               lambda swim=swim: (" / ".join(f"{s['test'][c]['cost_s'][swim]:.1f}" for c in ("MIMO MFAC", "PID")),
+                                  INFO))
+    yield ("slalom: mean cross-track, MIMO MFAC / PID (cm)", "-",
+           lambda: (" / ".join(f"{s['test'][c]['cross_track_cm']['slalom']:.1f}" for c in ("MIMO MFAC", "PID")),
+                    INFO))
+    yield ("slalom: actuator energy, MIMO MFAC / PID (J)", "-",
+           lambda: (" / ".join(f"{s['test'][c]['energy_j']['slalom']:.2f}" for c in ("MIMO MFAC", "PID")), INFO))
+    yield ("mirrored slalom: largest deviation from the mirror image, MIMO MFAC / PID (cm)", "-",
+           lambda: (" / ".join(f"{s['test'][c]['mirror_error_cm']:.2g}" for c in ("MIMO MFAC", "PID")), INFO))

@@ -94,3 +94,4 @@ def test_x1_quick_experiment_writes_its_outputs(tmp_path):
     mfac = s["test"]["MIMO MFAC"]
     assert mfac["mirror_error_cm"] < 0.1  # the mirrored slalom is the mirror image
     assert set(mfac["cost_s"]) == {"slalom", "slalom, damaged", "mirrored slalom"}
+    assert len(s["rows"]) == 6 and all(r["verdict"] == "-" for r in s["rows"])  # beyond the text: shown, not scored
