@@ -31,6 +31,7 @@ import math
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from .. import struct
 from .mfac import _check, _float, is_sampling_instant
@@ -193,7 +194,7 @@ def decode_mimo(genes) -> MIMOMFACParams:
     for j, (name, (lo, hi, log)) in enumerate(GENES.items()):
         v[name] = lo * (hi / lo) ** g[..., j] if log else lo + (hi - lo) * g[..., j]
     batch = g.shape[:-1]
-    full = lambda x: jnp.broadcast_to(jnp.asarray(x, g.dtype), batch + jnp.shape(x))
+    full = lambda x: jnp.broadcast_to(jnp.asarray(x, g.dtype), batch + np.shape(x))
     zero = jnp.zeros(batch, g.dtype)
     phi0 = jnp.stack([jnp.stack([v["phi0_speed"], zero], -1), jnp.stack([zero, v["phi0_heading"]], -1)], -2)
     return MIMOMFACParams(eta=v["eta"], mu=v["mu"], rho=jnp.stack([v["rho_speed"], v["rho_heading"]], -1),
