@@ -151,3 +151,11 @@ def test_the_amplitude_gene_sets_the_gait_of_an_evolved_controller():
     assert top[1] > 1.5 * top[0]  # a wider stroke swims faster at the same controller
     with pytest.raises(ValueError, match="10"):
         cost(np.full((1, 9), 0.5), row[:1])
+
+
+@pytest.mark.parametrize("bad, name", [(dict(rounds=0), "rounds"), (dict(rounds=99), "rounds"),
+                                       (dict(switch_time=200.0), "switch_time"), (dict(horizon=float("nan")), "horizon"),
+                                       (dict(population=2), "population"), (dict(gait_amplitude=(0.5, 0.2)), "gait_amplitude")])
+def test_recovery_settings_are_checked(bad, name):
+    with pytest.raises(ValueError, match=name):
+        recovery.Recovery(**bad)

@@ -118,6 +118,26 @@ class Recovery:
     dt: float = 2e-3
     gait_amplitude: tuple | None = (math.radians(10.0), math.radians(40.0))
 
+    def __post_init__(self):
+        for name in ("switch_time", "horizon", "carry_on", "duration", "dt"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive finite number of seconds, got {v!r}")
+        if not self.switch_time < self.horizon:
+            raise ValueError(f"switch_time ({self.switch_time} s) must fall inside the horizon ({self.horizon} s)")
+        if not 0 <= self.settle < self.carry_on:
+            raise ValueError(f"settle must lie in [0, carry_on={self.carry_on}) s, got {self.settle!r}")
+        if not (isinstance(self.rounds, int) and 1 <= self.rounds <= self.eea.max_experiments):
+            raise ValueError(f"rounds must be an integer in [1, eea.max_experiments={self.eea.max_experiments}], "
+                             f"got {self.rounds!r}")
+        for name, lo in (("population", 5), ("generations", 1)):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and v >= lo):
+                raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
+        if self.gait_amplitude is not None and not 0 < self.gait_amplitude[0] < self.gait_amplitude[1] <= math.radians(55):
+            raise ValueError(f"gait_amplitude must be (low, high) rad with 0 < low < high <= 55 deg, "
+                             f"got {self.gait_amplitude!r}")
+
     def tracking(self, weight_seed: int, evolved: bool = False) -> Chapter7Tracking:
         """The chapter-7 tracking cost of a library controller (9 genes) or an evolved one
         (with the amplitude gene when ``gait_amplitude`` is set)."""
