@@ -33,7 +33,7 @@ def test_observe_measures_speed_and_heading_wobble_of_a_known_path():
     psi = 0.05 * np.sin(2 * np.pi * 2.0 * t)  # 2 Hz wobble, amplitude 0.05 rad
     rec = {k: v[None] for k, v in dict(t=t, x=x, y=0 * t, psi=psi).items()}
     obs = selfmodel.observe(rec, 6)
-    np.testing.assert_allclose(obs[0, :, 0], 0.1, rtol=1e-9)
+    np.testing.assert_allclose(obs[0, :, 0], 0.1, rtol=1e-5)  # float32
     np.testing.assert_allclose(obs[0, :, 1], 0.05 / math.sqrt(2), rtol=1e-6)
     with pytest.raises(ValueError, match="n_samples"):
         selfmodel.observe(rec, 7)

@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -57,22 +58,21 @@ def _depth_span(length):
     return d_lo, jnp.minimum(d_hi, length / MIN_ASPECT)
 
 
-def observe(record, n_samples: int) -> np.ndarray:
-    """Observations [n, n_samples, 2] (mean speed m/s, heading std rad per window) from
-    ``evaluate`` records (leaves [n, R], R a multiple of n_samples); NaN rows stay NaN."""
-    x, y, psi = (np.asarray(record[k], float) for k in ("x", "y", "psi"))
+def observe(record, n_samples: int, record_dt: float = RECORD_DT):
+    """Observations [n, n_samples, 2] (mean speed m/s, heading std rad per window) from swim
+    records (leaves x, y, psi [n, R] every ``record_dt`` s, R a multiple of n_samples); NaN
+    rows stay NaN. Pure JAX (differentiable, e.g. for ``gradient_fit``)."""
+    x, y, psi = (jnp.asarray(record[k]) for k in ("x", "y", "psi"))
     n, R = x.shape
     if R % n_samples:
         raise ValueError(f"{R} records do not split into n_samples={n_samples} windows")
     w = R // n_samples
-    t = np.asarray(record["t"], float)
-    dt_rec = t[0, 1] - t[0, 0] if R > 1 else np.nan
     start = np.arange(n_samples) * w
     end = np.minimum(start + w, R - 1)  # the last window ends at the last record
-    dist = np.hypot(x[:, end] - x[:, start], y[:, end] - y[:, start])
-    speed = dist / ((end - start) * dt_rec)
+    dist = jnp.hypot(x[:, end] - x[:, start], y[:, end] - y[:, start])
+    speed = dist / ((end - start) * record_dt)
     wobble = psi.reshape(n, n_samples, w).std(axis=-1)
-    return np.stack([speed, wobble], -1)
+    return jnp.stack([speed, wobble], -1)
 
 
 @dataclass(frozen=True)
@@ -109,7 +109,7 @@ class FinPlant(Plant):
         swim = open_loop_swim(fin.length, fin.depth, fin.modulus, a_lo + (a_hi - a_lo) * g[:, 0],
                               f_lo + (f_hi - f_lo) * g[:, 1], duration=duration, window=duration, dt=dt,
                               n_segments=self.n_segments, record_dt=RECORD_DT, backend=self.backend)
-        return jnp.asarray(observe(swim["record"], n_samples), jnp.float32)
+        return jnp.asarray(observe(swim["record"], n_samples), jnp.float32)  # NaN where a swim never ran
 
     def check_clock(self, duration, dt, n_samples):
         from ..physics.simulate import _steps
@@ -132,3 +132,66 @@ def fin_eea(**kw):
 
     settings = dict(duration=6.0, dt=2e-3, n_samples=6, plant=FIN) | kw
     return EEA(**settings)
+
+
+def predict_jax(genes, actions, *, duration=6.0, dt=2e-3, n_samples=6, n_segments=SEGMENTS):
+    """Observations [n, n_samples, 2] of fin models ``genes`` [n, 3] doing gaits ``actions``
+    [n, 2] (genes), on the pure-JAX path at a fixed ``dt`` (differentiable; the EEA's plant
+    runs each fin at its ``stable_dt`` on the C kernel instead)."""
+    from .. import robots
+    from ..batch import broadcast_batch
+    from ..control.signals import Sinusoid
+    from ..physics.simulate import batch_last, simulate
+
+    fin = FIN.decode_model(jnp.clip(genes, 0.0, 1.0))
+    g = jnp.clip(actions, 0.0, 1.0)
+    (a_lo, a_hi), (f_lo, f_hi) = GAIT_BOUNDS["amplitude"], GAIT_BOUNDS["frequency"]
+    fish = robots.chapter7_fish(fin.length, fin.depth, fin.modulus, n_segments)
+    (fish,), _, _ = broadcast_batch(fish)
+    out = simulate(batch_last(fish),
+                   Sinusoid(a_lo + (a_hi - a_lo) * g[:, 0], f_lo + (f_hi - f_lo) * g[:, 1]), duration, dt=dt,
+                   record_dt=RECORD_DT)
+    rec = {k: out["record"][k].T for k in ("x", "y", "psi")}
+    return observe(rec, n_samples)
+
+
+def gradient_fit(actions, observed, *, starts=8, steps=40, learning_rate=0.05, key=None, **clock):
+    """Gradient self-model: fit fin genes to recorded experiments (``actions`` [E, 2] gait
+    genes, ``observed`` [E, S, 2]) by Adam on the mean ``eea.observation_error`` (scaled by
+    ``OBSERVATION_SCALE``), from ``starts`` random starts in one vmapped call. The genes are
+    the sigmoid of free parameters. Returns dict(genes [starts, 3], loss [steps + 1, starts],
+    best [3], fish_seconds (forward swims x duration; a gradient costs about 3 of them))."""
+    import optax
+
+    from ..search.eea import observation_error
+
+    key = jax.random.key(0) if key is None else key
+    E = actions.shape[0]
+    duration = clock.get("duration", 6.0)
+    opt = optax.adam(learning_rate)
+
+    def loss(theta):
+        pred = predict_jax(jax.nn.sigmoid(theta)[None].repeat(E, 0), actions, **clock)
+        return jnp.mean(observation_error(pred, observed, OBSERVATION_SCALE))
+
+    value_and_grad = jax.vmap(jax.value_and_grad(loss))
+
+    @jax.jit
+    def step(theta, state):
+        v, g = value_and_grad(theta)
+        g = jnp.where(jnp.isfinite(g), g, 0.0)  # a diverged swim contributes no direction
+        updates, state = opt.update(g, state, theta)
+        return optax.apply_updates(theta, updates), state, v
+
+    theta = jax.random.normal(key, (starts, 3))
+    state = opt.init(theta)
+    losses = []
+    for _ in range(steps):
+        theta, state, v = step(theta, state)
+        losses.append(np.asarray(v))
+    final = np.asarray(jax.vmap(loss)(theta))
+    losses.append(final)
+    genes = np.asarray(jax.nn.sigmoid(theta))
+    best = genes[int(np.nanargmin(np.where(np.isfinite(final), final, np.inf)))]
+    return dict(genes=genes, loss=np.asarray(losses), best=best,
+                fish_seconds=float((steps + 1) * starts * E * duration))
