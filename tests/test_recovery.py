@@ -4,6 +4,7 @@ import math
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -159,3 +160,13 @@ def test_the_amplitude_gene_sets_the_gait_of_an_evolved_controller():
 def test_recovery_settings_are_checked(bad, name):
     with pytest.raises(ValueError, match=name):
         recovery.Recovery(**bad)
+
+
+def test_the_differentiable_fin_swim_matches_the_eea_plant():
+    """``predict_jax`` (the pure-JAX swim ``gradient_fit`` differentiates) = the EEA plant's kernel swims."""
+    g = np.asarray([selfmodel.FIN.encode_model(selfmodel.FinModel(*f)) for f in (BASE, SOFT)], np.float32)
+    gait = np.asarray([[1 / 3, 0.5], [0.6, 0.3]], np.float32)
+    kernel = np.asarray(selfmodel.FIN.simulate(g, gait, np.zeros((2, 0)), np.zeros(2), duration=2.0, dt=2e-3,
+                                               n_samples=2))
+    jaxp = np.asarray(selfmodel.predict_jax(jnp.asarray(g), jnp.asarray(gait), duration=2.0, n_samples=2))
+    np.testing.assert_allclose(jaxp, kernel, rtol=2e-3, atol=1e-5)
