@@ -98,14 +98,26 @@ def _jax_program(loop: Loop):
     return jax.jit(program)
 
 
-def scan(loop: Loop, p):
-    """``(final carry, records)`` of ``loop`` by ``lax.scan`` (``p`` in the loop's layout)."""
+def scan(loop: Loop, p, remat: bool = False):
+    """``(final carry, records)`` of ``loop`` by ``lax.scan`` (``p`` in the loop's layout).
+
+    ``remat=True`` wraps each record interval's inner scan in ``jax.checkpoint``: reverse-mode
+    differentiation then keeps one carry per record and recomputes the ``per_record`` steps
+    of one interval at a time in the backward pass (about one extra forward swim), so its
+    memory grows with the number of records, not of steps (``fishjax.gradients``). The
+    forward values are identical."""
+
+    def interval(p, carry, j):
+        steps = j * loop.per_record + jnp.arange(loop.per_record, dtype=jnp.int32)
+        carry, _ = jax.lax.scan(lambda c, k: (loop.step(p, c, k), None), carry, steps)
+        return carry
+
+    if remat:
+        interval = jax.checkpoint(interval, prevent_cse=False)
 
     def record(carry, j):
         sample = loop.sample(p, carry, j)
-        steps = j * loop.per_record + jnp.arange(loop.per_record, dtype=jnp.int32)
-        carry, _ = jax.lax.scan(lambda c, k: (loop.step(p, c, k), None), carry, steps)
-        return carry, sample
+        return interval(p, carry, j), sample
 
     return jax.lax.scan(record, loop.init(p), jnp.arange(loop.n_records, dtype=jnp.int32))
 
