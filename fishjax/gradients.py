@@ -94,11 +94,8 @@ def metric_fn(metric="speed", duration: float = 2.0, dt: float | None = None, *,
     validate.check("initial_speed", initial_speed, validate.real("m/s"), scalar=True)
 
     def f(fish, controller):
-        seg = jnp.shape(fish.fin.segment_length)
-        if len(seg) != 1:
-            raise ValueError(f"fish.fin.segment_length has shape {seg}: metric_fn takes one member (shape (N,)); "
-                             "use jax.vmap over a batch")
-        n = seg[0]
+        _one_member(fish, controller)
+        n = fish.n_segments
         step = default_dt(n) if dt_given is None else dt_given
         loop, clock = swim_loop(duration, step, window_start, record_dt, bool(anchored), integrator)
         dtype = jnp.result_type(fish.fin.segment_length)
@@ -123,6 +120,18 @@ def metric_fn(metric="speed", duration: float = 2.0, dt: float | None = None, *,
     return f
 
 
+def _one_member(fish, controller):
+    """Raise naming the first leaf that carries a batch axis (rank above its core rank)."""
+    from .batch import _leaf_ranks
+
+    tree = dict(fish=fish, controller=controller)
+    ranks = dict(fish=_leaf_ranks(fish), controller=_leaf_ranks(controller))
+    for (path, leaf), rank in zip(jax.tree_util.tree_flatten_with_path(tree)[0], jax.tree.leaves(ranks)):
+        if jnp.ndim(leaf) != rank:
+            raise ValueError(f"{_name(path)} has shape {jnp.shape(leaf)} (rank {rank} per member): metric_fn takes "
+                             "one member; use jax.vmap over a batch")
+
+
 def value_and_grad(fn: Callable) -> Callable:
     """``g(theta) -> (value, grads, feasible)`` for ``fn(theta) -> (scalar, aux)`` with
     ``aux["feasible"]`` (a :func:`metric_fn` with ``has_aux=True``, composed with a builder
@@ -132,15 +141,18 @@ def value_and_grad(fn: Callable) -> Callable:
     Pa). ``feasible`` is False when the swim diverged, a parameter is out of range, or any
     gradient is non-finite; then the value and every gradient are NaN, never data."""
     vg = jax.value_and_grad(fn, has_aux=True)
+    return lambda theta: checked(*vg(theta))
 
-    def g(theta):
-        (value, aux), grads = vg(theta)
-        finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(grads)] or [jnp.bool_(True)]))
-        feasible = aux["feasible"] & finite
-        nan = lambda x: jnp.where(feasible, x, jnp.nan)
-        return nan(value), jax.tree.map(nan, grads), feasible
 
-    return g
+def checked(value_aux, grads):
+    """``(value, grads, feasible)`` from ``jax.value_and_grad(fn, has_aux=True)``'s output
+    ``((value, aux), grads)``: feasible = ``aux["feasible"]`` and every gradient finite;
+    where not feasible the value and all gradients are NaN."""
+    value, aux = value_aux
+    finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(grads)] or [jnp.bool_(True)]))
+    feasible = jnp.asarray(aux["feasible"]) & finite
+    nan = lambda x: jnp.where(feasible, x, jnp.nan)
+    return nan(value), jax.tree.map(nan, grads), feasible
 
 
 def _name(path) -> str:
@@ -271,32 +283,33 @@ def ascend(fn: Callable, theta0, steps: int, optimizer=None, *, maximize: bool =
         return jax.tree.map(lambda x, y: jnp.where(mask.reshape(mask.shape + (1,) * (x.ndim - 1)), x, y), a, b)
 
     @jax.jit
-    def run(theta0):
-        theta0 = project(theta0)
-        n = jax.tree.leaves(theta0)[0].shape[0]
-        opt0 = jax.vmap(optimizer.init)(theta0)
+    def step(carry):
+        theta, prev, opt, scale, best_t, best_v = carry
+        value, grads, ok = vg(theta)
+        # an infeasible start goes back to its previous iterate with a shorter step
+        back = ~ok
+        theta_used = pick(back, prev, theta)
+        scale = jnp.where(back, scale * backtrack, scale)
+        grads = jax.tree.map(lambda g: jnp.where(ok.reshape(ok.shape + (1,) * (g.ndim - 1)), -sign * g, 0.0), grads)
+        upd, opt_new = jax.vmap(optimizer.update)(grads, opt, theta_used)
+        upd = jax.tree.map(lambda u: u * scale.reshape(scale.shape + (1,) * (u.ndim - 1)).astype(u.dtype), upd)
+        opt = pick(ok, opt_new, opt)
+        nxt = project(optax.apply_updates(theta_used, upd))
+        better = ok & ~(sign * value <= sign * best_v)  # best_v NaN at first: any feasible value wins
+        best_t = pick(better, theta, best_t)
+        best_v = jnp.where(better, value, best_v)
+        return (nxt, theta_used, opt, scale, best_t, best_v), (theta, value, ok)
 
-        def body(carry, _):
-            theta, prev, opt, scale, best_t, best_v = carry
-            value, grads, ok = vg(theta)
-            # an infeasible start goes back to its previous iterate with a shorter step
-            back = ~ok
-            theta_used = pick(back, prev, theta)
-            scale = jnp.where(back, scale * backtrack, scale)
-            grads = jax.tree.map(lambda g: jnp.where(ok.reshape(ok.shape + (1,) * (g.ndim - 1)), -sign * g, 0.0), grads)
-            upd, opt_new = jax.vmap(optimizer.update)(grads, opt, theta_used)
-            upd = jax.tree.map(lambda u: u * scale.reshape(scale.shape + (1,) * (u.ndim - 1)).astype(u.dtype), upd)
-            opt = pick(ok, opt_new, opt)
-            nxt = project(optax.apply_updates(theta_used, upd))
-            better = ok & ~(sign * value <= sign * best_v)  # best_v NaN at first: any feasible value wins
-            best_t = pick(better, theta, best_t)
-            best_v = jnp.where(better, value, best_v)
-            return (nxt, theta_used, opt, scale, best_t, best_v), (theta, value, ok)
-
-        dtype = jnp.result_type(*jax.tree.leaves(theta0))
-        init = (theta0, theta0, opt0, jnp.ones(n, dtype), jax.tree.map(lambda x: jnp.full_like(x, jnp.nan), theta0),
-                jnp.full(n, jnp.nan, dtype))
-        (_, _, _, _, best_t, best_v), (hist_t, hist_v, hist_ok) = jax.lax.scan(body, init, None, length=steps)
-        return dict(theta=hist_t, value=hist_v, feasible=hist_ok, best_theta=best_t, best_value=best_v)
-
-    return run(theta0)
+    # one jitted step in a Python loop (not a scan over steps): the compiled program does not
+    # depend on ``steps``, so runs of any length share it (and the persistent XLA cache)
+    theta0 = project(theta0)
+    n = jax.tree.leaves(theta0)[0].shape[0]
+    dtype = jnp.result_type(*jax.tree.leaves(theta0))
+    carry = (theta0, theta0, jax.vmap(optimizer.init)(theta0), jnp.ones(n, dtype),
+             jax.tree.map(lambda x: jnp.full_like(x, jnp.nan), theta0), jnp.full(n, jnp.nan, dtype))
+    history = []
+    for _ in range(steps):
+        carry, row = step(carry)
+        history.append(row)
+    hist_t, hist_v, hist_ok = jax.tree.map(lambda *xs: jnp.stack(xs), *history)
+    return dict(theta=hist_t, value=hist_v, feasible=hist_ok, best_theta=carry[4], best_value=carry[5])
