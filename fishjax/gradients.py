@@ -18,8 +18,9 @@ Memory. Reverse mode through ``lax.scan`` keeps every step's residuals: a 10 s s
 dt = 1 ms stores 10,000 RK4 steps. With ``remat=True`` (the default) each record interval
 (``record_dt``, 50 ms = 50 steps) is a ``jax.checkpoint``: the backward pass keeps one carry
 per record and recomputes one interval at a time, so memory grows with the number of
-records, not of steps, for about one extra forward swim of compute
-(tests/test_gradients.py measures both). Choose ``record_dt`` near sqrt(duration x dt)
+records, not of steps, for about one extra forward swim of compute (measured: no slower
+than keeping everything; tests/test_gradients.py and benchmarks/gradients.py measure the
+memory, docs/gradients.md has the numbers). Choose ``record_dt`` near sqrt(duration x dt)
 to balance the two parts of the memory.
 
 Divergence. A swim that diverges (non-finite state, body speed > 5 m/s, joint rate >
@@ -146,11 +147,12 @@ def value_and_grad(fn: Callable) -> Callable:
 
 def checked(value_aux, grads):
     """``(value, grads, feasible)`` from ``jax.value_and_grad(fn, has_aux=True)``'s output
-    ``((value, aux), grads)``: feasible = ``aux["feasible"]`` and every gradient finite;
+    ``((value, aux), grads)``: feasible = ``aux["feasible"]``, a finite value and every gradient
+    finite;
     where not feasible the value and all gradients are NaN."""
     value, aux = value_aux
     finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(grads)] or [jnp.bool_(True)]))
-    feasible = jnp.asarray(aux["feasible"]) & finite
+    feasible = jnp.asarray(aux["feasible"]) & finite & jnp.isfinite(value)
     nan = lambda x: jnp.where(feasible, x, jnp.nan)
     return nan(value), jax.tree.map(nan, grads), feasible
 
@@ -248,7 +250,9 @@ def ascend(fn: Callable, theta0, steps: int, optimizer=None, *, maximize: bool =
     ``upper``: pytrees or scalars the iterate is clipped to after each update (projected
     gradient). An infeasible evaluation (divergence, out-of-range, non-finite gradient)
     is never used as a gradient: that start returns to its previous iterate, its optimiser
-    state is kept and its later steps are scaled by ``backtrack`` (halved by default).
+    state is kept and its later steps are scaled by ``backtrack`` (halved by default). A
+    start that is infeasible at its first evaluation has no previous iterate and stays put
+    (its ``best_value`` stays NaN): start inside the feasible region.
 
     Returns ``dict(theta [steps, starts, ...], value [steps, starts], feasible [steps,
     starts], best_theta, best_value)``: row ``i`` is the i-th evaluation (one swim + its

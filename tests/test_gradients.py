@@ -1,8 +1,9 @@
 """fishjax.gradients: autodiff vs finite differences, the remat memory bound, divergence
 reported (never a gradient), optax Adam on the chapter-3 speed-vs-modulus problem, bad input.
 
-Short swims (1-2 s, 3 segments). The gradient programs take ~25 s to compile cold on a
-loaded 2-core machine; the persistent XLA cache (fishjax/__init__.py) makes later runs fast.
+Short swims (1-2 s, 3 segments). Tracing a gradient takes 5-10 s and compiling it 20-35 s
+cold on a loaded 2-core machine; the persistent XLA cache (fishjax/__init__.py) serves the
+compiled programs to later runs (this file: ~50 s on 2 workers warm, ~2 min cold, at load ~6).
 """
 import jax
 import jax.numpy as jnp
@@ -87,6 +88,25 @@ def test_adam_improves_speed_from_poor_start():
     first, best = np.asarray(out["value"][0]), np.asarray(out["best_value"])
     assert np.all(best > first * 1.05), (first, best)
     assert np.all(np.asarray(out["best_theta"]["gene"]) < np.asarray(starts["gene"]) - 0.3)
+
+
+def test_ascend_backs_off_infeasible_steps():
+    """A toy objective (no swim): maximise x, feasible only for x < 0.8. Adam overshoots the
+    boundary; those evaluations are recorded infeasible, never used, and the start backs
+    off and creeps up to the boundary."""
+    import optax
+
+    fn = lambda th: (th["x"], dict(feasible=th["x"] < 0.8))
+    out = G.ascend(fn, {"x": jnp.array([0.0, 0.5], jnp.float32)}, steps=40, optimizer=optax.adam(0.1))
+    value, ok = np.asarray(out["value"]), np.asarray(out["feasible"])
+    assert (~ok).any() and ok[0].all()
+    assert np.all(np.isnan(value[~ok])) and np.all(value[ok] < 0.8)
+    best = np.asarray(out["best_value"])
+    assert np.all((best > 0.75) & (best < 0.8)), best
+    np.testing.assert_allclose(np.asarray(out["best_theta"]["x"]), best)
+    # minimising instead walks away from the boundary, always feasible
+    down = G.ascend(fn, {"x": jnp.array([0.5], jnp.float32)}, steps=5, maximize=False, lower=-1.0)
+    assert bool(np.all(down["feasible"])) and float(down["best_value"][0]) < 0.5
 
 
 def test_bad_input_is_named():
