@@ -93,6 +93,8 @@ def metric_fn(metric="speed", duration: float = 2.0, dt: float | None = None, *,
         if not isinstance(flag, (bool, np.bool_)):
             raise ValueError(f"{name} must be True or False, got {flag!r}")
     validate.check("initial_speed", initial_speed, validate.real("m/s"), scalar=True)
+    if integrator not in ("rk4", "euler"):
+        raise ValueError(f"integrator must be 'rk4' or 'euler', got {integrator!r}")
 
     def f(fish, controller):
         _one_member(fish, controller)

@@ -116,6 +116,10 @@ def test_bad_input_is_named():
         G.metric_fn("speed", duration=-1.0)
     with pytest.raises(ValueError, match="dt"):
         G.metric_fn("speed", dt=0.0)
+    with pytest.raises(ValueError, match="integrator"):
+        G.metric_fn("speed", integrator="rk45")
+    with pytest.raises(ValueError, match="initial_speed"):
+        G.metric_fn("speed", initial_speed="fast")
     with pytest.raises(ValueError, match="record_dt"):
         G.metric_fn("speed", 1.0, 1e-3, record_dt=0.0015)(*G.prototype_sinusoid(3)({}))
     batch = fj.robots.servo_prototype(3, modulus=jnp.array([1e9, 2e9]))
