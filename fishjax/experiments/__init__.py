@@ -105,7 +105,8 @@ class Experiment:
 
 
 def _sort_key(eid: str):
-    return tuple(int(p) if p.isdigit() else p for p in eid.split("."))
+    """Numeric parts in numeric order; a part that is not a number ("X" of X.1) after them."""
+    return tuple((0, int(p), "") if p.isdigit() else (1, 0, p) for p in eid.split("."))
 
 
 def register(eid: str, description: str, *, full: dict | None = None, quick: dict | None = None,
