@@ -901,8 +901,8 @@ def _j8_1(s):
                                                             holds(quiet) if case == QUIET_CASE else INFO))
             continue
         yield (f"{case}: departure detected after the damage at {t_sw:g} s (s)", "-",
-               lambda det=det: (_median([d if d is not None else np.nan for d in det]),
-                                holds(all(d is not None and d >= t_sw for d in det))))
+               lambda det=det: (_median([d for d in det if d is not None]) if any(d is not None for d in det)
+                                else "not detected", holds(all(d is not None and d >= t_sw for d in det))))
         if "mae_cm_s" not in c:  # never detected: the loop did not run
             continue
 
