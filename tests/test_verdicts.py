@@ -283,6 +283,8 @@ def test_constants_agree_with_the_code_they_stand_for():
     assert v.TABLE_5_1_FREQUENCY_MAX_HZ == pytest.approx(genes.genes[list(genes.names).index("frequency")].upper)
     assert v.LENGTH_MAX_3_4_CM == pytest.approx(e3_4.SHAPE_GENES.genes[1].upper / CM)
     assert v.TABLE_3_2 is e3_10.TABLE_3_2
+    from fishjax.experiments.chapter3 import SPRING_GENES
+    assert v.SPRING_MAX_3_7 == pytest.approx(SPRING_GENES.genes[0].upper)
     assert {k: s for k, (_, s) in e5_3.TABLE_5_2.items()} == v.TABLE_5_3
 
 
