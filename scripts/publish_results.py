@@ -23,6 +23,7 @@ from fishjax import report, verdicts
 
 #: Search checkpoints are a few kB: publishing them lets a fresh clone resume a reduced run
 #: towards the full size (copy them back into results/<id>/ and add --resume).
+MAX_CHECKPOINT_BYTES = 5_000_000  # a checkpoint that carries a whole history (4.1: 88 MB) stays out of git
 KEEP = ("summary.json", "controller.json", "*.png", "checkpoint_*.npz", "mode.json", "mode.npz", "sweep.json",
         "sweep.npz", "boundary.npz")
 
@@ -56,6 +57,9 @@ def main(argv=None):
         dest.mkdir(parents=True, exist_ok=True)
         for pattern in KEEP:
             for f in src.glob(pattern):
+                if f.name.startswith("checkpoint_") and f.stat().st_size > MAX_CHECKPOINT_BYTES:
+                    print(f"  not published: {f} ({f.stat().st_size / 1e6:.0f} MB; its history stays in results/)")
+                    continue
                 shutil.copy2(f, dest / f.name)
         print(f"published {src} -> {dest}")
     if args.rejudge:
