@@ -47,6 +47,7 @@ the host loops over generations (as ``fishjax.modes.discovery`` does).
 """
 from __future__ import annotations
 
+import abc
 import functools
 import os
 import dataclasses
@@ -83,7 +84,7 @@ def _decode(cls, bounds, genes):
     return cls(*(lo + (hi - lo) * genes[..., j] for j, (lo, hi) in enumerate(bounds.values())))
 
 
-class Plant:
+class Plant(abc.ABC):
     """What the EEA models: a robot family whose models and actions are gene vectors in [0, 1].
 
     Subclass as a frozen dataclass (instances are hashable: the compiled pieces are cached per
@@ -102,14 +103,17 @@ class Plant:
     n_hidden: int = 0
     jittable: bool = True
 
+    @abc.abstractmethod
     def decode_model(self, genes):
-        raise NotImplementedError
+        """See the class docstring."""
 
+    @abc.abstractmethod
     def encode_model(self, model):
-        raise NotImplementedError
+        """See the class docstring."""
 
+    @abc.abstractmethod
     def simulate(self, model_genes, action_genes, hidden, headings, *, duration, dt, n_samples):
-        raise NotImplementedError
+        """See the class docstring."""
 
     def check_clock(self, duration, dt, n_samples):
         """Raise a ``ParameterError`` for a clock the plant cannot simulate."""
