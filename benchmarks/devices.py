@@ -24,7 +24,7 @@ from fishjax.experiments.chapter4 import e4_1
 from fishjax.experiments.chapter5 import e5_1
 from fishjax.experiments.chapter6 import speed_control
 from fishjax.search import NSGA2, Problem, make_step
-from fishjax.search.driver import _compiled_step, _init_states, _raw_keys
+from fishjax.search.driver import _compiled_step, _generation_keys, _init_states, _raw_keys
 
 REPEATS = 3
 
@@ -46,18 +46,17 @@ def driver_generation(duration):
     cfg = dict(e5_1.NSGA_FULL, runs=8, duration=duration, window_start=duration / 2)
     prob, algo = e5_1.chapter5_problem(cfg), NSGA2(64, 5, 2)
     states, run_keys = _init_states(algo, _raw_keys(jax.random.PRNGKey(0), 8), algo.chapter5_params())
-    keys = lambda k, g: jax.vmap(jax.random.fold_in, in_axes=(0, None))(k, g)
-    fused_step = jax.vmap(make_step(algo, prob))
-    steps = {"fused": jax.jit(lambda s, k, g: fused_step(s, keys(k, g))), "split": _compiled_step(algo, prob, None)}
+    keys = _generation_keys(run_keys, np.arange(2 + REPEATS))
+    steps = {"fused": jax.jit(jax.vmap(make_step(algo, prob))), "split": _compiled_step(algo, prob, None)}
     out = {}
     for name, step in steps.items():
         st = states
         for g in range(2):  # compile: the first generation and the later ones
-            st = jax.block_until_ready(step(st, run_keys, jnp.int32(g))[0])
+            st = jax.block_until_ready(step(st, keys[g])[0])
         walls, cpus = [], []
         for g in range(2, 2 + REPEATS):
             t0, w = os.times(), time.perf_counter()
-            st = jax.block_until_ready(step(st, run_keys, jnp.int32(g))[0])
+            st = jax.block_until_ready(step(st, keys[g])[0])
             w = time.perf_counter() - w
             walls.append(w)
             cpus.append((os.times().user - t0.user) / w)

@@ -11,11 +11,10 @@ import platform
 import time
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 import fishjax.search as fs
-from fishjax.search.driver import _compiled_step, _init_states, _raw_keys
+from fishjax.search.driver import _compiled_step, _generation_keys, _init_states, _raw_keys
 
 REPEATS, GENS = 5, 20
 
@@ -23,13 +22,14 @@ REPEATS, GENS = 5, 20
 def ours_per_gen(algo, problem):
     states, run_keys = _init_states(algo, _raw_keys(jax.random.PRNGKey(0), 1), None)
     vstep = _compiled_step(algo, problem, None)
+    keys = _generation_keys(run_keys, np.arange(3 + REPEATS * GENS))
     for g in range(3):  # compile + warm up (generation 0 and later)
-        states = jax.block_until_ready(vstep(states, run_keys, jnp.int32(g))[0])
+        states = jax.block_until_ready(vstep(states, keys[g])[0])
     reps = []
     for rep in range(REPEATS):
         t = time.perf_counter()
         for g in range(GENS):
-            states = vstep(states, run_keys, jnp.int32(3 + rep * GENS + g))[0]
+            states = vstep(states, keys[3 + rep * GENS + g])[0]
         jax.block_until_ready(states)
         reps.append((time.perf_counter() - t) / GENS)
     return float(np.median(reps))

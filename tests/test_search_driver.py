@@ -96,6 +96,29 @@ def test_replicate_keys_do_not_depend_on_their_number():
     np.testing.assert_array_equal(np.asarray(_raw_keys(jax.random.key(42), 7)), seven)  # typed keys
 
 
+def test_host_key_derivation_matches_jax_random():
+    """prng.fold_in (NumPy threefry) gives jax.random.fold_in's bits, and a run's initial
+    state and generation keys are the documented fold_in chain (checked through the
+    initial population and a one-generation run_scan against algo.ask by hand)."""
+    from fishjax.search import prng
+
+    rng = np.random.default_rng(0)
+    keys = rng.integers(0, 2**32, (40, 2), dtype=np.uint64).astype(np.uint32)
+    data = rng.integers(0, 2**32, 40, dtype=np.uint64)
+    want = np.stack([np.asarray(jax.random.fold_in(k, int(d))) for k, d in zip(keys, data)])
+    np.testing.assert_array_equal(prng.fold_in(keys, data), want)
+    with pytest.raises(ValueError, match="fold_in data"):
+        prng.fold_in(keys[0], 2**32)
+    algo = fs.GA(6, 3)
+    k_r = jax.random.fold_in(KEY, 2)
+    res = fs.run_scan(algo, fs.sphere(3), k_r[None], 2, 1, history_all=True)
+    init = algo.init(jax.random.fold_in(k_r, 0))
+    np.testing.assert_array_equal(res.history_genomes[0, 0], np.asarray(init.population))
+    g0 = algo.tell(init, init.population, fs.sphere(3).fitness(init.population)[0][:, 0])
+    kids, _ = algo.ask(jax.random.fold_in(jax.random.fold_in(k_r, 1), 1), g0)
+    np.testing.assert_array_equal(res.history_genomes[1, 0], np.asarray(kids))
+
+
 def test_second_run_compiles_nothing(caplog):
     """Compiled functions are cached by static configuration: a second run of the same
     algorithm and problem (the factories return one shared Problem), new key and new

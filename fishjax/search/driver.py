@@ -5,15 +5,18 @@ One generation = ``ask`` -> ``problem.fitness`` -> ``tell``; the step is ``jit``
 simulator gets every core: see ``_compiled_step``) and the compiled functions are cached
 by static configuration (algorithm, problem object, R, shapes), so a second run of the
 same configuration compiles nothing: its fixed cost is a few ms
-(``benchmarks/search_vs_pymoo.py``). The per-generation records (best, median, feasible
+(``benchmarks/search_vs_pymoo.py``). In a cold first call the generation of a pure-JAX
+problem compiles in a second thread while the initial population is drawn. The per-generation records (best, median, feasible
 fraction, hypervolume) are computed on the host from the population's fitness, so the
 compiled step carries no bookkeeping.
 
 Reproducibility (tests/test_search_driver.py, exact equality):
 
-- replicate r's key is ``fold_in(key, r)`` (for the default threefry implementation
-  the same as ``split(key, R)[r]``, but independent of R), generation g of replicate r
-  uses ``fold_in(run_key_r, g)``;
+- replicate r's key is ``k_r = fold_in(key, r)`` (for the default threefry
+  implementation the same as ``split(key, R)[r]``, but independent of R); it starts from
+  ``algo.init(fold_in(k_r, 0))`` and generation g uses ``fold_in(fold_in(k_r, 1), g)``.
+  The keys are derived on the host (:mod:`.prng`, the same bits as ``jax.random``), so
+  no compiled program carries a threefry just to derive a key;
 - replicates run one after the other inside the compiled step (a ``while_loop`` over
   replicates with a run-time trip count and a spare row, not ``vmap``): a replicate's
   computation is the same program whatever R is, so replicate r of an R-replicate run is
@@ -36,6 +39,7 @@ from __future__ import annotations
 
 import functools
 import os
+import threading
 import zipfile
 import zlib
 from dataclasses import dataclass
@@ -47,6 +51,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .hypervolume import hypervolume, hypervolume_2d, hypervolume_2d_np
+from . import prng
 from .operators import check_int, sanitize
 from .problem import Problem
 
@@ -72,15 +77,10 @@ def _raw_keys(key, num_replicates):
     if jnp.issubdtype(key.dtype, jax.dtypes.prng_key):
         key = jax.random.key_data(key)
     if key.ndim == 1:
-        return _fold_replicates(key, num_replicates)
+        return prng.fold_in(key, np.arange(num_replicates))
     if key.shape[0] != num_replicates:
         raise ValueError(f"got {key.shape[0]} replicate keys for num_replicates={num_replicates}")
-    return key
-
-
-@functools.partial(jax.jit, static_argnums=1)
-def _fold_replicates(key, num_replicates):
-    return jax.vmap(lambda r: jax.random.fold_in(key, r))(jnp.arange(num_replicates, dtype=jnp.uint32))
+    return np.asarray(key)
 
 
 def _check(algo, problem: Problem, hv_ref):
@@ -223,12 +223,13 @@ def _each_replicate(f, n, *xs, out_like=None):
     return jax.lax.fori_loop(0, n, body, out0)
 
 
+@functools.lru_cache(maxsize=32)
 def _generation(algo, problem):
     """``(step, ask, evaluate, tell)`` over replicates.
 
-    ``step(states, run_keys, g, n) -> (states, (fitness, cv), batch)`` works on padded
-    arrays (R + 1 rows, :func:`_pad`); ``ask(states, run_keys, g, n) -> (genomes,
-    states)``, ``evaluate(genomes) -> (obj, con)`` and ``tell(states, genomes, obj, con, n)
+    ``step(states, keys, n) -> (states, (fitness, cv), batch)`` works on padded arrays
+    (R + 1 rows, :func:`_pad`; ``keys`` [R + 1, 2] are the generation's keys, see
+    :func:`_generation_keys`); ``ask(states, keys, n) -> (genomes, states)``, ``evaluate(genomes) -> (obj, con)`` and ``tell(states, genomes, obj, con, n)
     -> (states, (fitness, cv), batch)`` on plain ones (R rows). A pure-JAX problem is
     evaluated inside each replicate's body (``ask`` / ``tell`` are then None); one that
     calls the host is evaluated on all replicates' genomes in one batch."""
@@ -246,9 +247,8 @@ def _generation(algo, problem):
         st = _like(states, 1)
         return st, (st.fitness, st.cv), batch_like
 
-    def ask_p(states, run_keys, g, n):
-        return _each_replicate(lambda st, rk: ask1(st, jax.random.fold_in(rk, g)), n, states, run_keys,
-                               out_like=(batch_like[0], _like(states, 1)))
+    def ask_p(states, keys, n):
+        return _each_replicate(ask1, n, states, keys, out_like=(batch_like[0], _like(states, 1)))
 
     def tell_p(states, genomes, obj, con, n):
         return _each_replicate(lambda st, x, o, c: out(tell1(st, x, o, c), x, o, c), n, states, genomes, obj, con,
@@ -260,23 +260,22 @@ def _generation(algo, problem):
             obj, con = evaluate1(genomes)
             return out(tell1(state, genomes, obj, con), genomes, obj, con)
 
-        def step(states, run_keys, g, n):
-            return _each_replicate(lambda st, rk: step1(st, jax.random.fold_in(rk, g)), n, states, run_keys,
-                                   out_like=out_like(states))
+        def step(states, keys, n):
+            return _each_replicate(step1, n, states, keys, out_like=out_like(states))
 
         step.out_like = out_like
         return step, None, evaluate, None
 
-    def step(states, run_keys, g, n):
-        r = run_keys.shape[0] - 1
-        genomes, states = ask_p(states, run_keys, g, n)
+    def step(states, keys, n):
+        r = keys.shape[0] - 1
+        genomes, states = ask_p(states, keys, n)
         obj, con = _pad(evaluate(_unpad(genomes, r)))
         return tell_p(states, genomes, obj, con, n)
 
     step.out_like = out_like
 
-    def ask(states, run_keys, g, n):
-        return _unpad(ask_p(*_pad((states, run_keys)), g, n), run_keys.shape[0])
+    def ask(states, keys, n):
+        return _unpad(ask_p(*_pad((states, keys)), n), keys.shape[0])
 
     def tell(states, genomes, obj, con, n):
         return _unpad(tell_p(*_pad((states, genomes, obj, con)), n), genomes.shape[0])
@@ -289,26 +288,27 @@ def _zeros(shapes, lead=()):
 
 
 def _over_generations(step, history_all: bool):
-    """``chunk(states, run_keys, gens, n_gens, n) -> (states, (fitness, cv) [len(gens), R,
-    ...], batches [len(gens), R, ...] or None, last batch)``: generations ``gens[:n_gens]``
-    in a ``while_loop`` with a run-time trip count (arrays padded once, outside it).
+    """``chunk(states, keys, n_gens, n) -> (states, (fitness, cv) [len(keys), R, ...],
+    batches [len(keys), R, ...] or None, last batch)``: the generations of ``keys[:n_gens]``
+    (``[G, R, 2]``, :func:`_generation_keys`) in a ``while_loop`` with a run-time trip count (arrays padded once, outside it).
     :func:`run` calls it with one generation, :func:`run_scan` with all of them: the step
     then sits at the same loop depth, with the same outputs alive, in both (XLA compiled a
     step nested in a loop differently from a top-level one -- it kept a loop-invariant
     array constant as a value and so skipped a constant fold -- and dropping the unused
     batch output changed how it fused the objective; either changed the last bits)."""
 
-    def chunk(states, run_keys, gens, n_gens, n):
-        r = run_keys.shape[0]
-        states, run_keys = _pad((states, run_keys))
+    def chunk(states, keys, n_gens, n):
+        g_cap, r = keys.shape[:2]
+        states = _pad(states)
+        keys = jnp.concatenate([keys, jnp.zeros((g_cap, 1) + keys.shape[2:], keys.dtype)], axis=1)
         _, met_like, batch_like = step.out_like(states)  # one replicate's
-        g_cap, rows = gens.shape[0], r + 1
+        rows = r + 1
         init = (states, _zeros(batch_like, (rows,)), _zeros(met_like, (g_cap, rows)),
                 _zeros(batch_like, (g_cap, rows)) if history_all else None)
 
         def body(i, carry):
             st, _, mets, hist = carry
-            st, met, batch = step(st, run_keys, gens[i], n)
+            st, met, batch = step(st, keys[i], n)
             put = lambda buf, v: jax.lax.dynamic_update_index_in_dim(buf, v, i, 0)
             mets = jax.tree_util.tree_map(put, mets, met)
             if history_all:
@@ -335,9 +335,10 @@ def _once(f):
 
 @functools.lru_cache(maxsize=32)
 def _compiled_step(algo, problem, hv_ref=None):
-    """Jitted step over replicates, ``vstep(states, run_keys, g) -> (states, (fitness,
-    cv), batch)``, cached so repeated runs reuse the compilation (``hv_ref`` is unused:
-    the hypervolume is recorded on the host).
+    """Jitted step over replicates, ``vstep(states, keys) -> (states, (fitness, cv),
+    batch)`` with the generation's keys ``[R, 2]`` (:func:`_generation_keys`), cached so
+    repeated runs reuse the compilation (``hv_ref`` is unused: the hypervolume is recorded
+    on the host).
 
     A pure-JAX problem runs as one fused computation. A problem that calls the host (a
     ``pure_callback`` simulator) runs as three: ask, evaluate (all replicates' genomes in
@@ -350,17 +351,16 @@ def _compiled_step(algo, problem, hv_ref=None):
     if ask is None:  # pure JAX: one fused computation
         chunk = _compiled_scan(algo, problem, False)
 
-        def vstep(states, run_keys, g):  # host-side arguments: no eager device ops per generation
-            gens = np.asarray([g], np.int32)
-            states, summary, _, batch = chunk(states, run_keys, gens, np.int32(1), np.int32(run_keys.shape[0]))
+        def vstep(states, keys):  # host-side arguments: no eager device ops per generation
+            states, summary, _, batch = chunk(states, keys[None], np.int32(1), np.int32(keys.shape[0]))
             return states, tuple(np.asarray(a)[0] for a in summary), batch
 
         return vstep
     jask, jevaluate, jtell = jax.jit(_once(ask)), jax.jit(evaluate), jax.jit(_once(tell))
 
-    def vstep(states, run_keys, g):
-        n = np.int32(run_keys.shape[0])
-        genomes, states = jask(states, run_keys, np.int32(g), n, one=one)
+    def vstep(states, keys):
+        n = np.int32(keys.shape[0])
+        genomes, states = jask(states, keys, n, one=one)
         return jtell(states, genomes, *jevaluate(genomes), n, one=one)
 
     return vstep
@@ -368,10 +368,33 @@ def _compiled_step(algo, problem, hv_ref=None):
 
 @functools.lru_cache(maxsize=32)
 def _compiled_scan(algo, problem, history_all):
-    """Jitted ``chunk(states, run_keys, gens, n_gens, n)`` of :func:`_over_generations`
+    """Jitted ``chunk(states, keys, n_gens, n)`` of :func:`_over_generations`
     (the whole run of :func:`run_scan`; one generation of :func:`run` for a pure-JAX
     problem)."""
-    return jax.jit(_over_generations(_generation(algo, problem)[0], history_all))
+    return jax.jit(_over_generations(_generation(algo, problem)[0], history_all),
+                   compiler_options=_fused_compiler_options())
+
+
+#: XLA options of the fused generation of a pure-JAX problem (on CPU). XLA's older loop
+#: emitters compile the NSGA-II / ZDT1 generation in 2.1 s instead of 2.9 and run it in
+#: 1.9 ms instead of 2.4 (idle, 2 cores; benchmarks/search_vs_pymoo.py). Results are
+#: deterministic either way but not the same bits (as with any change of compiled code). For
+#: a JAX-path simulator inside the objective the trade reverses (compile 20 % faster, run
+#: 15-20 % slower): set this to ``{}`` before the first run to compile with XLA's defaults.
+FUSED_COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
+
+
+@functools.lru_cache(maxsize=1)
+def _fused_compiler_options():
+    """:data:`FUSED_COMPILER_OPTIONS` on CPU if this XLA knows them (tried on a trivial
+    function once per process), else None."""
+    if not FUSED_COMPILER_OPTIONS or jax.default_backend() != "cpu":
+        return None
+    try:
+        jax.jit(lambda x: x + 1, compiler_options=FUSED_COMPILER_OPTIONS).lower(np.float32(0)).compile()
+    except Exception:  # noqa: BLE001 - an XLA without the option: its defaults
+        return None
+    return dict(FUSED_COMPILER_OPTIONS)
 
 
 def _history_mask(history, g_total):
@@ -483,26 +506,60 @@ def load_checkpoint(path, like_state):
     return jax.tree_util.tree_unflatten(treedef, new), generation, z["keys"], rec, fingerprint
 
 
+def _generation_keys(run_keys, generations):
+    """``[G, R, 2]`` keys of the given generations: generation g of replicate r uses
+    ``fold_in(run_keys[r], g)`` (computed on the host: :mod:`.prng`)."""
+    g = np.asarray(generations, np.uint32)
+    return prng.fold_in(np.asarray(run_keys)[None], g[:, None])
+
+
 @functools.lru_cache(maxsize=32)
 def _compiled_init(algo, with_params: bool):
-    """Jitted ``(raw_keys, params) -> (states, run_keys)``, cached per algorithm (a new
-    ``jax.jit`` per call recompiled ``init`` every run: 0.5-1.6 s). ``vmap`` is exact here:
-    an initial state is random bits and constants, no float arithmetic that XLA could
-    compile differently for another R."""
+    """Jitted ``(init_keys, params) -> states``, cached per algorithm (a new ``jax.jit``
+    per call recompiled ``init`` every run: 0.5-1.6 s). ``vmap`` is exact here: an initial
+    state is random bits and constants, no float arithmetic that XLA could compile
+    differently for another R."""
 
-    def init(raw_keys, params):
-        init_keys, run_keys = (jax.vmap(lambda k: jax.random.split(k)[i])(raw_keys) for i in (0, 1))
+    def init(init_keys, params):
         states = jax.vmap(lambda k: algo.init(k, params) if with_params else algo.init(k))(init_keys)
         # strong types: Python-float hyper-parameters would come out weakly typed, the step's
         # outputs are not, and the step would compile a second time for its own output
-        return jax.tree_util.tree_map(lambda a: jax.lax.convert_element_type(a, a.dtype), states), run_keys
+        return jax.tree_util.tree_map(lambda a: jax.lax.convert_element_type(a, a.dtype), states)
 
     return jax.jit(init)
 
 
-def _init_states(algo, raw_keys, params):
-    raw_keys = jnp.asarray(raw_keys)
-    return _compiled_init(algo, params is not None)(raw_keys, params)
+def _init_states(algo, raw_keys, params, problem=None, num_generations=None):
+    """``(states, run_keys)``: replicate r starts from ``algo.init(fold_in(raw_keys[r],
+    0))`` and runs on ``fold_in(raw_keys[r], 1)`` (for threefry keys the same as the two
+    halves of ``split(raw_keys[r])``). Given the ``problem`` of a pure-JAX run, the
+    generation chunk (:func:`_compiled_scan`, for ``num_generations`` in one call, else
+    one) is compiled in a second thread meanwhile, so the cold first call's two XLA
+    compilations run side by side."""
+    raw_keys = np.asarray(raw_keys)
+    init_keys, run_keys = prng.fold_in(raw_keys, 0), prng.fold_in(raw_keys, 1)
+    init = _compiled_init(algo, params is not None)
+    worker = None
+    if problem is not None and _generation(algo, problem)[1] is None:
+        g = 1 if num_generations is None else num_generations
+        args = (jax.eval_shape(init, init_keys, params), np.zeros((g,) + run_keys.shape, run_keys.dtype),
+                np.int32(g), np.int32(raw_keys.shape[0]))
+        worker = threading.Thread(target=_compile_quietly, args=(_compiled_scan(algo, problem, False), args),
+                                  daemon=True)
+        worker.start()
+    states = init(init_keys, params)
+    if worker is not None:
+        worker.join()
+    return states, run_keys
+
+
+def _compile_quietly(jitted, args):
+    """``jitted.lower(*args).compile()``, which fills the compilation cache that the later
+    call of ``jitted`` finds; an error is left for that call to raise."""
+    try:
+        jitted.lower(*args).compile()
+    except Exception:  # noqa: BLE001 - the real call reports it
+        pass
 
 
 def run(
@@ -534,7 +591,7 @@ def run(
         check_int("checkpoint_every", checkpoint_every, 1)
     _check(algo, problem, hv_ref)
     raw = _raw_keys(key, r)
-    states, run_keys = _init_states(algo, raw, params)
+    states, run_keys = _init_states(algo, raw, params, problem)
     m, p = problem.num_objectives, algo.population_size
     recs = {
         "best": np.full((g_total, r, m), np.nan, np.float32),
@@ -578,8 +635,9 @@ def run(
         save_checkpoint(checkpoint_path, states, g_done, run_keys, extra, fp)
 
     bar = tqdm(range(g0, g_total), total=g_total, initial=g0, disable=not progress, desc=f"{type(algo).__name__}/{problem.name}")
+    gen_keys = _generation_keys(run_keys, np.arange(g0, g_total))
     for g in bar:
-        states, (fit, cv), batch = vstep(states, run_keys, g)
+        states, (fit, cv), batch = vstep(states, gen_keys[g - g0])
         for k, v in _metrics(problem, fit, cv, hv_key).items():
             recs[k][g] = v
         if hmask[g]:
@@ -617,9 +675,9 @@ def run_scan(algo, problem: Problem, key, num_generations: int, num_replicates: 
     g_total = check_int("num_generations", num_generations, 1)
     r = check_int("num_replicates", num_replicates, 1)
     _check(algo, problem, hv_ref)
-    states, run_keys = _init_states(algo, _raw_keys(key, r), params)
+    states, run_keys = _init_states(algo, _raw_keys(key, r), params, None if history_all else problem, g_total)
     whole = _compiled_scan(algo, problem, bool(history_all))
-    states, (fit, cv), batch, _ = whole(states, run_keys, np.arange(g_total, dtype=np.int32), np.int32(g_total),
+    states, (fit, cv), batch, _ = whole(states, _generation_keys(run_keys, np.arange(g_total)), np.int32(g_total),
                                         np.int32(r))
     met = _metrics(problem, fit, cv, _hv_key(hv_ref))  # [G, R, ...]
     hist = [np.asarray(b) for b in batch] if history_all else [None] * 3  # [G, R, ...]
