@@ -6,9 +6,9 @@ simulator gets every core: see ``_compiled_step``) and the compiled functions ar
 by static configuration (algorithm, problem object, R, shapes), so a second run of the
 same configuration compiles nothing: its fixed cost is a few ms
 (``benchmarks/search_vs_pymoo.py``). In a cold first call the generation of a pure-JAX
-problem compiles in a second thread while the initial population is drawn. The per-generation records (best, median, feasible
-fraction, hypervolume) are computed on the host from the population's fitness, so the
-compiled step carries no bookkeeping.
+problem compiles in a second thread while the initial population is drawn. The
+per-generation records (best, median, feasible fraction, hypervolume) are computed on the
+host from the population's fitness, so the compiled step carries no bookkeeping.
 
 Reproducibility (tests/test_search_driver.py, exact equality):
 
@@ -37,6 +37,7 @@ same bits from another version or machine.
 Recorded metrics are in the problem's own sense (maximised objectives stay maximised)."""
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
 import threading
@@ -229,8 +230,9 @@ def _generation(algo, problem):
 
     ``step(states, keys, n) -> (states, (fitness, cv), batch)`` works on padded arrays
     (R + 1 rows, :func:`_pad`; ``keys`` [R + 1, 2] are the generation's keys, see
-    :func:`_generation_keys`); ``ask(states, keys, n) -> (genomes, states)``, ``evaluate(genomes) -> (obj, con)`` and ``tell(states, genomes, obj, con, n)
-    -> (states, (fitness, cv), batch)`` on plain ones (R rows). A pure-JAX problem is
+    :func:`_generation_keys`); ``ask(states, keys, n) -> (genomes, states)``,
+    ``evaluate(genomes) -> (obj, con)`` and ``tell(states, genomes, obj, con, n) ->
+    (states, (fitness, cv), batch)`` on plain ones (R rows). A pure-JAX problem is
     evaluated inside each replicate's body (``ask`` / ``tell`` are then None); one that
     calls the host is evaluated on all replicates' genomes in one batch."""
     ask1, evaluate1, tell1 = _phases(algo, problem)
@@ -290,7 +292,8 @@ def _zeros(shapes, lead=()):
 def _over_generations(step, history_all: bool):
     """``chunk(states, keys, n_gens, n) -> (states, (fitness, cv) [len(keys), R, ...],
     batches [len(keys), R, ...] or None, last batch)``: the generations of ``keys[:n_gens]``
-    (``[G, R, 2]``, :func:`_generation_keys`) in a ``while_loop`` with a run-time trip count (arrays padded once, outside it).
+    (``[G, R, 2]``, :func:`_generation_keys`) in a ``while_loop`` with a run-time trip
+    count (arrays padded once, outside it).
     :func:`run` calls it with one generation, :func:`run_scan` with all of them: the step
     then sits at the same loop depth, with the same outputs alive, in both (XLA compiled a
     step nested in a loop differently from a top-level one -- it kept a loop-invariant
@@ -556,10 +559,8 @@ def _init_states(algo, raw_keys, params, problem=None, num_generations=None):
 def _compile_quietly(jitted, args):
     """``jitted.lower(*args).compile()``, which fills the compilation cache that the later
     call of ``jitted`` finds; an error is left for that call to raise."""
-    try:
+    with contextlib.suppress(Exception):  # the real call raises it, with its traceback
         jitted.lower(*args).compile()
-    except Exception:  # noqa: BLE001 - the real call reports it
-        pass
 
 
 def run(

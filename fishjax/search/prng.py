@@ -47,13 +47,14 @@ def fold_in(keys, data):
     """``jax.random.fold_in(k, data)`` for every raw threefry key ``k`` of ``keys``
     ``[..., 2]`` (``data`` a non-negative int, or an array broadcasting against
     ``keys[..., 0]``), as a uint32 NumPy array ``[..., 2]``."""
-    keys = np.asarray(keys, np.uint32)
+    keys, data = np.asarray(keys, np.uint32), np.asarray(data)
+    lead = np.broadcast_shapes(keys.shape[:-1], data.shape)
+    keys = np.broadcast_to(keys, lead + keys.shape[-1:])
     if not is_threefry(keys):
         flat = keys.reshape(-1, keys.shape[-1])
-        d = np.broadcast_to(np.asarray(data, np.uint32), keys.shape[:-1]).reshape(-1)
+        d = np.broadcast_to(data.astype(np.uint32), lead).reshape(-1)
         return np.asarray(jax.vmap(jax.random.fold_in)(flat, d), np.uint32).reshape(keys.shape)
-    data = np.asarray(data, np.uint64)
-    if np.any(data >= 2**32):
+    if np.any(data < 0) or np.any(data >= 2**32):
         raise ValueError(f"fold_in data must lie in [0, 2**32), got {data}")
-    o0, o1 = threefry2x32(keys, np.zeros_like(data, np.uint32), data.astype(np.uint32))
-    return np.stack(np.broadcast_arrays(o0, o1), axis=-1)
+    o0, o1 = threefry2x32(keys, np.zeros(lead, np.uint32), np.broadcast_to(data, lead).astype(np.uint32))
+    return np.stack([o0, o1], axis=-1)
