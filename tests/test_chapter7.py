@@ -113,6 +113,32 @@ def test_discovery_is_reproducible_across_runs_and_resumes(tmp_path):
         modes.discover(key, iterations=1, runs=1, checkpoint=str(tmp_path / "bad.npz"), **kw)
 
 
+def test_discovery_checkpoint_survives_a_cost_field_added_at_its_default(tmp_path):
+    """A checkpoint written before a dataclass field was appended (at its default) resumes; one
+    whose settings differ in a value does not."""
+    cost = modes.Chapter7Tracking(duration=2.0)
+    kw = dict(space=modes.CHAPTER7, selection=modes.VolumeSelection(4), cost=cost, runs=1,
+              feasible=lambda rows: rows[:, 0] >= 3 * rows[:, 1], population=5, generations=1, max_scenarios=2)
+    key = jax.random.key(5)
+    ck = tmp_path / "ck.npz"
+    modes.discover(key, iterations=1, checkpoint=str(ck), **kw)
+
+    def rewrite_cost(text):
+        with np.load(ck) as z:
+            d = {k: z[k] for k in z.files}
+        meta = json.loads(str(d["meta"]))
+        meta["settings"]["cost"] = text
+        np.savez(ck, **(d | dict(meta=np.asarray(json.dumps(meta)))))
+
+    assert repr(cost).endswith(", amplitude_range=None)")
+    rewrite_cost(repr(cost).replace(", amplitude_range=None)", ")"))  # as written before the field existed
+    resumed = modes.discover(key, iterations=2, checkpoint=str(ck), **kw)
+    np.testing.assert_array_equal(resumed.best_genes, modes.discover(key, iterations=2, **kw).best_genes)
+    rewrite_cost(repr(cost).replace("duration=2.0", "duration=3.0").replace(", amplitude_range=None)", ")"))
+    with pytest.raises(ValueError, match=r"other settings \(cost\)"):
+        modes.discover(key, iterations=3, checkpoint=str(ck), **kw)
+
+
 def test_mode_round_trips_and_classifies_held_out_fins(tmp_path):
     rng = np.random.default_rng(1)
     truth = lambda f: (((f[:, 0] / CM - 9) / 4) ** 2 + ((f[:, 1] / CM - 2) / 1.2) ** 2 + ((f[:, 2] / GPA - 2.2) / 1.0) ** 2 < 1) \
