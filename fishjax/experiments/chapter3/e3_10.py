@@ -85,7 +85,7 @@ def morphology(params: dict):
 
 
 def design(params: dict):
-    """Decoded genes ``{name: [N]}`` -> (Fish batch, Sinusoid batch) of N servo prototypes."""
+    """Decoded genes ``{name: [N]}`` -> (Fish batch, Sinusoid batch) of N chapter-7-body fish."""
     lengths, depths, moduli = morphology(params)
     fin = irregular_fin(lengths, depths, moduli=moduli, min_aspect=0.0)  # elongation: a constraint
     return Fish(chapter7_fish_body(), fin, Servo()), Sinusoid(params["amplitude"], params["frequency"])
