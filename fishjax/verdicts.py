@@ -171,9 +171,28 @@ def mann_whitney_u(x, y, alternative="greater", method="auto"):
     return u1, float(p)
 
 
+def sign_test(x, value, alternative="greater"):
+    """Exact one-sided sign test of the runs ``x`` against one fixed ``value`` (a grid-search
+    optimum): p = P(Binomial(n, 1/2) >= k), k the runs above (``"greater"``) or below
+    (``"less"``) it, n the runs not equal to it (NaNs dropped). Unlike a Mann-Whitney test
+    with one value as the second sample, whose p cannot fall below 1 / (n + 1) and with tied
+    runs stays above it, 30 runs all beating the value give p = 2^-30."""
+    x = np.asarray(x, float).ravel()
+    x = x[np.isfinite(x)]
+    d = (x - float(value)) * (1.0 if alternative == "greater" else -1.0)
+    n, k = int(np.count_nonzero(d)), int(np.count_nonzero(d > 0))
+    if n == 0:
+        return 1.0
+    return float(sum(math.comb(n, i) for i in range(k, n + 1)) / 2.0 ** n)
+
+
 def significantly_greater(x, y, alpha=ALPHA):
-    """(verdict, p): reproduced when x > y by a one-sided Mann-Whitney U test at ``alpha``."""
-    _, p = mann_whitney_u(x, y, "greater")
+    """(verdict, p): reproduced when the runs ``x`` exceed ``y`` at ``alpha``: a one-sided
+    Mann-Whitney U test against the runs ``y``, or the sign test when ``y`` is one fixed value."""
+    if np.size(y) == 1:
+        p = sign_test(x, float(np.ravel(y)[0]), "greater")
+    else:
+        _, p = mann_whitney_u(x, y, "greater")
     return holds(p < alpha), p
 
 
@@ -375,9 +394,9 @@ def _j3_7(s):
     yield "MNO best speed (cm/s)", 8.3, lambda: scored(np.nanmax(mno("speed_cm_s")), 8.3)
     yield (f"sinusoid beats MNO (runs' best speeds, one-sided Mann-Whitney, alpha {ALPHA})", "yes",
            lambda: beats(sin("speed_cm_s"), mno("speed_cm_s")))
-    yield (f"co-evolved beats control only (runs vs the fixed-spring optimum, Mann-Whitney, alpha {ALPHA})",
+    yield (f"co-evolved beats control only (runs vs the fixed-spring optimum, sign test, alpha {ALPHA})",
            "significantly", lambda: beats(sin("speed_cm_s"), s["control_only_cm_s"]))
-    yield (f"co-evolved beats morphology only (runs vs the fixed-control optimum, Mann-Whitney, alpha {ALPHA})",
+    yield (f"co-evolved beats morphology only (runs vs the fixed-control optimum, sign test, alpha {ALPHA})",
            "significantly", lambda: beats(sin("speed_cm_s"), s["morphology_only_cm_s"]))
 
 

@@ -45,6 +45,23 @@ def test_mann_whitney_auto_and_edge_cases():
     assert v.significantly_greater(x, y)[0] == R and v.significantly_greater(y, x)[0] == N
 
 
+def test_sign_test_against_one_value_matches_scipy_and_can_fail():
+    rng = np.random.default_rng(3)
+    runs = rng.normal(1.0, 1.0, 25)
+    for alternative in ("greater", "less"):
+        k = int(np.sum(runs > 0.8) if alternative == "greater" else np.sum(runs < 0.8))
+        ref = stats.binomtest(k, 25, 0.5, alternative="greater").pvalue
+        assert v.sign_test(runs, 0.8, alternative) == pytest.approx(ref, rel=1e-12)
+    # every run on the same optimum (a few tied), twice the baseline: as published 3.7
+    runs = np.r_[np.full(5, 12.15), 12.15 + np.arange(1, 26) * 1e-6]
+    assert v.mann_whitney_u(runs, [6.09])[1] > v.ALPHA  # the rank test against one value cannot see it
+    assert v.significantly_greater(runs, 6.09) == (R, pytest.approx(2.0 ** -30))
+    assert v.significantly_greater(runs, [6.09])[0] == R
+    assert v.significantly_greater(np.full(30, 5.0), 6.09)[0] == N  # every run below: not
+    assert v.significantly_greater(np.r_[np.full(18, 7.0), np.full(12, 5.0)], 6.09)[0] == N  # 18 of 30: p = 0.18
+    assert v.sign_test(np.full(4, 6.09), 6.09) == 1.0  # all equal to the value: no evidence
+
+
 def test_spearman_matches_scipy():
     rng = np.random.default_rng(1)
     a, b = rng.normal(size=12), rng.normal(size=12)
