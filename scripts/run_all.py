@@ -40,7 +40,8 @@ ORDER = ["3.1", "5.3", "6.6", "6.1", "3.2", "5.1", "5.2", "6.2", "3.3", "3.4", "
          "7.6", "7.7", "8.1", "X.1"]
 #: Committed search checkpoints of unfinished runs (``--save-progress``).
 SAVED = Path(__file__).resolve().parents[1] / "checkpoints"
-#: The reduced chapter-6 scale of the committed results (docs/runs.md).
+#: The reduced scale: a quick look at chapter 6 (the committed chapter-6 results are full);
+#: the committed chapter-7/8 results that are not yet full (docs/runs.md).
 REDUCED = {"6.2": dict(runs=2, generations=100), "6.3": dict(runs=1, generations=40),
            "6.5": dict(runs=1, generations=6), **{e: dict(runs=4) for e in ("7.2", "7.4", "7.5", "7.6")},
            # ~30 min (docs/aquatic.md): 5 runs x 8 rounds, 10 x 10 exploration, 12 x 40 estimation
