@@ -21,10 +21,10 @@ resumed from it continues bit-identically.
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
-import dataclasses
 from dataclasses import dataclass, field
 
 import jax
@@ -240,14 +240,14 @@ def discover(key, *, space: ScenarioSpace, selection, cost, feasible=None, num_d
     st = dict(it=0, gen=0, sets=[base.copy() for _ in range(R)], tested=[np.zeros((0, k)) for _ in range(R)],
               tested_ok=[np.zeros(0, bool) for _ in range(R)], history=[], subsets=None,
               states=[algo.init(jax.random.fold_in(_run_key(key, r), 0), params) for r in range(R)])
-    settings = dict(selection=_setting(selection), cost=_setting(cost), population=population,
+    accepted = dict(selection=_settings_accepted(selection), cost=_settings_accepted(cost))
+    settings = dict(selection=accepted["selection"][0], cost=accepted["cost"][0], population=population,
                     generations=generations, runs=runs, max_scenarios=max_scenarios, num_dims=num_dims,
                     differential_weight=float(differential_weight), crossover_rate=float(crossover_rate),
                     space=list(space.names), key=np.asarray(jax.random.key_data(key)).tolist())
     st["settings"] = settings
     if checkpoint and os.path.exists(checkpoint):
-        st = _load(checkpoint, st, algo, params, accepted=dict(selection=_settings_accepted(selection),
-                                                                cost=_settings_accepted(cost)))
+        st = _load(checkpoint, st, algo, params, accepted)
 
     def fitness(genomes, subsets):
         """Mean cost of each run's genomes [P, D] over its subset [s_r, k]: one cost call."""
@@ -342,15 +342,11 @@ def _split(flat, counts):
     return list(np.split(flat, np.cumsum(counts)[:-1])) if len(counts) else []
 
 
-def _setting(obj) -> str:
-    return repr(obj)[:2000]
-
-
 def _settings_accepted(obj) -> tuple[str, ...]:
     """The settings strings a checkpoint may hold for ``obj``: its repr, and for a dataclass the
     reprs without trailing fields left at their defaults (fields added after the checkpoint was
-    written, which do not change what it computed)."""
-    out = [_setting(obj)]
+    written, which do not change what it computed). The first is what a new checkpoint holds."""
+    out = [repr(obj)[:2000]]
     if dataclasses.is_dataclass(obj):
         shown = [f for f in dataclasses.fields(obj) if f.repr]
         for n in range(len(shown) - 1, -1, -1):
@@ -362,7 +358,7 @@ def _settings_accepted(obj) -> tuple[str, ...]:
     return tuple(out)
 
 
-def _load(path, st, algo, params, accepted=None):
+def _load(path, st, algo, params, accepted):
     try:
         with np.load(path) as z:
             d = {k: z[k] for k in z.files}
@@ -371,7 +367,6 @@ def _load(path, st, algo, params, accepted=None):
         raise ValueError(f"cannot read the mode-discovery checkpoint {path}: {e}; delete it to start afresh") from e
     R = len(st["states"])
     saved = meta.get("settings", {})
-    accepted = accepted or {}
     diff = sorted(k for k in set(saved) | set(st["settings"])
                   if saved.get(k) not in accepted.get(k, (st["settings"].get(k),)))
     if diff:
