@@ -28,10 +28,10 @@ def markdown_summary(s: dict) -> str:
     lines = [f"# {s.get('id', '?')}: {s.get('description', '')}", "",
              f"mode **{s.get('mode', '?')}**" + (f" ({over})" if over else "") +
              f", seed {s.get('seed', '?')}, wall {_fmt(s.get('wall_s', float('nan')))} s", "",
-             "| quantity | fishjax | dissertation | verdict |", "|---|---|---|---|"]
+             "| quantity | fishjax | dissertation | verdict | would fail if |", "|---|---|---|---|---|"]
     for r in s.get("rows", []):
         lines.append(f"| {r.get('quantity', '')} | {_fmt(r.get('fishjax'))} | {_fmt(r.get('dissertation'))} | "
-                     f"{r.get('verdict', '-')} |")
+                     f"{r.get('verdict', '-')} | {r.get('fails_if', '')} |")
     if s.get("files"):
         lines += ["", "files: " + ", ".join(f"`{f}`" for f in s["files"])]
     return "\n".join(lines) + "\n"
@@ -54,10 +54,10 @@ def load_summaries(results_dir, rejudge: bool = False) -> list[dict]:
     return out
 
 
-def counts_table(summaries) -> str:
+def counts_table(summaries, part="dissertation") -> str:
     """Markdown table of verdict counts per chapter (calibrated / definition shown apart:
-    they are not scored)."""
-    by = verdicts.counts(summaries)
+    they are not scored); ``part``: the dissertation's claims or those "beyond" it."""
+    by = verdicts.counts(summaries, part)
     cols = list(verdicts.KINDS) + ["stale"]
     lines = ["| chapter | " + " | ".join(cols) + " | scored |", "|---" * (len(cols) + 2) + "|"]
     total = {k: 0 for k in cols}
@@ -71,25 +71,32 @@ def counts_table(summaries) -> str:
     return "\n".join(lines) + "\n"
 
 
-def rows_table(summaries) -> str:
-    lines = ["| id | experiment | mode | run dir | quantity | fishjax | dissertation | verdict | wall (s) |",
-             "|---|---|---|---|---|---|---|---|---|"]
+def rows_table(summaries, part="dissertation") -> str:
+    """One markdown row per claim of ``part`` (:func:`verdicts.beyond`), with what would have
+    failed each scored one."""
+    lines = ["| id | experiment | mode | run dir | quantity | fishjax | dissertation | verdict | would fail if | "
+             "wall (s) |", "|---|---|---|---|---|---|---|---|---|---|"]
     for s in summaries:
-        rows = s.get("rows") or [dict(quantity="-", fishjax="-", dissertation="-")]
+        rows = [r for r in s.get("rows") or [] if verdicts.beyond(s.get("id"), r) == (part == "beyond")]
         for i, r in enumerate(rows):  # the experiment's description on its first row only
             desc = s.get("description", "") if i == 0 else ""
             lines.append(f"| {s.get('id', '?')} | {desc} | {s.get('mode', '')} | {s.get('_dir', '.')} | "
                          f"{r.get('quantity', '')} | {_fmt(r.get('fishjax'))} | {_fmt(r.get('dissertation'))} | "
-                         f"{r.get('verdict', '-')} | {_fmt(s.get('wall_s', float('nan')))} |")
+                         f"{r.get('verdict', '-')} | {r.get('fails_if', '')} | {_fmt(s.get('wall_s', float('nan')))} |")
     return "\n".join(lines) + "\n"
 
 
 def report(results_dir="results", write=True, rejudge=False) -> str:
     """Markdown report of every ``summary.json`` under ``results_dir``: verdict counts per
-    chapter, then every row (written to ``<results_dir>/REPORT.md`` when ``write``)."""
+    chapter and every row of the dissertation's claims, then the same for the claims beyond
+    it (our own experiments, rows with no dissertation number); written to
+    ``<results_dir>/REPORT.md`` when ``write``."""
     summaries = load_summaries(results_dir, rejudge)
-    text = ("# fishjax experiment report\n\n" + "Verdicts per chapter:\n\n" + counts_table(summaries) + "\n" +
-            rows_table(summaries))
+    text = ("# fishjax experiment report\n\n" + "The dissertation's claims, verdicts per chapter:\n\n" +
+            counts_table(summaries) + "\n" + rows_table(summaries) + "\n" +
+            "### Beyond the dissertation\n\nOur own experiments (" + ", ".join(verdicts.BEYOND) +
+            ") and rows with no dissertation number: counted apart.\n\n" +
+            counts_table(summaries, "beyond") + "\n" + rows_table(summaries, "beyond"))
     if write:
         root = Path(results_dir)
         root.mkdir(parents=True, exist_ok=True)

@@ -73,11 +73,16 @@ def test_spearman_matches_scipy():
 
 
 def test_primitives_can_fail():
-    assert (v.compare(1.1, 1.0), v.compare(1.8, 1.0), v.compare(3.0, 1.0), v.compare(float("nan"), 1)) == (R, P, N, N)
+    # one partly rule per kind: a value within 2 rtol, symmetric (a doubled value is "not")
+    assert (v.compare(1.1, 1.0), v.compare(1.5, 1.0), v.compare(0.35, 1.0), v.compare(2.0, 1.0),
+            v.compare(float("nan"), 1)) == (R, P, N, N, N)
+    assert v.fails_outside(5.1) == "outside 2.04 to 8.16"
     assert v.range_verdict(4.9, 5.7, 4.8, 5.8) == R
-    assert v.range_verdict(5.2, 9.0, 4.8, 5.8) == P  # covers 0.6 of the reference range
-    assert v.range_verdict(5.6, 9.0, 4.8, 5.8) == N  # overlaps, but only a fifth
-    assert v.range_verdict(55, 115, 60, 137, slack=15) == P
+    assert v.range_verdict(4.5, 5.6, 4.8, 5.8, tol=0.02) == P  # ends off, overlap 0.8 of a union of 1.3
+    assert v.range_verdict(5.2, 9.0, 4.8, 5.8) == N  # covers 0.6 of theirs, but a fifth of the union
+    assert v.range_verdict(55, 115, 60, 137, slack=15) == P  # published 6.4 length: 55 of 82
+    assert v.range_verdict(40, 140, 90, 160, slack=15) == N  # published 6.4 flexibility: 50 of 120
+    assert (v.share(8, 8), v.share(5, 8), v.share(4, 8), v.share(0, 0)) == (R, P, N, N)
     assert (v.at_most(0.05, 0.1, 0.25), v.at_most(0.2, 0.1, 0.25), v.at_most(0.3, 0.1, 0.25)) == (R, P, N)
     assert (v.at_least(0.97, 0.95, 0.8), v.at_least(0.85, 0.95, 0.8), v.at_least(0.5, 0.95, 0.8)) == (R, P, N)
     assert v.kind("partly: slightly worse") == P and v.kind(S) == "stale"
@@ -86,8 +91,9 @@ def test_primitives_can_fail():
 def test_missing_numbers_are_stale_and_counts_skip_unscored():
     rows = v.judge("3.2", {"median_final_modulus_gpa": 1.9})
     assert [r["verdict"] for r in rows] == [R, S]
-    summaries = [dict(id="5.3", rows=[dict(verdict=R), dict(verdict=C + ": x"), dict(verdict=D), dict(verdict=S),
-                                      dict(verdict="-"), dict(verdict="partly: y")])]
+    rows = [dict(verdict=R), dict(verdict=C + ": x"), dict(verdict=D), dict(verdict=S), dict(verdict="-"),
+            dict(verdict="partly: y")]
+    summaries = [dict(id="5.3", rows=[dict(r, dissertation=1.0) for r in rows])]
     c = v.counts(summaries)["5"]
     assert (c[R], c[P], c[N], c[C], c[D], c["stale"]) == (1, 1, 0, 1, 1, 1)
     table = report.counts_table(summaries)
@@ -173,7 +179,7 @@ def _3_10(irregular):
 CASES = {
     "3.1": (dict(peak_speed_cm_s=5.0, peak_modulus_gpa=1.0, config=dict(e_max_gpa=5.0, points=101)),
             dict(peak_speed_cm_s=1.0, peak_modulus_gpa=5.0, config=dict(e_max_gpa=5.0, points=101)),
-            [("peak predicted", R, N), ("E at the peak", R, N), ("intermediate E", R, N)]),
+            [("peak predicted", C, C), ("E at the peak", R, N), ("intermediate E", R, N)]),
     "3.2": (dict(median_final_modulus_gpa=1.9, median_final_speed_cm_s=1.4),
             dict(median_final_modulus_gpa=9.0, median_final_speed_cm_s=9.0), [("median final E", R, N)]),
     "3.3": (dict(median_best_modulus_gpa=1.9, median_best_speed_cm_s=1.4),
@@ -181,7 +187,7 @@ CASES = {
     "3.4": (dict(median_best=dict(modulus_gpa=7.5, length_cm=14.0, height_cm=1.43, stiffness_n_m=1.7e-3, speed_cm_s=2.2)),
             dict(median_best=dict(modulus_gpa=0.5, length_cm=4.5, height_cm=4.4, stiffness_n_m=1e-5, speed_cm_s=20.0)),
             [("longest fin wins", R, N), ("median best length", D, N), ("median best height", D, N),
-             ("median best E", R, N)]),
+             ("median best stiffness", D, N), ("median best E", R, N)]),
     "3.5": (dict(table=[dict(frequency_hz=f, best_spring_n_m=s, best_speed_cm_s=x) for f, (s, x) in v.TABLE_3_1.items()]),
             dict(table=[dict(frequency_hz=f, best_spring_n_m=1e-2 / (i + 1), best_speed_cm_s=50.0)
                         for i, f in enumerate(v.TABLE_3_1)]),
@@ -200,8 +206,9 @@ CASES = {
                                speed_cm_s=_runs(3.0, spread=0.5)),
                  mno=dict(spring=_runs(1e-4, spread=1e-6), speed_cm_s=_runs(3.0, spread=0.5, seed=1)),
                  control_only_cm_s=3.0, morphology_only_cm_s=[3.0, 3.5, 2.5]),
-            [("sinusoid beats MNO", R, N), ("co-evolved beats control only", R, N),
-             ("co-evolved beats morphology only", R, N), ("sinusoid best speed", R, N)]),
+            [("sinusoid beats MNO", R, N), ("co-evolved beats control only", D, D),
+             ("co-evolved beats morphology only", D, D), ("sinusoid best speed", R, N),
+             ("sinusoid median best spring", R, N), ("sinusoid median best amplitude", D, D)]),
     "3.8": (dict(best=dict(turning_radius_cm=4.5, frequency_hz=2.2, spring_n_m=1.2e-2)),
             dict(best=dict(turning_radius_cm=45.0, frequency_hz=20.0, spring_n_m=1e-4)), [("best turner radius", R, N)]),
     "3.9": (dict(per_run=dict(spring=[1.5e-2]), turner=dict(turning_radius_cm=7.0, speed_cm_s=1.0),
@@ -209,7 +216,8 @@ CASES = {
             dict(per_run=dict(spring=[1e-4]), turner=dict(turning_radius_cm=70.0, speed_cm_s=10.0),
                  swimmer=dict(swim_frequency_hz=0.5, spring_n_m=1e-4)), [("median best spring", R, N)]),
     "3.10": (_3_10(51.8), _3_10(15.0), [("irregular beats the baseline", R, N), ("fastest treatment", R, N),
-                                         ("irregular / baseline", R, N)]),
+                                         ("irregular: speed-up", R, N), ("irregular: best speed", C, C),
+                                         ("flexibility: speed-up", D, D)]),
     "4.1": (dict(front_speed_cm_s=[4.8, 5.8], front_efficiency_pct=[35.0, 42.0], front_size=20),
             dict(front_speed_cm_s=[6.5, 6.6], front_efficiency_pct=[80.0, 80.5], front_size=20),
             [("front speed", R, N), ("front efficiency", R, N), ("trade-off", R, N)]),
@@ -223,14 +231,14 @@ CASES = {
              ("median scaled modulus", R, N), ("median scaled amplitude", R, N), ("median power", R, N)]),
     "4.3": (dict(best_position=0.5, worst_position=1.0, front_size=10),
             dict(best_position=0.0, worst_position=0.3, front_size=10),
-            [("front position of the lowest", R, N), ("front position of the highest", R, N)]),
+            [("front position of the lowest", D, D), ("front position of the highest", D, D)]),
     "5.1": (dict(fastest_speed_cm_s=8.6, lowest_power_mw=24.0, feasible_fraction=1.0),
             dict(fastest_speed_cm_s=40.0, lowest_power_mw=24.0, feasible_fraction=0.2),
-            [("fastest Pareto speed", R, N), ("lowest Pareto power", D, D), ("final population feasible", R, N)]),
+            [("fastest Pareto speed", R, N), ("lowest Pareto power", D, D), ("final population feasible", D, D)]),
     "5.2": (_5_2(4.0, 1.5, 6), _5_2(5.0, 5.0, 1),
             [("control vs morphology variance", R, N), ("frequency separates", R, N),
-             ("speed cluster median frequency", R, D), ("energy cluster median frequency", R, N),
-             ("energy cluster median PWR", D, D)]),
+             ("speed cluster median frequency", R, D), ("energy cluster median frequency", R, D),
+             ("energy cluster median PWR", D, D), ("speed cluster median PWR", D, D)]),
     "5.3": (dict(base_speed_cm_s=dict(v.TABLE_5_3), control_sweep_min_cm_s=1.0, control_sweep_max_cm_s=9.0,
                  pwr_sweep_low_mw=24.0, pwr_sweep_high_mw=240.0, pwr_slope_ratio=0.1,
                  morphology_slows_best_speed=dict(length=True, height=True, spring=True),
@@ -240,8 +248,9 @@ CASES = {
                  pwr_slope_ratio=1.0, morphology_slows_best_speed=dict(length=False, height=True, spring=True),
                  morphology_spread_cm_s=dict(best_speed=1.0, best_energy=5.0)),
             [("best speed simulated", C, C), ("best energy simulated", R, N), ("Table 5.3 ranking", R, N),
-             ("PWR > 0.5 buys little", R, N), ("best speed: every morphology", R, N), ("morphology matters less", R, N),
-             ("best speed: PWR-sweep power range, low", D, D), ("best speed: slowest", R, N)]),
+             ("PWR > 0.5 buys little", R, N), ("best speed: every morphology", R, P), ("morphology matters less", R, N),
+             ("best speed: PWR-sweep power range, low", D, D), ("best speed: slowest", R, N),
+             ("best speed: fastest", C, C)]),
     "6.1": (dict(mae_cm_s=2 * LEVEL, pid_mae_cm_s=0.5), dict(mae_cm_s=0.5 * LEVEL, pid_mae_cm_s=0.5),
             [("typical MFAC", R, N)]),
     "6.2": (dict(fitness_cm_s=[1.0, 0.5], mae_halves_cm_s=[[0.5, 3 * LEVEL], [0.5, 3 * LEVEL]],
@@ -249,7 +258,7 @@ CASES = {
             dict(fitness_cm_s=[1.0, 0.5], mae_halves_cm_s=[[3 * LEVEL, 0.5], [3 * LEVEL, 0.5]],
                  table_6_2_mae_cm_s=[0.5, 0.6]),
             [("best single-evaluation MAE on its own", R, N), ("same controller, repeated", R, N),
-             ("runs whose best loses", R, N), ("best single-evaluation MAE, worst", R, N)]),
+             ("runs whose best loses", R, N), ("best single-evaluation MAE, worst", v.INFO, v.INFO)]),
     "6.3": (_6_3(0.5 * LEVEL, 2 * LEVEL), _6_3(2 * LEVEL, 0.5 * LEVEL),
             [("best 9-evaluation MAE", R, N), ("MAE on length 120 %", R, N), ("MAE on alternating", R, N),
              ("novel cases tracked", R, N)]),

@@ -1,0 +1,226 @@
+"""The scoring rules as one mechanism: every scored row says what would fail it, evolved values
+on a gene bound are "definition", comparisons need significance and a practical effect, the
+rows decided by construction are proved to be, and the beyond-the-dissertation rows are
+counted apart. Each can-fail case uses an outcome the simulation could really produce."""
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fishjax import report, verdicts as v
+
+R, P, N, D = v.REPRODUCED, v.PARTLY, v.NOT, v.DEFINITION
+PUBLISHED = sorted((Path(__file__).resolve().parents[1] / "docs" / "results").glob("*/summary.json"))
+
+
+def _row(rows, prefix):
+    match = [r for r in rows if r["quantity"].startswith(prefix)]
+    assert match, (prefix, [r["quantity"] for r in rows])
+    return match[0]
+
+
+# ------------------------------------------------------------------ every scored row can fail
+
+
+@pytest.mark.parametrize("path", PUBLISHED, ids=lambda p: p.parent.name)
+def test_every_published_scored_row_says_what_would_fail_it(path):
+    s = json.loads(path.read_text())
+    for r in v.rejudge(s)["rows"]:
+        if v.kind(r["verdict"]) in v.SCORED:
+            assert r["fails_if"], (s["id"], r["quantity"])
+        else:
+            assert r["fails_if"] == "", (s["id"], r["quantity"])
+
+
+def test_a_scored_claim_without_a_failing_outcome_is_a_judge_error():
+    @v.judges("test.nofail")
+    def _j(s):
+        yield v.Claim("a claim nothing could fail", "yes", lambda: (1.0, R))
+
+    try:
+        with pytest.raises(ValueError, match="says no outcome"):
+            v.judge("test.nofail", {})
+    finally:
+        del v.JUDGES["test.nofail"]
+
+
+# ---------------------------------------------------------------------------- gene bounds
+
+
+def test_on_bound_tolerance_and_log_genes():
+    assert v.on_bound(1.8e-2, 0.0, 1.8e-2) and v.on_bound(0.017999999, 0.0, 1.8e-2)
+    assert v.on_bound(4.9979, 0.1, 5.0)  # the published 5.2 energy cluster: 0.04 % of the range
+    assert not v.on_bound(7.9e-5, 0.0, 1.8e-2)  # 3.5's 0.3 Hz spring: 0.44 % of the range, measured
+    assert not v.on_bound(1.5e-2, 0.0, 1.8e-2) and not v.on_bound(float("nan"), 0.0, 1.0)
+    assert v.on_bound(50.02, 50.0, 1e5, "log") and not v.on_bound(691.0, 50.0, 1e5, "log")
+
+
+@pytest.mark.parametrize("eid,summary,prefix", [
+    ("3.9", dict(per_run=dict(spring=[1.8e-2] * 30), turner=dict(turning_radius_cm=7.0, speed_cm_s=1.0),
+                 swimmer=dict(swim_frequency_hz=4.6, spring_n_m=1.8e-2)), "median best spring"),
+    ("3.8", dict(best=dict(turning_radius_cm=4.5, frequency_hz=2.2, spring_n_m=1.8e-2)), "best turner spring"),
+    ("5.2", None, "energy cluster median frequency"),
+    ("7.1", dict(best_speed_cm_s=[22.0], mean_best_per_generation_cm_s=[22.0] * 10,
+                 median_design=dict(length_cm=20.0, depth_cm=2.6, modulus_gpa=3.0)), "evolved fin length"),
+])
+def test_an_evolved_value_on_its_bound_is_definition_and_off_it_is_scored(eid, summary, prefix):
+    if summary is None:  # 5.2 as published: both clusters at the 5 Hz bound
+        summary = json.loads((PUBLISHED[0].parents[1] / "5.2" / "summary.json").read_text())
+    assert v.kind(_row(v.judge(eid, summary), prefix)["verdict"]) == D
+    moved = json.loads(json.dumps(summary))
+    if eid == "3.9":
+        moved["per_run"]["spring"] = [1.2e-2] * 30  # interior: 20 % off 1.5e-2, reproduced
+    elif eid == "3.8":
+        moved["best"]["spring_n_m"] = 1.7e-2  # interior, 42 % off 1.2e-2: partly
+    elif eid == "5.2":
+        moved["clusters"]["energy"]["median_frequency"] = 4.5  # interior, far from 1.5: not
+    else:
+        moved["median_design"]["length_cm"] = 12.0  # interior, 50 % off 8 cm: not
+    expected = {"3.9": R, "3.8": P, "5.2": N, "7.1": N}[eid]
+    assert v.kind(_row(v.judge(eid, moved), prefix)["verdict"]) == expected
+
+
+def test_bound_constants_are_the_experiments_gene_bounds():
+    from fishjax.experiments.chapter3 import AMPLITUDE, FREQUENCY, SPRING, e3_3, e3_4
+    from fishjax.experiments.chapter5 import e5_1
+    from fishjax.experiments.chapter7 import e7_1
+    from fishjax.units import CM, DEG, GPA
+
+    genes = lambda space: {g.name: (g.lower, g.upper) for g in space.genes}  # noqa: E731
+    assert v.SPRING_N_M == pytest.approx(SPRING) and v.FREQUENCY_HZ == pytest.approx(FREQUENCY)
+    assert v.AMPLITUDE_DEG == pytest.approx(tuple(a / DEG for a in AMPLITUDE))
+    assert v.E_MAX_3_3_GPA == pytest.approx(genes(e3_3.MODULUS_GENES)["modulus"][1] / GPA)
+    assert v.E_MAX_3_4_GPA == pytest.approx(genes(e3_4.SHAPE_GENES)["modulus"][1] / GPA)
+    assert v.LENGTH_3_4_CM == pytest.approx(tuple(x / CM for x in genes(e3_4.SHAPE_GENES)["length"]))
+    g5 = {g.name: g for g in e5_1.TABLE_5_1.genes}
+    assert v.LENGTH_5_CM == pytest.approx((g5["length"].lower / CM, g5["length"].upper / CM))
+    assert v.HEIGHT_5_CM == pytest.approx((g5["height"].lower / CM, g5["height"].upper / CM))
+    assert v.SPRING_5_UN_M[:2] == pytest.approx((g5["spring"].lower * 1e6, g5["spring"].upper * 1e6))
+    assert v.SPRING_5_UN_M[2] == g5["spring"].scale == "log"
+    assert v.FREQUENCY_5_HZ == pytest.approx((g5["frequency"].lower, g5["frequency"].upper))
+    lo, hi = np.asarray(e7_1.LOWER), np.asarray(e7_1.UPPER)
+    assert v.LENGTH_7_CM == pytest.approx((lo[0] / CM, hi[0] / CM))
+    assert v.DEPTH_7_CM == pytest.approx((lo[1] / CM, hi[1] / CM))
+    assert v.MODULUS_7_GPA == pytest.approx((lo[2] / GPA, hi[2] / GPA))
+
+
+# ------------------------------------------------------------- comparisons: effect sizes
+
+
+def test_a_significant_but_small_difference_is_partly_at_most():
+    rng = np.random.default_rng(0)
+    base = rng.normal(1.0, 0.01, 20)
+    assert v.comparison(base * 1.02, base)[0].startswith(P)  # 6.5-like: 2 % worse, p tiny
+    assert v.comparison(base * 1.10, base)[0] == R
+    assert v.comparison(base, base * 1.10)[0] == N
+    assert v.comparison(rng.normal(1.0, 0.3, 20), rng.normal(1.0, 0.3, 20))[0] == N  # no difference
+
+
+def test_6_5_judge_scores_small_effects_partly_and_large_ones_reproduced():
+    rng = np.random.default_rng(1)
+    nine = list(rng.normal(0.42, 0.01, 20))
+    for factor, expected, overall in ((1.02, P, N), (1.2, R, R)):
+        s = dict(test_names=["default fin"], wide_test_mae_cm_s={"default fin": [x * factor for x in nine]},
+                 nine_test_mae_cm_s={"default fin": nine})
+        rows = v.judge("6.5", s)
+        assert v.kind(_row(rows, "default fin")["verdict"]) == expected
+        assert v.kind(_row(rows, "test cases")["verdict"]) == overall
+
+
+def test_8_1_a_deterministic_arm_uses_the_exact_sign_test():
+    def summary(n):
+        case = dict(detected_at=[134.75] * n, mae_cm_s=dict(no_recovery=[1.108] * n, recovery=list(np.linspace(0.2, 0.4, n)),
+                                                             oracle=[0.3] * n), self_model_rel_error=[[0.0, 0.0, 0.0]] * n)
+        return dict(switch_time=120.0, cases={"softened": case, "none": dict(detected_at=[None] * n)})
+
+    four = _row(v.judge("8.1", summary(4)), "softened: recovery")
+    eight = _row(v.judge("8.1", summary(8)), "softened: recovery")
+    assert v.kind(four["verdict"]) == N and "p 0.062" in four["fishjax"]  # 2^-4
+    assert v.kind(eight["verdict"]) == R and "p 0.0039" in eight["fishjax"]  # 2^-8
+    assert v.p_greater([1.108] * 8, np.linspace(0.2, 0.4, 8)) == pytest.approx(2.0 ** -8)
+
+
+def test_6_2_repetition_is_judged_on_the_level_then_a_paired_test():
+    base = np.random.default_rng(2).normal(0.40, 0.02, 20)
+
+    def verdict(second):
+        halves = np.stack([base, second], 1)
+        return v.kind(_row(v.judge("6.2", dict(fitness_cm_s=list(base), mae_halves_cm_s=halves.tolist(),
+                                               table_6_2_mae_cm_s=[0.5])), "same controller")["verdict"])
+
+    assert verdict(base + 2 * v.TRACKING_LEVEL_CM_S) == R  # loses tracking from 80 s
+    assert verdict(base * 1.2) == P  # still tracking, every run 20 % worse: paired p = 2^-20
+    assert verdict(base * 1.01) == N  # the published case: a 1-4 % rise is no "poorer performance"
+
+
+def test_7_7_is_judged_on_held_out_errors_whatever_the_zero_point():
+    err = dict(known=[0.005, 0.004, 0.006, 0.03, 0.004], unknown=[0.58, 1.06, 0.18, 0.65, 0.27],
+               inference=[0.2, 0.15, 0.25, 0.18, 0.22])
+    for e0 in (1.0, 28.4):  # the scores change with the zero point, the verdicts must not
+        s = dict(battery_error=err, intact_error=e0,
+                 score_pct={t: [100 * (1 - x / e0) for x in xs] for t, xs in err.items()})
+        rows = v.judge("7.7", s)
+        assert v.kind(_row(rows, "inference / unknown")["verdict"]) == R  # 0.2 / 0.58 = 0.34
+        assert v.kind(_row(rows, "known / unknown")["verdict"]) == R
+    far = dict(s, battery_error=dict(err, inference=[0.04, 0.01, 0.02, 0.06, 0.03]))  # as published: 0.07
+    assert v.kind(_row(v.judge("7.7", far), "inference / unknown")["verdict"]) == N
+
+
+# ---------------------------------------------------- rows decided by construction, proved
+
+
+def test_4_3_energy_per_metre_rises_along_any_speed_sorted_front():
+    """J/m = P / U and P = drag(U) U / efficiency: with drag rising in U and efficiency falling
+    along the front, J/m rises, so its lowest is always the slow end and its highest the fast
+    end: neither 4.3 row can go the other way."""
+    from fishjax.experiments.chapter4.e4_3 import energy_per_metre
+
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        n = int(rng.integers(3, 40))
+        u = np.sort(rng.uniform(0.02, 0.2, n))  # m/s
+        eff = np.sort(rng.uniform(0.05, 1.0, n))[::-1]
+        drag = rng.uniform(0.1, 2.0) * u ** rng.uniform(1.0, 2.5)  # N, any rising drag law
+        jpm = np.asarray(energy_per_metre(u, drag * u / eff))
+        assert np.argmin(jpm) == 0 and np.argmax(jpm) == n - 1
+
+
+def test_5_1_nsga2_with_one_linear_constraint_ends_all_feasible():
+    import jax
+
+    from fishjax import search as fs
+
+    def fn(x):  # two objectives, one linear constraint x0 + x1 >= 0.5 (g <= 0 feasible)
+        return jax.numpy.stack([x[:, 0], 1 - x[:, 0] + x[:, 1]], -1), (0.5 - x[:, 0] - x[:, 1])[:, None]
+
+    prob = fs.Problem("linear", 2, fn, num_objectives=2, num_constraints=1)
+    res = fs.run(fs.NSGA2(16, 2), prob, jax.random.key(0), 15, 3, progress=False)
+    assert np.all(res.feasible_fraction[-1] == 1.0)
+
+
+def test_3_7_and_3_10_search_spaces_contain_their_baselines():
+    from fishjax.experiments.chapter3 import SINUSOID_GENES, SPRING_GENES, e3_10
+    from fishjax.units import DEG
+
+    box = {g.name: (g.lower, g.upper) for g in SINUSOID_GENES.genes + SPRING_GENES.genes}
+    # the control-only grid keeps the prototype's spring, the morphology-only grid its 0.9 Hz, 30 degree gait
+    assert box["spring"][0] <= 1.8e-3 <= box["spring"][1]
+    assert box["frequency"][0] <= 0.9 <= box["frequency"][1] and box["amplitude"][0] <= 30 * DEG <= box["amplitude"][1]
+    base = {g.name: (g.lower, g.upper) for g in e3_10.GENES["baseline"].genes}
+    flex = {g.name: (g.lower, g.upper) for g in e3_10.GENES["flexibility"].genes}
+    for k, rng in base.items():  # each baseline gene is kept, or split per joint over the same range
+        copies = [flex[n] for n in flex if n == k or (n.startswith(k) and n[len(k):].isdigit())]
+        assert copies and all(c == rng for c in copies), k
+
+
+# ------------------------------------------------------------------------ beyond, apart
+
+
+def test_beyond_rows_are_counted_apart_from_the_dissertation():
+    s = [dict(id="8.1", rows=[dict(verdict=R, dissertation="continues")]),
+         dict(id="7.5", rows=[dict(verdict=N, dissertation="-"), dict(verdict=P, dissertation="2.76 / 2.60")])]
+    assert v.counts(s) == {"7": {P: 1}}
+    assert v.counts(s, "beyond") == {"8": {R: 1}, "7": {N: 1}}
+    text = report.counts_table(s, "beyond")
+    assert "| all | 1 | 0 | 1 |" in text
