@@ -4,6 +4,7 @@ of ``docs/REPRODUCTION.md``. Below the CLI and the experiments; needs only :mod:
 """
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 
@@ -20,6 +21,64 @@ def _fmt(v):
             return "-"
         return f"{v:.3g}"
     return str(v)
+
+
+#: Config keys that say how a run was driven, not what it computed: left out of a fingerprint.
+DRIVING = ("resume", "progress", "quick_mode")
+#: Experiments that read another's output (``requires``), for the provenance table.
+SCALE = ("runs", "population", "generations")
+
+
+def fingerprint(summary: dict) -> str:
+    """16 hex digits of the SHA-256 of a summary's settings (id, mode, overrides, config without
+    how it was driven or where it read from): equal for runs of the same settings."""
+    cfg = {k: v for k, v in (summary.get("config") or {}).items() if k not in DRIVING and not k.startswith("from_")}
+    over = {k: v for k, v in (summary.get("overrides") or {}).items() if not k.startswith("from_")}
+    text = json.dumps(dict(id=summary.get("id"), mode=summary.get("mode"), overrides=over, config=cfg),
+                      sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def source_record(summary: dict) -> dict:
+    """What a derived run records of the summary it read: id, mode, settings fingerprint, the
+    commit that computed it, and its scale (runs, population, generations)."""
+    cfg = summary.get("config") or {}
+    return dict(id=summary.get("id"), mode=summary.get("mode"), fingerprint=fingerprint(summary),
+                commit=summary.get("commit"), **{k: cfg[k] for k in SCALE if k in cfg})
+
+
+def provenance_problems(summary: dict, published_root) -> list[str]:
+    """Why a derived ``summary`` must not be published beside the sources under
+    ``published_root`` (empty: fine): a recorded source whose fingerprint differs from the
+    published summary of that id."""
+    out = []
+    for req, rec in (summary.get("sources") or {}).items():
+        path = Path(published_root) / req / "summary.json"
+        if not path.exists():
+            out.append(f"{summary.get('id')} read {req}, which is not published")
+            continue
+        now = fingerprint(json.loads(path.read_text()))
+        if rec.get("fingerprint") != now:
+            out.append(f"{summary.get('id')} was computed on {req} with settings {rec.get('fingerprint')}; the "
+                       f"published {req} has {now}: re-run {summary.get('id')} on it")
+    return out
+
+
+def provenance_table(summaries) -> str:
+    """Each derived run's recorded sources against the published summaries beside it."""
+    by = {s.get("id"): s for s in summaries}
+    lines = ["| id | reads | recorded source (mode, settings, commit) | published source | agrees |", "|---|---|---|---|---|"]
+    for s in summaries:
+        for req, rec in (s.get("sources") or {}).items():
+            pub = by.get(req)
+            now = fingerprint(pub) if pub else "-"
+            scale = " x ".join(str(rec[k]) for k in SCALE if k in rec)
+            lines.append(f"| {s.get('id')} | {req} | {rec.get('mode')} {scale}, {rec.get('fingerprint')}, "
+                         f"{str(rec.get('commit') or '-')[:10]} | {now} | {'yes' if rec.get('fingerprint') == now else 'NO'} |")
+        for req in s.get("unrecorded_sources", []):
+            lines.append(f"| {s.get('id')} | {req} | not recorded (run before sources were recorded) | "
+                         f"{fingerprint(by[req]) if req in by else '-'} | unknown |")
+    return "\n".join(lines) + "\n"
 
 
 def markdown_summary(s: dict) -> str:
@@ -96,7 +155,8 @@ def report(results_dir="results", write=True, rejudge=False) -> str:
             counts_table(summaries) + "\n" + rows_table(summaries) + "\n" +
             "### Beyond the dissertation\n\nOur own experiments (" + ", ".join(verdicts.BEYOND) +
             ") and rows with no dissertation number: counted apart.\n\n" +
-            counts_table(summaries, "beyond") + "\n" + rows_table(summaries, "beyond"))
+            counts_table(summaries, "beyond") + "\n" + rows_table(summaries, "beyond") + "\n" +
+            "### Provenance of the derived runs\n\n" + provenance_table(summaries))
     if write:
         root = Path(results_dir)
         root.mkdir(parents=True, exist_ok=True)

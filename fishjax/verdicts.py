@@ -380,8 +380,11 @@ def chapter(eid: str) -> str:
 
 
 def beyond(eid: str, row: dict) -> bool:
-    """Is this row beyond the dissertation (our own experiment, or no dissertation number)?"""
-    return eid in BEYOND or str(row.get("dissertation", "-")).strip() in ("-", "", "None")
+    """Is this row beyond the dissertation: one of our own experiments (BEYOND), or a scored
+    row with no dissertation number to test? (An information row of a dissertation
+    experiment stays with it.)"""
+    empty = str(row.get("dissertation", "-")).strip() in ("-", "", "None")
+    return eid in BEYOND or (empty and kind(row.get("verdict", INFO)) in SCORED)
 
 
 def counts(summaries, part="dissertation") -> dict:

@@ -5,6 +5,10 @@ summaries only). Bulky raw data (data.npz) stays in results/; the small search c
 are copied so a later session can resume, and chapter 7's modes, limits and sweep (its data
 product, ~2 MB compressed) are copied whole.
 
+A derived run (one that read another's output) records the summary it read (``sources``: id,
+settings fingerprint, commit); it is refused when that differs from the published summary of
+its source, so a published result never rests on a source that is not the published one.
+
 ``--rejudge`` re-derives every published verdict from the published numbers with the
 current verdict functions (``fishjax.verdicts``) and rewrites the published summary.json /
 summary.md rows -- no simulation; a claim whose numbers a summary lacks becomes
@@ -49,9 +53,15 @@ def main(argv=None):
     ap.add_argument("--rejudge", action="store_true", help="re-derive the published verdicts (no simulation)")
     args = ap.parse_args(argv)
     dest_root = Path(args.docs) / "results"
-    for summary in sorted(Path(args.results).glob("*/summary.json")):
+    refused = []
+    for summary in sorted(Path(args.results).glob("*/summary.json"), key=lambda p: _order(p.parent.name)):
         src = summary.parent
         if src.name.endswith("-quick"):
+            continue
+        problems = report.provenance_problems(json.loads(summary.read_text()), dest_root)
+        if problems:  # sources first (id order), so a source published in this call counts
+            refused += problems
+            print("  not published: " + "; ".join(problems))
             continue
         dest = dest_root / src.name
         dest.mkdir(parents=True, exist_ok=True)
@@ -65,6 +75,13 @@ def main(argv=None):
     if args.rejudge:
         print(f"re-judged: {rejudge(dest_root)} summaries changed")
     report.publish(report.report(dest_root, write=False), Path(args.docs) / "REPRODUCTION.md")
+    if refused:
+        raise SystemExit(f"{len(refused)} derived run(s) not published: their sources differ from the published ones")
+
+
+def _order(eid: str):
+    """Experiment ids in numeric order ("3.10" after "3.9", "X.1" last)."""
+    return tuple((0, int(p), "") if p.isdigit() else (1, 0, p) for p in eid.split("."))
 
 
 if __name__ == "__main__":

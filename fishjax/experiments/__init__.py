@@ -134,6 +134,37 @@ def get(eid: str) -> Experiment:
     return _REGISTRY[eid]
 
 
+def source_dir(exp: Experiment, req: str, cfg: dict, out_dir: Path) -> Path:
+    """Where ``exp`` reads the output of ``req``: ``--set from_<req>=DIR``, else the sibling
+    results directory ``<out>/../<req>[-quick]``."""
+    suffix = "-quick" if cfg.get("quick_mode") else ""
+    return Path(cfg.get(f"from_{req.replace('.', '_')}") or Path(out_dir).parent / f"{req}{suffix}")
+
+
+def _commit() -> str | None:
+    """The git commit of the fishjax checkout (None outside one)."""
+    import subprocess
+
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True, text=True,
+                             timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip() or None
+
+
+def _sources(exp: Experiment, cfg: dict, out_dir: Path) -> dict:
+    """{required id: :func:`fishjax.report.source_record`} of the summaries this run reads."""
+    from ..report import source_record
+
+    out = {}
+    for req in exp.requires:
+        p = source_dir(exp, req, cfg, out_dir) / "summary.json"
+        if p.exists():
+            out[req] = source_record(json.loads(p.read_text()))
+    return out
+
+
 def run_experiment(eid: str, out_dir, *, quick: bool = False, seed: int = 0, resume: bool = False,
                    progress: bool = True, **overrides) -> dict:
     """Run one experiment into ``out_dir``; returns (and writes) its ``summary.json`` and
@@ -153,11 +184,16 @@ def run_experiment(eid: str, out_dir, *, quick: bool = False, seed: int = 0, res
     cfg.setdefault("quick_mode", quick)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    sources = _sources(exp, cfg, out)  # before the run: what it reads
     t0 = time.time()
     summary = dict(exp.fn(cfg, out, jax.random.key(seed)))
+    # where the run read from is provenance (``sources``), not a setting: no path in the summary
+    changed = {k: v for k, v in changed.items() if not k.startswith("from_")}
     summary.update(id=eid, description=exp.description, seed=seed, wall_s=round(time.time() - t0, 2),
                    mode="quick" if quick else ("reduced" if changed else "full"), overrides=changed,
-                   config={k: v for k, v in cfg.items() if isinstance(v, (int, float, str, bool, list, type(None)))})
+                   config={k: v for k, v in cfg.items() if isinstance(v, (int, float, str, bool, list, type(None)))
+                           and not k.startswith("from_")},
+                   commit=_commit(), **({"sources": sources} if sources else {}))
     summary = json.loads(json.dumps(summary, default=float))  # the numbers as summary.json holds them
     if verdicts.has_judge(eid):
         summary["rows"] = verdicts.judge(eid, summary)

@@ -157,7 +157,7 @@ class Servo:
     )
 
     angle_limit: float = float(np.deg2rad(55.0))  # rad (±55 degrees, chapter 3.1.2)
-    rate_limit: float = float(2 * np.pi)  # rad/s (1 rev/s, chapter 3.1.2)
+    rate_limit: float = float(2 * np.pi)  # rad/s; ours: section 3.1.2 names the limit without a number, Fig. 3.9 puts it below 2.96 rad/s
     velocity_time_constant: float = 0.005  # s (ours: a fast hobby servo)
     position_time_constant: float = 0.010  # s (ours: 2x the velocity loop, zeta = 0.71)
 

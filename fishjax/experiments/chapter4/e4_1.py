@@ -178,7 +178,7 @@ def load_or_run(cfg: dict, out_dir: Path, key, my_id: str) -> tuple[dict, str]:
             data = {k: z[k] for k in z.files}
         same = tuple(data.get("settings", ())) == _settings(cfg)
         if same:
-            return data, str(sibling)
+            return data, "4.1 results (data.npz)"
     return nsga_runs(cfg, out_dir, key), "own run"
 
 

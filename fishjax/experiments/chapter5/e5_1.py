@@ -110,7 +110,7 @@ def load_or_run(cfg, out_dir: Path, key, quick: bool):
             s = json.loads((d / "summary.json").read_text())
             if s.get("id") == "5.1" and (quick or s.get("mode") == "full"):
                 with np.load(d / "data.npz") as z:
-                    return {k: z[k] for k in z.files}, f"{d} ({s.get('mode')})"
+                    return {k: z[k] for k in z.files}, f"{d.name} ({s.get('mode')})"
         except (OSError, ValueError, KeyError):
             continue
     sub = dict(NSGA_QUICK if quick else NSGA_FULL, progress=cfg.get("progress", True), resume=cfg.get("resume", False))

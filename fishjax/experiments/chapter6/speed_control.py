@@ -241,11 +241,11 @@ def evolved_controller(cfg, out_dir, key, source_id, scenarios):
     if found is not None:
         genes, kd = found
         wk = jax.random.wrap_key_data(jnp.asarray(kd))
-        how = f"read from {src}"
+        how = f"read from {source_id}/controller.json" if not cfg.get("controller_from") else f"read from {src.name}"
     else:
         ev = evolve(cfg, out_dir, key, scenarios, f"evolved-{source_id}")
         genes, wk = ev["genes"][ev["best"]], ev["weight_key"]
-        how = f"evolved here ({cfg['runs']} x {cfg['population']} x {cfg['generations']}; {src} absent)"
+        how = f"evolved here ({cfg['runs']} x {cfg['population']} x {cfg['generations']}; no {source_id} controller)"
     params = decode_ch6(jnp.asarray(genes)[None])
     return params, initial_state(wk, params), how
 

@@ -83,8 +83,9 @@ def save_discovery(out_dir: Path, run: modes.Discovery, cfg, tested=None, tested
 def sibling(out_dir: Path, source_id: str, cfg, name: str) -> Path:
     """``name`` in the results directory of experiment ``source_id`` next to ``out_dir``;
     raises FileNotFoundError saying which experiment to run first."""
-    suffix = "-quick" if cfg.get("quick_mode") else ""
-    p = Path(cfg.get(f"from_{source_id.replace('.', '_')}") or Path(out_dir).parent / f"{source_id}{suffix}") / name
+    from .. import get, source_dir
+
+    p = source_dir(get(source_id), source_id, cfg, out_dir) / name
     if not p.exists():
         raise FileNotFoundError(f"{p} not found: run experiment {source_id} first (same --quick / --out), or "
                                 f"pass --set from_{source_id.replace('.', '_')}=DIR")
