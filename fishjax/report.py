@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 from pathlib import Path
 
 from . import verdicts
@@ -130,32 +131,65 @@ def counts_table(summaries, part="dissertation") -> str:
     return "\n".join(lines) + "\n"
 
 
-def rows_table(summaries, part="dissertation") -> str:
-    """One markdown row per claim of ``part`` (:func:`verdicts.beyond`), with what would have
-    failed each scored one."""
-    lines = ["| id | experiment | mode | run dir | quantity | fishjax | dissertation | verdict | would fail if | "
-             "wall (s) |", "|---|---|---|---|---|---|---|---|---|---|"]
-    for s in summaries:
+def _order(eid: str):
+    """Experiment ids in numeric order ("3.10" after "3.9", "X.1" last)."""
+    return tuple((0, int(p), "") if p.isdigit() else (1, 0, p) for p in str(eid).split("."))
+
+
+def dissertation_figure(filename: str, description: str = "") -> str:
+    """The dissertation's figure or table a published figure stands beside: from the file name
+    (``fig4_6_front.png`` -> "Fig. 4.6", ``table_7_4.png`` -> "Table 7.4"), else the figures or
+    tables the experiment's description names, else "no dissertation figure"."""
+    m = re.match(r"(fig|table)_?(\d+)_(\d+)", filename)
+    if m:
+        return f"{'Fig.' if m.group(1) == 'fig' else 'Table'} {m.group(2)}.{m.group(3)}"
+    refs = re.findall(r"((?:Figs?\.?|Tables?)\s*\d+\.\d+(?:\s*(?:,|-|and)\s*\d+\.\d+)*)", description)
+    return "; ".join(refs) if refs else "no dissertation figure"
+
+
+_HEADER = ("| quantity | fishjax | dissertation | verdict | would fail if |", "|---|---|---|---|---|")
+
+
+def rows_table(summaries, part="dissertation", figures="") -> str:
+    """Per experiment: a heading (id, description, mode, run directory, wall time), one markdown
+    row per claim of ``part`` (:func:`verdicts.beyond`) with what would have failed each scored
+    one, then the experiment's published figures (relative links under ``figures``, each with
+    the dissertation's figure or table beside it)."""
+    lines = []
+    for s in sorted(summaries, key=lambda s: _order(s.get("id", "?"))):
         rows = [r for r in s.get("rows") or [] if verdicts.beyond(s.get("id"), r) == (part == "beyond")]
-        for i, r in enumerate(rows):  # the experiment's description on its first row only
-            desc = s.get("description", "") if i == 0 else ""
-            lines.append(f"| {s.get('id', '?')} | {desc} | {s.get('mode', '')} | {s.get('_dir', '.')} | "
-                         f"{r.get('quantity', '')} | {_fmt(r.get('fishjax'))} | {_fmt(r.get('dissertation'))} | "
-                         f"{r.get('verdict', '-')} | {r.get('fails_if', '')} | {_fmt(s.get('wall_s', float('nan')))} |")
+        if not rows:
+            continue
+        desc = s.get("description", "")
+        lines += [f"#### {s.get('id', '?')}: {desc}", "",
+                  f"mode **{s.get('mode', '')}**, run dir `{s.get('_dir', '.')}`, wall "
+                  f"{_fmt(s.get('wall_s', float('nan')))} s", "", *_HEADER]
+        for r in rows:
+            lines.append(f"| {r.get('quantity', '')} | {_fmt(r.get('fishjax'))} | {_fmt(r.get('dissertation'))} | "
+                         f"{r.get('verdict', '-')} | {r.get('fails_if', '')} |")
+        pngs = [f for f in s.get("files") or [] if str(f).endswith(".png")]
+        if pngs:
+            lines.append("")
+        for f in pngs:
+            lines.append(f"![{s.get('id')} {f}]({figures}{s.get('_dir', '.')}/{f}) "
+                         f"*{f} -- dissertation: {dissertation_figure(f, desc)}*")
+        lines.append("")
     return "\n".join(lines) + "\n"
 
 
-def report(results_dir="results", write=True, rejudge=False) -> str:
+def report(results_dir="results", write=True, rejudge=False, figures="") -> str:
     """Markdown report of every ``summary.json`` under ``results_dir``: verdict counts per
-    chapter and every row of the dissertation's claims, then the same for the claims beyond
-    it (our own experiments, rows with no dissertation number); written to
-    ``<results_dir>/REPORT.md`` when ``write``."""
+    chapter and every experiment's rows and figures for the dissertation's claims, then the
+    same for the claims beyond it (our own experiments, rows with no dissertation number), then
+    the derived runs' provenance; written to ``<results_dir>/REPORT.md`` when ``write``.
+    ``figures``: the figures' path prefix relative to where the report is read
+    (``"results/"`` for docs/REPRODUCTION.md)."""
     summaries = load_summaries(results_dir, rejudge)
     text = ("# fishjax experiment report\n\n" + "The dissertation's claims, verdicts per chapter:\n\n" +
-            counts_table(summaries) + "\n" + rows_table(summaries) + "\n" +
+            counts_table(summaries) + "\n" + rows_table(summaries, figures=figures) + "\n" +
             "### Beyond the dissertation\n\nOur own experiments (" + ", ".join(verdicts.BEYOND) +
             ") and rows with no dissertation number: counted apart.\n\n" +
-            counts_table(summaries, "beyond") + "\n" + rows_table(summaries, "beyond") + "\n" +
+            counts_table(summaries, "beyond") + "\n" + rows_table(summaries, "beyond", figures) + "\n" +
             "### Provenance of the derived runs\n\n" + provenance_table(summaries))
     if write:
         root = Path(results_dir)

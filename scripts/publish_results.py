@@ -54,7 +54,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     dest_root = Path(args.docs) / "results"
     refused = []
-    for summary in sorted(Path(args.results).glob("*/summary.json"), key=lambda p: _order(p.parent.name)):
+    for summary in sorted(Path(args.results).glob("*/summary.json"), key=lambda p: report._order(p.parent.name)):
         src = summary.parent
         if src.name.endswith("-quick"):
             continue
@@ -74,14 +74,11 @@ def main(argv=None):
         print(f"published {src} -> {dest}")
     if args.rejudge:
         print(f"re-judged: {rejudge(dest_root)} summaries changed")
-    report.publish(report.report(dest_root, write=False), Path(args.docs) / "REPRODUCTION.md")
+    report.publish(report.report(dest_root, write=False, figures="results/"), Path(args.docs) / "REPRODUCTION.md")
     if refused:
         raise SystemExit(f"{len(refused)} derived run(s) not published: their sources differ from the published ones")
 
 
-def _order(eid: str):
-    """Experiment ids in numeric order ("3.10" after "3.9", "X.1" last)."""
-    return tuple((0, int(p), "") if p.isdigit() else (1, 0, p) for p in eid.split("."))
 
 
 if __name__ == "__main__":

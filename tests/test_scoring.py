@@ -224,3 +224,25 @@ def test_beyond_rows_are_counted_apart_from_the_dissertation():
     assert v.counts(s, "beyond") == {"8": {R: 1}, "7": {N: 1}}
     text = report.counts_table(s, "beyond")
     assert "| all | 1 | 0 | 1 |" in text
+
+
+# ------------------------------------------------------------------ figures in the report
+
+
+def test_dissertation_figure_from_file_name_or_description():
+    assert report.dissertation_figure("fig4_6_front.png") == "Fig. 4.6"
+    assert report.dissertation_figure("table_7_4.png") == "Table 7.4"
+    assert report.dissertation_figure("fig_7_12.png") == "Fig. 7.12"
+    assert report.dissertation_figure("sweep.png", "simultaneous sweep (Fig. 7.7)") == "Fig. 7.7"
+    assert report.dissertation_figure("x.png", "evolved control (Figs 3.10, 3.11)") == "Figs 3.10, 3.11"
+    assert report.dissertation_figure("paths.png", "beyond the dissertation") == "no dissertation figure"
+
+
+def test_reproduction_links_every_published_figure_and_each_link_resolves():
+    docs = PUBLISHED[0].parents[2]
+    text = (docs / "REPRODUCTION.md").read_text()
+    for path in PUBLISHED:
+        s = json.loads(path.read_text())
+        for f in (f for f in s.get("files", []) if f.endswith(".png")):
+            assert f"](results/{path.parent.name}/{f})" in text, (s["id"], f)
+            assert (path.parent / f).exists(), (s["id"], f)
