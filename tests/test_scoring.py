@@ -246,3 +246,36 @@ def test_reproduction_links_every_published_figure_and_each_link_resolves():
         for f in (f for f in s.get("files", []) if f.endswith(".png")):
             assert f"](results/{path.parent.name}/{f})" in text, (s["id"], f)
             assert (path.parent / f).exists(), (s["id"], f)
+
+
+def test_5_2_cluster_pwr_medians_are_bounded_by_the_cluster_definition():
+    """Power is P_max x PWR (eq. 5.3) and the clusters split at 60 mW, so every speed-cluster
+    member has PWR >= 60 mW / P_max and every energy-cluster one below it, whatever the speeds."""
+    from fishjax.experiments.chapter5.e5_1 import P_MAX, clusters
+
+    split = 0.060 / P_MAX
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        pwr = rng.uniform(0.1, 1.0, 200)
+        speed = np.sort(rng.uniform(0.01, 0.2, 200))[np.argsort(np.argsort(pwr))]  # faster with more power
+        lab = clusters(speed * rng.uniform(0.9, 1.0, 200), P_MAX * pwr)
+        assert np.all(pwr[lab == "speed"] >= split) and np.all(pwr[lab == "energy"] < split)
+    assert split == pytest.approx(0.25)
+
+
+def test_3_7_amplitude_gene_is_flat_where_the_runs_leave_it():
+    """At 3.7's evolved 6.2 Hz the servo's rate limit turns every command of 20 degrees or more
+    into the same triangle: the speed does not depend on the amplitude gene there (so its median
+    is wherever the GA drifted), while a very large command does change it (the test can fail)."""
+    import jax.numpy as jnp
+
+    import fishjax as fj
+    from fishjax.experiments.chapter3 import prototype, sinusoid
+    from fishjax.units import DEG
+
+    amps = jnp.asarray([20, 100, 200, 700], jnp.float32) * DEG
+    params = dict(amplitude=amps, frequency=jnp.full(4, 6.23, jnp.float32), spring=jnp.full(4, 1.8e-2, jnp.float32))
+    speed = np.asarray(fj.evaluate(prototype(params, 3), sinusoid(params), duration=4.0, dt=2e-3,
+                                   window_start=2.0)["speed"])
+    assert np.ptp(speed[:3]) < 0.005 * speed[1]
+    assert abs(speed[3] - speed[1]) > 0.03 * speed[1]
