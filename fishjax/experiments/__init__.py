@@ -187,12 +187,13 @@ def run_experiment(eid: str, out_dir, *, quick: bool = False, seed: int = 0, res
     sources = _sources(exp, cfg, out)  # before the run: what it reads
     t0 = time.time()
     summary = dict(exp.fn(cfg, out, jax.random.key(seed)))
+    unused = set(summary.pop("unused_settings", ()))  # settings of a step the run skipped (e.g. a read controller)
     # where the run read from is provenance (``sources``), not a setting: no path in the summary
     changed = {k: v for k, v in changed.items() if not k.startswith("from_")}
     summary.update(id=eid, description=exp.description, seed=seed, wall_s=round(time.time() - t0, 2),
                    mode="quick" if quick else ("reduced" if changed else "full"), overrides=changed,
                    config={k: v for k, v in cfg.items() if isinstance(v, (int, float, str, bool, list, type(None)))
-                           and not k.startswith("from_")},
+                           and not k.startswith("from_") and k not in unused},
                    commit=_commit(), **({"sources": sources} if sources else {}))
     summary = json.loads(json.dumps(summary, default=float))  # the numbers as summary.json holds them
     if verdicts.has_judge(eid):

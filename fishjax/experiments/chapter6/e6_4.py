@@ -10,7 +10,7 @@ from ...modes import contiguous_span
 from ...units import CM
 from .. import register
 from ..common import pyplot
-from .speed_control import DE_QUICK, TABLE_6_2, evolved_controller, run_controllers
+from .speed_control import DE_QUICK, DE_SEARCH, TABLE_6_2, evolved_controller, run_controllers
 
 FULL = dict(DE_QUICK, duration=60.0, lengths=list(np.arange(40.0, 182.5, 2.5)),
             flexibilities=list(np.arange(40.0, 305.0, 5.0)), tolerance=1.5)
@@ -63,6 +63,7 @@ def adaptation_ranges(cfg, out_dir: Path, key):
     fig.savefig(out_dir / "adaptation_ranges.png", dpi=120)
     plt.close(fig)
 
-    return dict(length_range_pct=len_range, flexibility_range_pct=flex_range, default_mae_cm_s=base,
+    unused = list(DE_SEARCH) if how.startswith("read") else []  # the 6.3 run's own scale: sources
+    return dict(unused_settings=unused, length_range_pct=len_range, flexibility_range_pct=flex_range, default_mae_cm_s=base,
                 controller=how,
                 files=["summary.json", "data.npz", "adaptation_ranges.png"])

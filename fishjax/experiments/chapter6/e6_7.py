@@ -15,7 +15,7 @@ from ...control.pid import pid_init
 from ...units import CM, GPA
 from .. import register
 from ..common import pyplot
-from .speed_control import (DE_FULL, DE_QUICK, REFERENCES, TABLE_6_2, evolved_controller, initial_state,
+from .speed_control import (DE_FULL, DE_QUICK, DE_SEARCH, REFERENCES, TABLE_6_2, evolved_controller, initial_state,
                             pid_baseline, plot_tracking)
 
 FULL = dict(DE_FULL, damage_time=30.0, length_before=8.0, length_after=5.2, modulus_before=3.0, modulus_after=2.1)
@@ -78,5 +78,6 @@ def damage(cfg, out_dir: Path, key):
     plt.close(fig)
 
     table = [dict(controller=n, mae_before_cm_s=float(a), mae_after_cm_s=float(b)) for n, a, b in zip(names, pre, post)]
-    return dict(table=table, controllers=dict(nine=how63, single=how62),
+    unused = list(DE_SEARCH) if how63.startswith("read") and how62.startswith("read") else []
+    return dict(unused_settings=unused, table=table, controllers=dict(nine=how63, single=how62),
                 files=["summary.json", "data.npz", "damage.png"])

@@ -183,6 +183,8 @@ def mae_halves(record, split=60.0):
 DE_FULL = dict(runs=20, population=50, generations=150, duration=60.0, differential_weight=0.8,
                crossover_rate=0.7, checkpoint_every=2, **SIM)
 DE_QUICK = dict(DE_FULL, runs=1, population=6, generations=2, duration=10.0)
+#: The settings of the DE that :func:`evolved_controller` runs only when no controller is found.
+DE_SEARCH = ("runs", "population", "generations", "differential_weight", "crossover_rate", "checkpoint_every")
 
 
 def evolve(cfg, out_dir, key, scenarios, tag):
