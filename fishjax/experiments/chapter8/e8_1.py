@@ -138,13 +138,15 @@ def recovery_loop(cfg, out_dir: Path, key):
             if path.exists():
                 with np.load(path) as z:
                     res.append(json.loads(str(z["result"])))
+                if res[-1]["detected_at"] is None:  # deterministic: every run of the case is the same
+                    res = res * runs
+                    break
                 continue
             k = jax.random.fold_in(jax.random.fold_in(key, ci), r)
             m = rec.mission(k, library, 0, BASE_FIN, fin,
                             checkpoint=str(out_dir / f"checkpoint_eea_{_slug(case)}_{r}.npz"))
             if r == 0:
                 plot(out_dir / f"mission_{_slug(case)}.png", case, m, rec, fin)
-                files.append(f"mission_{_slug(case)}.png")
             res.append(_jsonable(m))
             np.savez(path, result=np.asarray(json.dumps(res[-1], default=float)))
             if cfg.get("progress", True):
@@ -154,6 +156,8 @@ def recovery_loop(cfg, out_dir: Path, key):
             if m["detected_at"] is None:  # deterministic: every run of the case is the same
                 res = res * runs
                 break
+        if (out_dir / f"mission_{_slug(case)}.png").exists():  # drawn by this run or the one it resumes
+            files.append(f"mission_{_slug(case)}.png")
         detected = [x["detected_at"] for x in res]
         entry = dict(fin=list(map(float, fin)), inside_mode=bool(mode.contains(np.asarray(fin)[None])[0]),
                      detected_at=detected)
