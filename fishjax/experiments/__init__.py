@@ -142,15 +142,19 @@ def source_dir(exp: Experiment, req: str, cfg: dict, out_dir: Path) -> Path:
 
 
 def _commit() -> str | None:
-    """The git commit of the fishjax checkout (None outside one)."""
+    """The git commit of the fishjax checkout, "-dirty" when its package has uncommitted changes
+    (None outside a checkout)."""
     import subprocess
 
+    def git(*args):
+        return subprocess.run(["git", *args], cwd=Path(__file__).parent, capture_output=True, text=True,
+                              timeout=10).stdout.strip()
+
     try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True, text=True,
-                             timeout=10)
+        head, dirty = git("rev-parse", "HEAD"), git("status", "--porcelain", "--untracked-files=no", "--", "fishjax")
     except (OSError, subprocess.SubprocessError):
         return None
-    return out.stdout.strip() or None
+    return (head + ("-dirty" if dirty else "")) or None
 
 
 def _sources(exp: Experiment, cfg: dict, out_dir: Path) -> dict:
