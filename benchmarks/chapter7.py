@@ -13,7 +13,9 @@ Writes benchmarks/results/chapter7.json (key ``sweep_wall_s``) with the load ave
 on this shared machine says how much of the two cores the run had.
 ``python benchmarks/chapter7.py [--fraction 1.0] [--runs 4]``.
 """
-import fishjax as fj  # noqa: F401, I001  (before jax: exposes the CPU cores as host devices)
+import fishjax as fj  # noqa: F401  (before jax: exposes the CPU cores as host devices)
+
+# isort: split
 
 import argparse
 import datetime

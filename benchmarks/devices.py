@@ -15,6 +15,8 @@ import platform
 import time
 
 import fishjax  # noqa: F401  (first: exposes the CPU cores as host devices before jax loads)
+
+# isort: split
 import jax
 import jax.numpy as jnp
 import numpy as np

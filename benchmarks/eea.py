@@ -12,7 +12,9 @@ reported separately). The dissertation gave each EEA run 48 h of CPU for 25 roun
 
 Writes benchmarks/results/eea.json. ``python benchmarks/eea.py`` (~5 min idle).
 """
-import fishjax as fj  # noqa: F401,I001  (before jax: exposes the CPU cores as host devices)
+import fishjax as fj  # noqa: F401  (before jax: exposes the CPU cores as host devices)
+
+# isort: split
 
 import datetime
 import json

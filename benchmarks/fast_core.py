@@ -22,7 +22,9 @@ Every ratio below is measured in this one run, alternating the backends (medians
 
 Writes benchmarks/results/fast_core.json. ``python benchmarks/fast_core.py [REV]`` (~15 min).
 """
-import fishjax as fj  # noqa: I001  (before jax: exposes the CPU cores as host devices)
+import fishjax as fj  # (before jax: exposes the CPU cores as host devices)
+
+# isort: split
 
 import datetime
 import json

@@ -3,7 +3,9 @@ driven by a PWR square wave: its gradient with respect to (frequency, PWR) on th
 exactly zero (the square wave is a comparison of the phase with PWR), while central
 differences are not. Writes benchmarks/results/gradient_vs_evolution/chapter5_pwr_gradient.json.
 """
-import fishjax as fj  # noqa: I001  (before jax)
+import fishjax as fj  # (before jax)
+
+# isort: split
 
 import json
 import os

@@ -15,6 +15,8 @@ import platform
 import time
 
 import fishjax  # noqa: F401  (first: exposes the CPU cores as host devices before jax loads)
+
+# isort: split
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -49,7 +51,7 @@ def main():
         t_fwd = best_of(fwd, th)
         for remat in (True, False):
             scalar = objective(T, remat)
-            pull = jax.eval_shape(lambda th: jax.vjp(scalar, th)[1], th)
+            pull = jax.eval_shape(lambda th, scalar=scalar: jax.vjp(scalar, th)[1], th)
             residual = sum(int(np.prod(x.shape)) * np.dtype(x.dtype).itemsize for x in jax.tree.leaves(pull))
             t0 = time.perf_counter()
             low = jax.jit(jax.value_and_grad(scalar)).lower(th)

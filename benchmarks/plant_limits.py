@@ -7,7 +7,9 @@ speed: the fastest open-loop speed over tail frequencies 0.25-3.5 Hz at the loop
 13 cm/s plateau cannot track it with any controller. Compared with the published 6.4 ranges
 (``docs/results/6.4/summary.json``). Writes benchmarks/results/plant_limits.json (~2 min).
 """
-import fishjax as fj  # noqa: I001  (before jax: exposes the CPU cores as host devices)
+import fishjax as fj  # (before jax: exposes the CPU cores as host devices)
+
+# isort: split
 
 import json
 import math
@@ -27,7 +29,10 @@ OUT = ROOT / "benchmarks" / "results" / "plant_limits.json"
 PLATEAU = 13.0  # cm/s, control.references.CH6_V_CM.max()
 
 
-def top_speed(flex, length, freqs=np.arange(0.25, 3.51, 0.25)):
+FREQS = np.arange(0.25, 3.51, 0.25)  # Hz
+
+
+def top_speed(flex, length, freqs=FREQS):
     """Fastest open-loop speed (cm/s) of each (flexibility %, length %) fin over ``freqs``."""
     fish = scenario_fish(np.repeat(flex, len(freqs)), np.repeat(length, len(freqs)))
     f = jnp.asarray(np.tile(freqs, len(flex)))

@@ -14,7 +14,9 @@ If the MAE at (evolved T_s, 0.5 ms) differs from (T_s = 2 ms, 0.5 ms) while the 
 dt = 2 ms, the evolved gain is tuned to the integrator's rate (an artefact); if all agree, T_s
 below dt is harmless. Writes benchmarks/results/sampling_period.json (~3 min).
 """
-import fishjax as fj  # noqa: F401, I001  (before jax: exposes the CPU cores as host devices)
+import fishjax as fj  # noqa: F401  (before jax: exposes the CPU cores as host devices)
+
+# isort: split
 
 import json
 import os

@@ -96,8 +96,9 @@ def overhead(second):
 
 
 def main():
-    import fishjax  # noqa: F401  (machine info only)
     import jax
+
+    import fishjax  # noqa: F401  (machine info only)
 
     cold_env = {"FISHJAX_XLA_CACHE": "0"}
     ours_cold, ours_warm, pymoo = [], [], []

@@ -12,7 +12,6 @@ import statistics
 import subprocess
 import sys
 import tempfile
-import time
 
 OUT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", "startup.json")
 REPEATS = 7

@@ -13,7 +13,9 @@ peak RSS. Writes benchmarks/results/throughput.json (rewritten after every entry
 
     python benchmarks/throughput.py          # full run (~12-15 min on 2 cores)
 """
-import fishjax as fj  # noqa: I001  (before jax: exposes the CPU cores as host devices)
+import fishjax as fj  # (before jax: exposes the CPU cores as host devices)
+
+# isort: split
 
 import datetime
 import json

@@ -20,7 +20,9 @@ import json
 import platform
 import time
 
-import fishjax  # noqa: F401  (first: exposes the CPU cores as host devices before jax loads)
+import fishjax
+
+# isort: split
 import jax
 import numpy as np
 from scipy.stats import spearmanr

@@ -13,7 +13,7 @@ if "jax" not in _sys.modules and "xla_force_host_platform_device_count" not in _
     _n = _os.environ.get("FISHJAX_HOST_DEVICES") or str(_os.cpu_count() or 1)
     _os.environ["XLA_FLAGS"] = (_os.environ.get("XLA_FLAGS", "") + f" --xla_force_host_platform_device_count={_n}").strip()
 
-import jax as _jax  # noqa: E402
+import jax as _jax
 
 if _os.environ.get("FISHJAX_XLA_CACHE", "1") != "0" and not _jax.config.jax_compilation_cache_dir:
     # persistent XLA cache: a second process reuses the compiled JAX programs (init/finish of the
@@ -21,10 +21,20 @@ if _os.environ.get("FISHJAX_XLA_CACHE", "1") != "0" and not _jax.config.jax_comp
     _jax.config.update("jax_compilation_cache_dir", _os.path.join(_os.path.expanduser("~"), ".cache", "fishjax", "xla"))
     _jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 
-from . import control, metrics, robots, search, units  # noqa: E402
-from .batch import broadcast_batch, evaluate  # noqa: E402
-from .control.signals import Matsuoka, PWRSquareWave, Sinusoid  # noqa: E402
-from .physics import Body, ElectromagneticActuator, Fin, Fish, Servo, rectangular_fin, segment_fin, simulate, spring_coefficient  # noqa: E402
+from . import control, metrics, robots, search, units
+from .batch import broadcast_batch, evaluate
+from .control.signals import Matsuoka, PWRSquareWave, Sinusoid
+from .physics import (
+    Body,
+    ElectromagneticActuator,
+    Fin,
+    Fish,
+    Servo,
+    rectangular_fin,
+    segment_fin,
+    simulate,
+    spring_coefficient,
+)
 
 __all__ = [
     "Body", "Fin", "Fish", "Servo", "ElectromagneticActuator", "Sinusoid", "Matsuoka", "PWRSquareWave",

@@ -22,7 +22,6 @@ import argparse
 import logging
 import sys
 
-
 from .report import BEGIN, END, _fmt, markdown_summary, publish, report  # noqa: F401 (re-exported)
 
 
@@ -79,7 +78,7 @@ def main(argv=None):
             raise
         print(f"fishjax {args.cmd}: interrupted", file=sys.stderr)
         return 130
-    except Exception as err:  # noqa: BLE001 - every error becomes one line unless --debug
+    except Exception as err:
         if getattr(args, "debug", False):
             raise
         code = 2 if isinstance(err, UsageError) else 1

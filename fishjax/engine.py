@@ -248,6 +248,6 @@ def run_kernel(loop: Loop, params, batch: int, chunk: int = KERNEL_CHUNK):
     outs = []
     for start in range(0, batch, chunk):
         stop = min(batch, start + chunk)
-        part = jax.tree.map(lambda x: x[start:stop], params)
+        part = jax.tree.map(lambda x, start=start, stop=stop: x[start:stop], params)
         outs.append(jax.tree.map(np.asarray, kernel(loop, part, stop - start)))
     return outs[0] if len(outs) == 1 else jax.tree.map(lambda *xs: np.concatenate(xs), *outs)

@@ -457,7 +457,7 @@ def _j3_1(s):
 
 @judges("3.2")
 def _j3_2(s):
-    e_max = lambda: float(s.get("config", {}).get("e_max_gpa", E_MAX_3_3_GPA))  # noqa: E731
+    e_max = lambda: float(s.get("config", {}).get("e_max_gpa", E_MAX_3_3_GPA))
     yield value("median final E (GPa)", 1.9, lambda: s["median_final_modulus_gpa"], bound=(0.0, e_max()))
     yield value("median final speed (cm/s)", 1.4, lambda: s["median_final_speed_cm_s"])
 
@@ -470,9 +470,9 @@ def _j3_3(s):
 
 @judges("3.4")
 def _j3_4(s):
-    m = lambda k: float(s["median_best"][k])  # noqa: E731
-    at_bound = lambda: on_bound(m("length_cm"), *LENGTH_3_4_CM)  # noqa: E731
-    twice = lambda why: "" if not at_bound() else DEFINITION + why  # noqa: E731
+    m = lambda k: float(s["median_best"][k])
+    at_bound = lambda: on_bound(m("length_cm"), *LENGTH_3_4_CM)
+    twice = lambda why: "" if not at_bound() else DEFINITION + why
 
     yield value("median best E (GPa)", 7.55, lambda: m("modulus_gpa"), bound=(0.0, E_MAX_3_4_GPA))
     yield value("median best length (cm)", 14.0, lambda: m("length_cm"), bound=LENGTH_3_4_CM)
@@ -494,8 +494,8 @@ TABLE_3_1 = {0.3: (3.58e-4, 0.92), 0.6: (7.80e-4, 2.37), 0.9: (1.38e-3, 3.02)}  
 
 @judges("3.5")
 def _j3_5(s):
-    table = lambda: {round(float(r["frequency_hz"]), 2): r for r in s["table"]}  # noqa: E731
-    s_max = lambda: float(s.get("config", {}).get("s_max", SPRING_N_M[1]))  # noqa: E731
+    table = lambda: {round(float(r["frequency_hz"]), 2): r for r in s["table"]}
+    s_max = lambda: float(s.get("config", {}).get("s_max", SPRING_N_M[1]))
     for f, (spring, speed) in TABLE_3_1.items():
         yield value(f"{f:g} Hz best spring (N m)", spring, lambda f=f: table()[f]["best_spring_n_m"],
                     bound=(0.0, s_max()) if "config" in s else SPRING_N_M)
@@ -513,7 +513,7 @@ def _j3_5(s):
 
 @judges("3.6")
 def _j3_6(s):
-    sin, mno = lambda k: s["sinusoid"][k], lambda k: s["mno"][k]  # noqa: E731
+    sin, mno = lambda k: s["sinusoid"][k], lambda k: s["mno"][k]
 
     def same():
         a, b = _median(mno("fundamental_hz")), _median(sin("frequency_hz"))
@@ -539,7 +539,7 @@ FAILS_BETTER = f"p >= {ALPHA:g} (one-sided) or the medians within {100 * EFFECT_
 
 @judges("3.7")
 def _j3_7(s):
-    sin, mno = lambda k: np.asarray(s["sinusoid"][k], float), lambda k: np.asarray(s["mno"][k], float)  # noqa: E731
+    sin, mno = lambda k: np.asarray(s["sinusoid"][k], float), lambda k: np.asarray(s["mno"][k], float)
     superset = DEFINITION + ": the co-evolution gene box contains the grid baseline"
 
     yield value("sinusoid median best frequency (Hz)", 4.2, lambda: _median(sin("frequency")), bound=FREQUENCY_HZ)
@@ -564,7 +564,7 @@ def _j3_7(s):
 
 @judges("3.8")
 def _j3_8(s):
-    b = lambda k: s["best"][k]  # noqa: E731
+    b = lambda k: s["best"][k]
     yield value("best turner radius (cm)", 4.5, lambda: b("turning_radius_cm"))
     yield value("best turner frequency (Hz)", 2.2, lambda: b("frequency_hz"), bound=FREQUENCY_HZ)
     yield value("best turner spring (N m)", 1.2e-2, lambda: b("spring_n_m"), bound=SPRING_N_M)
@@ -584,8 +584,8 @@ TABLE_3_2 = dict(baseline=22.1, depth=33.5, length=38.9, flexibility=22.1, irreg
 
 @judges("3.10")
 def _j3_10(s):
-    t = lambda: {r["treatment"]: r for r in s["table"]}  # noqa: E731
-    best = lambda n: float(t()[n]["best_speed_cm_s"])  # noqa: E731
+    t = lambda: {r["treatment"]: r for r in s["table"]}
+    best = lambda n: float(t()[n]["best_speed_cm_s"])
     ran = [r["treatment"] for r in s.get("table", [])] or list(TABLE_3_2)  # a run may take fewer treatments
     for name in ran:  # absolute speeds: the calibrated baseline times a factor near 1; the gains are scored
         why = ("C_D fitted on 7.1's ~22 cm/s, the same fish and fin" if name == "baseline" else
@@ -596,7 +596,7 @@ def _j3_10(s):
         if name == "baseline":
             continue
         gain = 100 * (TABLE_3_2[name] / TABLE_3_2["baseline"] - 1)
-        get = lambda name=name: 100 * (best(name) / best("baseline") - 1)  # noqa: E731
+        get = lambda name=name: 100 * (best(name) / best("baseline") - 1)
         if name == "flexibility":  # Table 3.2: no gain; our flexibility space contains the baseline fin
             yield Claim(f"{name}: speed-up over the baseline (%)", gain, lambda get=get: (get(), DEFINITION +
                         ": the flexibility space contains the baseline fin, so its best is at least the baseline's"))
@@ -646,8 +646,8 @@ def _j4_2(s):
         lo, hi = (float(x) for x in s["front_length_cm"])
         return f"{lo:.3g}-{hi:.3g}", range_verdict(lo, hi, 6.0, 12.0)
 
-    sign = lambda k, positive: (float(s[k]), holds(float(s[k]) > 0 if positive else float(s[k]) < 0))  # noqa: E731
-    sc = lambda k: float(s["scaled_median"][k])  # noqa: E731
+    sign = lambda k, positive: (float(s[k]), holds(float(s[k]) > 0 if positive else float(s[k]) < 0))
+    sc = lambda k: float(s["scaled_median"][k])
     yield Claim("front fin length min-max (cm)", "6-12", length_range, FAILS_RANGE)
     yield Claim("d speed / d length (cm/s per cm)", "> 0", lambda: sign("slope_speed_per_length", True), "a slope <= 0")
     yield Claim("d efficiency / d length (% per cm)", "< 0", lambda: sign("slope_efficiency_per_length", False),
@@ -696,7 +696,7 @@ def _j5_1(s):
 
 @judges("5.2")
 def _j5_2(s):
-    c = lambda name, k: float(s["clusters"][name][k])  # noqa: E731
+    c = lambda name, k: float(s["clusters"][name][k])
 
     def variance():
         control = ("frequency", "pwr")
@@ -740,7 +740,7 @@ CALIBRATION_5_3 = "best_speed"
 
 @judges("5.3")
 def _j5_3(s):
-    base = lambda n: float(s["base_speed_cm_s"][n])  # noqa: E731
+    base = lambda n: float(s["base_speed_cm_s"][n])
     for name, theirs in TABLE_5_3.items():
         yield value(f"{name.replace('_', ' ')} simulated speed (cm/s)", theirs, lambda name=name: base(name),
                     construction=CALIBRATED + ": C_D fitted on it" if name == CALIBRATION_5_3 else "")
@@ -805,7 +805,7 @@ def _best(s):
 
 @judges("6.2")
 def _j6_2(s):
-    h = lambda: np.asarray(s["mae_halves_cm_s"], float)  # noqa: E731
+    h = lambda: np.asarray(s["mae_halves_cm_s"], float)
 
     def own():
         first = h()[_best(s), 0]
@@ -840,7 +840,7 @@ def _j6_2(s):
 
 @judges("6.3")
 def _j6_3(s):
-    mae = lambda n: float(s["test_mae_cm_s"][n][_best(s)])  # noqa: E731
+    mae = lambda n: float(s["test_mae_cm_s"][n][_best(s)])
 
     def contrast():
         nine = {n: v[_best(s)] for n, v in s["test_mae_cm_s"].items() if n != "default fin"}
@@ -875,7 +875,7 @@ def _j6_4(s):
 
 @judges("6.5")
 def _j6_5(s):
-    wide, nine = lambda: s["wide_test_mae_cm_s"], lambda: s["nine_test_mae_cm_s"]  # noqa: E731
+    wide, nine = lambda: s["wide_test_mae_cm_s"], lambda: s["nine_test_mae_cm_s"]
 
     def overall():
         k = sum(kind(comparison(wide()[n], nine()[n])[0]) == REPRODUCED for n in wide())
@@ -892,9 +892,9 @@ def _j6_5(s):
 @judges("6.6")
 def _j6_6(s):
     # the first segment count of the table is the one the verdicts use (e6_6: ``segments``)
-    by = lambda: {float(r["flexibility_pct"]): r for r in s["table"]  # noqa: E731
+    by = lambda: {float(r["flexibility_pct"]): r for r in s["table"]
                   if int(r["segments"]) == int(s["table"][0]["segments"])}
-    sw = lambda: by()[200.0]["switch_frequencies_hz"]  # noqa: E731
+    sw = lambda: by()[200.0]["switch_frequencies_hz"]
 
     def first():
         r = by()[200.0]
@@ -926,7 +926,7 @@ def _j6_6(s):
 
 @judges("6.7")
 def _j6_7(s):
-    after = lambda i: float(s["table"][i]["mae_after_cm_s"])  # noqa: E731
+    after = lambda i: float(s["table"][i]["mae_after_cm_s"])
     yield Claim(f"9-evaluation MFAC MAE after damage (cm/s; {LEVEL})", "regains tracking",
                 lambda: (after(0), holds(tracks(after(0)))), FAILS_TRACKS)
     yield Claim("same network, learning off from the damage on (cm/s)", "non-adaptive loses tracking",
@@ -957,7 +957,7 @@ LENGTH_7_CM, DEPTH_7_CM, MODULUS_7_GPA = (2.0, 20.0), (0.5, 4.0), (0.1, 3.0)
 
 @judges("7.1")
 def _j7_1(s):
-    d = lambda k: float(s["median_design"][k])  # noqa: E731
+    d = lambda k: float(s["median_design"][k])
 
     def within_10():
         m = np.asarray(s["mean_best_per_generation_cm_s"], float)
@@ -976,7 +976,7 @@ def _j7_1(s):
 
 @judges("7.2")
 def _j7_2(s):
-    lim = lambda n, i: float(s["limits"][n][i])  # noqa: E731
+    lim = lambda n, i: float(s["limits"][n][i])
     unit = {"length": "cm", "depth": "cm", "modulus": "GPa"}
     for n in ("length", "depth", "modulus"):
         yield value(f"{n} lower limit ({unit[n]})", TABLE_7_2_LIMITS[n][0], lambda n=n: lim(n, 0), rtol=0.1)
@@ -1064,7 +1064,7 @@ EEA_INFERENCE_RATIO = (100 - EEA_PCT["inference"]) / (100 - EEA_PCT["unknown"])
 
 @judges("7.7")
 def _j7_7(s):
-    err = lambda t: np.asarray(s["battery_error"][t], float)  # noqa: E731
+    err = lambda t: np.asarray(s["battery_error"][t], float)
 
     def beats(a, b):
         verdict, p, e = comparison(err(b), err(a))
@@ -1074,7 +1074,7 @@ def _j7_7(s):
                 f"{ALPHA:g})", "100 % vs ~70 %", lambda: beats("known", "unknown"), FAILS_BETTER)
     yield Claim(f"inference beats unknown positions: held-out error lower (one-sided Mann-Whitney over runs, alpha "
                 f"{ALPHA:g})", "~90 % vs ~70 %", lambda: beats("inference", "unknown"), FAILS_BETTER)
-    ratio = lambda a, b: _median(err(a)) / _median(err(b))  # noqa: E731
+    ratio = lambda a, b: _median(err(a)) / _median(err(b))
     yield Claim(f"known / unknown held-out error, medians of runs (~100 vs ~70 %: 0; <= {EEA_KNOWN_RATIO:g})", 0.0,
                 lambda: (ratio("known", "unknown"), holds(ratio("known", "unknown") <= EEA_KNOWN_RATIO)),
                 f"a ratio above {EEA_KNOWN_RATIO:g}")

@@ -21,6 +21,8 @@ import time
 from pathlib import Path
 
 import fishjax  # noqa: F401  (before jax)
+
+# isort: split
 import jax
 import jax.numpy as jnp
 import numpy as np

@@ -29,6 +29,8 @@ import time
 from pathlib import Path
 
 import fishjax as fj  # before jax: one device per core
+
+# isort: split
 import jax
 import jax.numpy as jnp
 import numpy as np

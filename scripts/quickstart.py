@@ -13,12 +13,14 @@ from pathlib import Path
 
 import fishjax as fj  # before jax: exposes all CPU cores as devices
 
-import jax.numpy as jnp  # noqa: E402
-import matplotlib  # noqa: E402
-import numpy as np  # noqa: E402
+# isort: split
+
+import jax.numpy as jnp
+import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
 DISSERTATION = {"simulator": (1.9, 1.4), "mathematical model": (0.9, 5.1), "physical": (1.5, 3.7)}  # GPa, cm/s
 

@@ -62,7 +62,7 @@ def cholesky_solve(M, rhs, xp=np):
 def dense_dynamics(fish: Fish, q, qd, command, xp=np, anchored: bool = False):
     """``(qdd, aux)`` exactly as ``model.dynamics``, by the dense mass matrix."""
     T = velocity_terms(fish, q, qd, xp)
-    N, L, m_w, mu, l2 = T.N, T.L, T.m_w, T.mu, T.l2
+    N, L, m_w, mu = T.N, T.L, T.m_w, T.mu
     n = 3 + N
     phi, dphi, psi = T.phi, T.dphi, T.psi
     nx, ny, tx, ty, px, py, rx, ry = T.nx, T.ny, T.tx, T.ty, T.px, T.py, T.rx, T.ry

@@ -170,7 +170,7 @@ def test_jaxpr_is_elementwise_with_one_cos_sin_per_angle_and_linear_in_n(em):
         for shape in ((), (3,)):
             for anchored in (False, True):
                 q, c = jnp.zeros((3 + n,) + shape, jnp.float32), jnp.zeros(shape, jnp.float32)
-                jaxpr = jax.make_jaxpr(lambda f, q, qd, c: dynamics(f, q, qd, c, jnp, anchored))(fish, q, q, c)
+                jaxpr = jax.make_jaxpr(lambda f, q, qd, c, a=anchored: dynamics(f, q, qd, c, jnp, a))(fish, q, q, c)
                 counts = _primitives(jaxpr.jaxpr, Counter())
                 assert set(counts) <= ELEMENTWISE, set(counts) - ELEMENTWISE
                 assert counts["cos"] == counts["sin"] == n + 1  # heading + every segment, once each
@@ -233,7 +233,7 @@ def test_momentum_is_conserved_in_a_vacuum(em):
             for _ in range(3):
                 q, qd, command = (jnp.asarray(a[:, 0] if a.ndim > 1 else a[0]) for a in random_states(rng, fish, 1))
                 qdd, _ = dynamics(fish, q, qd, command, jnp)
-                rates = jax.jvp(lambda q, qd: momenta(fish, q, qd), (q, qd), (qd, qdd))[1]
+                rates = jax.jvp(lambda q, qd, fish=fish: momenta(fish, q, qd), (q, qd), (qd, qdd))[1]
                 scale = jnp.sum(jnp.abs(rates), axis=0)
                 assert float(jnp.min(scale[:2])) > 1e-6  # the parts really accelerate
                 np.testing.assert_array_less(np.abs(np.asarray(jnp.sum(rates, axis=0))), 1e-10 * np.asarray(scale))

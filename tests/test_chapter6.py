@@ -71,7 +71,7 @@ def test_controllers_x_scenarios_equal_members(mfac_batch):
     for c in range(2):
         for s, flex in enumerate((100.0, 150.0)):
             fish = jax.tree.map(lambda x: x[0], scenario_fish(flex, 100.0, SEGS))
-            one = track(fish, jax.tree.map(lambda x: x[c], params), jax.tree.map(lambda x: x[c], state),
+            one = track(fish, jax.tree.map(lambda x, c=c: x[c], params), jax.tree.map(lambda x, c=c: x[c], state),
                         REFERENCES["ch6"], 12.0, dt=DT)
             np.testing.assert_allclose(float(one["mae"]), out["mae"][c, s], rtol=1e-4)
             np.testing.assert_allclose(np.asarray(one["record"]["u"]), out["record"]["u"][c, s], rtol=1e-4, atol=1e-6)

@@ -6,11 +6,12 @@ import json
 import jax
 import numpy as np
 import pytest
+from quick_runs import check_quick_outputs, run_quick
 
-from fishjax import modes, verdicts as v
+from fishjax import modes
+from fishjax import verdicts as v
 from fishjax.modes import open_loop_speed
 from fishjax.units import CM, GPA
-from quick_runs import check_quick_outputs, run_quick
 
 R, P, N, C, D = v.REPRODUCED, v.PARTLY, v.NOT, v.CALIBRATED, v.DEFINITION
 BASE = np.asarray(modes.CHAPTER7.base, float)
@@ -77,8 +78,8 @@ def test_boundary_selection_matches_a_brute_force_walk():
 
 def test_volume_selection_adds_the_worst_feasible_candidate():
     sel = modes.VolumeSelection(candidates=40)
-    cost = lambda genes, rows: rows[:, 3] * (1 + genes[:, 0])  # noqa: E731 - grows with S1
-    feasible = lambda rows: rows[:, 0] > 8 * CM  # noqa: E731
+    cost = lambda genes, rows: rows[:, 3] * (1 + genes[:, 0])
+    feasible = lambda rows: rows[:, 0] > 8 * CM
     rng = np.random.default_rng(0)
     new, tested, ok = sel.select(rng, modes.CHAPTER7, BASE[None], np.full(9, 0.5), cost, feasible)
     cand = modes.CHAPTER7.sample(np.random.default_rng(0), 40)
@@ -142,7 +143,7 @@ def test_discovery_checkpoint_survives_a_cost_field_added_at_its_default(tmp_pat
 def test_mode_round_trips_and_classifies_held_out_fins(tmp_path):
     rng = np.random.default_rng(1)
     truth = lambda f: (((f[:, 0] / CM - 9) / 4) ** 2 + ((f[:, 1] / CM - 2) / 1.2) ** 2 + ((f[:, 2] / GPA - 2.2) / 1.0) ** 2 < 1) \
-        & (f[:, 0] >= 3 * f[:, 1])  # noqa: E731
+        & (f[:, 0] >= 3 * f[:, 1])
     tested = modes.CHAPTER7.sample(rng, 4000)
     mode = modes.Mode(modes.CHAPTER7, tested, truth(tested[:, :3]), np.linspace(0, 1, 9), 7, info=dict(a=1))
     held = modes.CHAPTER7.sample(rng, 800)[:, :3]

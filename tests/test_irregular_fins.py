@@ -109,7 +109,7 @@ def test_batch_of_irregular_fins_in_one_call_equals_members():
     assert np.ptp(v[6:]) > 0.1 * np.median(v[6:])  # irregular shapes matter
     for i in (0, 2):  # member built alone, swum alone (tiled to the compiled batch shape)
         alone = irregular_fin(l[i], d[i], moduli=e[i], min_aspect=0)
-        assert_same_fin(alone, jax.tree.map(lambda x: x[i] if np.ndim(x) else x, rand), rtol=0)
+        assert_same_fin(alone, jax.tree.map(lambda x, i=i: x[i] if np.ndim(x) else x, rand), rtol=0)
         vi = swim(jax.tree.map(lambda x: jnp.broadcast_to(x, (BATCH,) + x.shape), alone))
         np.testing.assert_allclose(vi, v[6 + i], rtol=1e-5)
 
@@ -125,7 +125,7 @@ def test_gene_spaces_nest_the_baseline():
     g = np.random.default_rng(1).random((4, 5)).astype(np.float32)
     base = e3_10.BASELINE_GENES.decode(g)
     ref_fish, ref_ctrl = e3_10.design(base)
-    for name, space in e3_10.GENES.items():
+    for space in e3_10.GENES.values():
         values = {k: base[k.rstrip("0123456789")] if k[-1].isdigit() else base[k] for k in space.names}
         fish, ctrl = e3_10.design(space.decode(space.encode(values)))
         assert_same_fin(fish.fin, ref_fish.fin, rtol=1e-5)

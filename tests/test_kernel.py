@@ -9,7 +9,6 @@ import os
 import subprocess
 import sys
 import textwrap
-import warnings
 
 import jax
 import jax.numpy as jnp
@@ -126,7 +125,7 @@ def test_diverging_members_are_flagged_identically():
             dtype = jnp.float64 if x64 else jnp.float32
             fish = fj.robots.servo_prototype(n_segments=3, modulus=jnp.geomspace(0.05e9, 200e9, 12))
             ctrl = fj.Sinusoid(amplitude=jnp.full(12, 0.5), frequency=jnp.full(12, 1.0), bias=jnp.zeros(12))
-            fish, ctrl = jax.tree.map(lambda x: jnp.asarray(x, dtype), (fish, ctrl))
+            fish, ctrl = jax.tree.map(lambda x, dtype=dtype: jnp.asarray(x, dtype), (fish, ctrl))
             ref = fj.evaluate(fish, ctrl, backend="jax", devices=jax.devices()[:1], **kw)
             out = fj.evaluate(fish, ctrl, backend="cpu-kernel", **kw)
         assert ref["feasible"].any() and not ref["feasible"].all()

@@ -199,7 +199,7 @@ def test_vmap_over_params_equals_per_member():
     run_j = jax.jit(run)
     es_b, us_b = jax.jit(jax.vmap(run))(batch, keys)
     for m in range(4):
-        p_m = jax.tree_util.tree_map(lambda x: x[m], batch)
+        p_m = jax.tree_util.tree_map(lambda x, m=m: x[m], batch)
         es_m, us_m = run_j(p_m, keys[m])
         np.testing.assert_allclose(np.asarray(us_b[m]), np.asarray(us_m), rtol=1e-6, atol=1e-6)
         np.testing.assert_allclose(np.asarray(es_b[m]), np.asarray(es_m), rtol=1e-6, atol=1e-6)

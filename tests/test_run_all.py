@@ -6,9 +6,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
 
-import run_all  # noqa: E402
+import run_all
 
-from fishjax import experiments  # noqa: E402
+from fishjax import experiments
 
 
 def _write(root, name, mode="full", overrides=None, mtime=None):

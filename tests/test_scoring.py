@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fishjax import report, verdicts as v
+from fishjax import report
+from fishjax import verdicts as v
 
 R, P, N, D = v.REPRODUCED, v.PARTLY, v.NOT, v.DEFINITION
 PUBLISHED = sorted((Path(__file__).resolve().parents[1] / "docs" / "results").glob("*/summary.json"))
@@ -87,7 +88,7 @@ def test_bound_constants_are_the_experiments_gene_bounds():
     from fishjax.experiments.chapter7 import e7_1
     from fishjax.units import CM, DEG, GPA
 
-    genes = lambda space: {g.name: (g.lower, g.upper) for g in space.genes}  # noqa: E731
+    genes = lambda space: {g.name: (g.lower, g.upper) for g in space.genes}
     assert v.SPRING_N_M == pytest.approx(SPRING) and v.FREQUENCY_HZ == pytest.approx(FREQUENCY)
     assert v.AMPLITUDE_DEG == pytest.approx(tuple(a / DEG for a in AMPLITUDE))
     assert v.E_MAX_3_3_GPA == pytest.approx(genes(e3_3.MODULUS_GENES)["modulus"][1] / GPA)

@@ -225,7 +225,7 @@ def test_nsga2_constrained_bnh_front():
     scale = front.max(0) - front.min(0)
     hv_front = fs.hypervolume(front, [140.0, 50.0])
     for r in range(2):
-        st = jax.tree_util.tree_map(lambda x: x[r], res.state)
+        st = jax.tree_util.tree_map(lambda x, r=r: x[r], res.state)
         assert np.all(np.asarray(st.cv) <= 0)  # whole final population feasible
         f = np.asarray(st.fitness)[np.asarray(st.rank) == 0]
         # generational distance to the analytic front, normalised by its extent

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from fishjax import report, verdicts as v
+from fishjax import report
+from fishjax import verdicts as v
 
 R, P, N, C, D, S = v.REPRODUCED, v.PARTLY, v.NOT, v.CALIBRATED, v.DEFINITION, v.STALE
 LEVEL = v.TRACKING_LEVEL_CM_S
@@ -140,7 +141,7 @@ def _5_2(speed_freq, energy_freq, wins):
              ("pwr", "length"), ("pwr", "height"), ("pwr", "spring")]
     bf = [dict(a=a, b=b, var_a=0.1 if i < wins else 0.01, var_b=0.05, significant=True) for i, (a, b) in enumerate(pairs)]
     bf.append(dict(a="frequency", b="pwr", var_a=0.1, var_b=0.2, significant=True))
-    cl = lambda f, pwr, sp: dict(median_frequency=f, median_pwr=pwr, median_speed_cm_s=sp)  # noqa: E731
+    cl = lambda f, pwr, sp: dict(median_frequency=f, median_pwr=pwr, median_speed_cm_s=sp)
     return dict(median_length_cm=3.4, median_height_cm=1.0, median_spring_un_m=50.0, brown_forsythe=bf,
                 clusters=dict(energy=cl(energy_freq, 0.2, 3.0), speed=cl(speed_freq, 0.5, 6.0)),
                 activation_ms=dict(median=64.0))

@@ -26,9 +26,8 @@ import math
 import jax
 import jax.numpy as jnp
 import numpy as np
-from .. import struct
 
-from .. import validate
+from .. import struct, validate
 
 CM = 0.01  # m per cm
 

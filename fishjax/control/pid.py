@@ -16,9 +16,10 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-from .. import struct
 
 from fishjax.control.mfac import _check, _float, is_sampling_instant, steps_per_sample
+
+from .. import struct
 
 
 @struct.dataclass

@@ -8,8 +8,17 @@ and volume scenario selection, the Mode Discovery Algorithm and modes as data.
     mode = run.mode(modes.CHAPTER7, weight_seed=0)       # feasible region + its controller
     mode.save("vol"); modes.Mode.load("vol").contains([[6.4e-2, 2.1e-2, 2.1e9]])
 """
-from .discovery import (FULL_SCALE, BoundarySelection, Chapter7Tracking, Discovery, VolumeSelection,
-                        boundary_scenarios, discover, repeated_reference, scenario_reference)
+from .discovery import (
+                        FULL_SCALE,
+                        BoundarySelection,
+                        Chapter7Tracking,
+                        Discovery,
+                        VolumeSelection,
+                        boundary_scenarios,
+                        discover,
+                        repeated_reference,
+                        scenario_reference,
+)
 from .feasibility import fin_feasibility, open_loop_speed, scenario_feasibility
 from .mode import Mode
 from .space import CHAPTER7, FIN, ScenarioSpace, chapter7_scenario, contiguous_span, inside_box, reference_args

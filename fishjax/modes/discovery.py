@@ -363,7 +363,7 @@ def _load(path, st, algo, params, accepted):
         with np.load(path) as z:
             d = {k: z[k] for k in z.files}
         meta = json.loads(str(d["meta"]))
-    except Exception as e:  # noqa: BLE001 - any unreadable file gets the same clear message
+    except Exception as e:
         raise ValueError(f"cannot read the mode-discovery checkpoint {path}: {e}; delete it to start afresh") from e
     R = len(st["states"])
     saved = meta.get("settings", {})

@@ -99,7 +99,7 @@ def fin_feasibility(length, depth, modulus, *, frequencies=FREQUENCIES, amplitud
     bar = tqdm(total=len(todo), disable=not progress, desc="feasibility", unit="fin")
     for s in range(0, len(todo), chunk):
         idx = todo[s:s + chunk]
-        rep = lambda x: np.repeat(x[idx], len(f))  # noqa: E731
+        rep = lambda x, idx=idx: np.repeat(x[idx], len(f))
         v = open_loop_speed(rep(L), rep(D), rep(E), amplitude, np.tile(f, len(idx)), duration=duration,
                             window=window, dt=dt, n_segments=n_segments, backend=backend)
         speed[idx] = v.reshape(len(idx), len(f))

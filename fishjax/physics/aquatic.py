@@ -70,9 +70,8 @@ import math
 
 import jax
 import jax.numpy as jnp
-from .. import struct
 
-from .. import validate
+from .. import struct, validate
 from ..validate import positive, real
 from .simulate import rk4_step
 

@@ -28,14 +28,12 @@ and as the batched NumPy twin used by the benchmark.
 """
 from __future__ import annotations
 
-
 from types import SimpleNamespace
 
 import jax
 import numpy as np
-from .. import struct
 
-from .. import validate
+from .. import struct, validate
 from ..validate import nonnegative, positive
 
 # ----------------------------------------------------------------------------- parameters
@@ -456,4 +454,7 @@ def diagnostics(terms, normal_acc, alpha, torque, xp):
 
 # The right-hand side: an O(N) articulated-body recursion built on the helpers above
 # (imported last because it imports them).
-from .articulated import dynamics  # noqa: E402
+
+# The right-hand side: an O(N) articulated-body recursion built on the helpers above
+# (imported last because it imports them; the alias marks the re-export).
+from .articulated import dynamics as dynamics

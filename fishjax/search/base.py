@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-from .. import struct
 
+from .. import struct
 from .operators import as_single_objective, lex_argmin, lex_less, uniform_population, violation
 
 

@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
-from .. import struct
 
+from .. import struct
 from .base import SOState, greedy_tell, so_init
 from .operators import check_float, check_int, first_ask, lex_argmin, randint_from, uniforms
 

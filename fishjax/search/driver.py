@@ -51,8 +51,8 @@ import jax.extend.core as jax_core
 import jax.numpy as jnp
 import numpy as np
 
-from .hypervolume import hypervolume, hypervolume_2d, hypervolume_2d_np
 from . import prng
+from .hypervolume import hypervolume, hypervolume_2d, hypervolume_2d_np
 from .operators import check_int, sanitize
 from .problem import Problem
 
@@ -395,7 +395,7 @@ def _fused_compiler_options():
         return None
     try:
         jax.jit(lambda x: x + 1, compiler_options=FUSED_COMPILER_OPTIONS).lower(np.float32(0)).compile()
-    except Exception:  # noqa: BLE001 - an XLA without the option: its defaults
+    except Exception:
         return None
     return dict(FUSED_COMPILER_OPTIONS)
 

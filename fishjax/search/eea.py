@@ -48,16 +48,16 @@ the host loops over generations (as ``fishjax.modes.discovery`` does).
 from __future__ import annotations
 
 import abc
+import dataclasses
 import functools
 import os
-import dataclasses
 from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-from .. import struct
 
+from .. import struct
 from ..physics import aquatic
 from .base import SOState
 from .ga import GA
@@ -115,7 +115,7 @@ class Plant(abc.ABC):
     def simulate(self, model_genes, action_genes, hidden, headings, *, duration, dt, n_samples):
         """See the class docstring."""
 
-    def check_clock(self, duration, dt, n_samples):
+    def check_clock(self, duration, dt, n_samples):  # noqa: B027  (a hook: a plant without clock limits keeps it)
         """Raise a ``ParameterError`` for a clock the plant cannot simulate."""
 
 
@@ -509,7 +509,7 @@ def load_state(path: str, like: EEAState) -> EEAState:
     try:
         with np.load(path) as z:
             arrays = [z[f"leaf_{i}"] for i in range(len(leaves))]
-    except Exception as e:  # noqa: BLE001 - any unreadable file gets the same message
+    except Exception as e:
         raise ValueError(f"cannot read the EEA checkpoint {path}: {e}; delete it to start afresh") from e
     out = []
     for a, x in zip(arrays, leaves):

@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
-from .. import struct
 
+from .. import struct
 from .base import SOState, evaluated, so_finish, so_init
 from .operators import (
     check_float,
@@ -21,9 +21,9 @@ from .operators import (
     gaussian_mutation,
     lex_order,
     randint_from,
-    uniforms,
     single_point_crossover,
     tournament,
+    uniforms,
 )
 
 

@@ -8,8 +8,8 @@ import math
 from dataclasses import dataclass
 
 import jax.numpy as jnp
-from .. import struct
 
+from .. import struct
 from .base import SOState, greedy_tell, so_init
 from .operators import check_float, check_int, first_ask, normal_from, uniforms
 

@@ -29,8 +29,8 @@ from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
-from .. import struct
 
+from .. import struct
 from .operators import (
     check_even,
     check_float,

@@ -9,8 +9,8 @@ from ... import robots
 from ...genes import GeneSpace
 from ...units import GPA
 from .. import register
-from . import FIXED_GAIT_DT, GA_FULL, GA_QUICK, SIM_QUICK, evolve, sinusoid
 from ..common import plot_speed_vs_modulus
+from . import FIXED_GAIT_DT, GA_FULL, GA_QUICK, SIM_QUICK, evolve, sinusoid
 
 E_MAX = 5.0 * GPA  # Pa, the range of section 3.2.1
 MODULUS_GENES = GeneSpace.create({"modulus": (0.0, E_MAX)})

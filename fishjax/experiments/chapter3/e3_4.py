@@ -10,8 +10,8 @@ from ...genes import GeneSpace
 from ...physics import Fish, Servo, rectangular_fin, spring_coefficient
 from ...units import CM, GPA
 from .. import register
-from . import FIXED_GAIT_DT, GA_FULL, GA_QUICK, SIM_QUICK, evolve, sinusoid
 from ..common import pyplot
+from . import FIXED_GAIT_DT, GA_FULL, GA_QUICK, SIM_QUICK, evolve, sinusoid
 
 AREA = 8.0 * CM * 2.5 * CM  # m^2, the prototype fin's length x height face, held fixed
 E_MAX = 10.0 * GPA  # Pa: ours (the chapter gives no range; its optimum is 7.55 GPa)

@@ -7,8 +7,8 @@ import numpy as np
 
 from ...units import to_deg
 from .. import register
-from . import EVOLVED_GAIT_DT, GA_FULL, GA_QUICK, PROTOTYPE_SPRING, SIM_QUICK, command_spectra, evolve_controllers
 from ..common import pyplot
+from . import EVOLVED_GAIT_DT, GA_FULL, GA_QUICK, PROTOTYPE_SPRING, SIM_QUICK, command_spectra, evolve_controllers
 
 CONTROL_FULL = dict(GA_FULL, dt=EVOLVED_GAIT_DT, duration=15.0, window_start=5.0, spring=PROTOTYPE_SPRING, segments=3)
 CONTROL_QUICK = dict(CONTROL_FULL, **GA_QUICK, **SIM_QUICK)

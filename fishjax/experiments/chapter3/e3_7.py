@@ -6,9 +6,21 @@ from pathlib import Path
 import numpy as np
 
 from .. import register
-from . import (EVOLVED_GAIT_DT, GA_FULL, GA_QUICK, PROTOTYPE_SPRING, SIM_QUICK, SPRING_GENES, controller_designs,
-                       evolve_controllers, plot_path, prototype, sim, sinusoid)
 from ..common import evaluate_designs, pyplot
+from . import (
+    EVOLVED_GAIT_DT,
+    GA_FULL,
+    GA_QUICK,
+    PROTOTYPE_SPRING,
+    SIM_QUICK,
+    SPRING_GENES,
+    controller_designs,
+    evolve_controllers,
+    plot_path,
+    prototype,
+    sim,
+    sinusoid,
+)
 
 COEVOLVE_FULL = dict(GA_FULL, dt=EVOLVED_GAIT_DT, duration=15.0, window_start=5.0, segments=3, spring=PROTOTYPE_SPRING,
                      reference_frequency_hz=0.9, reference_amplitude_deg=30.0,
@@ -54,7 +66,7 @@ def coevolved(cfg, out_dir: Path, key):
     refs = single_factor_references(cfg, sin.batch)
     data = {f"{k}_{n}": v for k, (ev, _) in runs.items() for n, v in ev.params.items()}
     data.update({f"{k}_speed_cm_s": ev.fitness * 100 for k, (ev, _) in runs.items()})
-    for name, (p, v, m, _) in refs.items():
+    for name, (p, _, m, _) in refs.items():
         data[f"{name}_grid_speed_cm_s"] = np.asarray(m["speed"]) * 100
         data.update({f"{name}_best_{n}": x for n, x in p.items()})
     np.savez(out_dir / "data.npz", **data)
@@ -63,7 +75,7 @@ def coevolved(cfg, out_dir: Path, key):
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.5))
     for kind, (ev, m) in runs.items():
         plot_path(a1, m["record"], ev.best, f"co-evolved {kind} + spring ({ev.fitness[ev.best] * 100:.1f} cm/s)")
-    for name, (p, v, m, k) in refs.items():
+    for name, (_, v, m, k) in refs.items():
         plot_path(a1, m["record"], k, f"{name.replace('_', ' ')} ({v * 100:.1f} cm/s)", ls="--")
     a1.set_title("paths of the best designs (Fig. 3.12)"), a1.legend(fontsize=7)
     a2.scatter(sin.params["spring"], sin.fitness * 100, label="sinusoid + spring (best per run)")

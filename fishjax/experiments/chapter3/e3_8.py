@@ -7,9 +7,20 @@ import numpy as np
 
 from ...units import to_deg
 from .. import register
-from . import (EVOLVED_GAIT_DT, GA_FULL, GA_QUICK, SIM_QUICK, SPRING_GENES, TURNING_SINUSOID_GENES, evolve, join,
-                       plot_path, prototype, sinusoid)
 from ..common import pyplot, turning_rate
+from . import (
+    EVOLVED_GAIT_DT,
+    GA_FULL,
+    GA_QUICK,
+    SIM_QUICK,
+    SPRING_GENES,
+    TURNING_SINUSOID_GENES,
+    evolve,
+    join,
+    plot_path,
+    prototype,
+    sinusoid,
+)
 
 TURN_GENES = join(TURNING_SINUSOID_GENES, SPRING_GENES)
 TURN_FULL = dict(GA_FULL, dt=EVOLVED_GAIT_DT, duration=30.0, window_start=5.0, segments=3)

@@ -7,9 +7,21 @@ import numpy as np
 
 from ...units import to_deg
 from .. import register
-from . import (EVOLVED_GAIT_DT, GA_FULL, GA_QUICK, SIM_QUICK, SINUSOID_GENES, SPRING_GENES, TURNING_SINUSOID_GENES, evolve,
-                       join, plot_path, prototype, sinusoid)
 from ..common import pyplot, speed, turning_rate
+from . import (
+    EVOLVED_GAIT_DT,
+    GA_FULL,
+    GA_QUICK,
+    SIM_QUICK,
+    SINUSOID_GENES,
+    SPRING_GENES,
+    TURNING_SINUSOID_GENES,
+    evolve,
+    join,
+    plot_path,
+    prototype,
+    sinusoid,
+)
 
 DUAL_GENES = join(SINUSOID_GENES, TURNING_SINUSOID_GENES, SPRING_GENES, prefixes=["swim_", "turn_", ""])
 DUAL_FULL = dict(GA_FULL, dt=EVOLVED_GAIT_DT, duration=20.0, window_start=5.0, segments=3)

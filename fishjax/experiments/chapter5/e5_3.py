@@ -63,7 +63,7 @@ def designs_and_sweeps(cfg, out_dir: Path, key):
 
     bs = sweeps["best_speed"]
     pwr, v_pwr = bs["pwr"]["values"], bs["pwr"]["speed_cm_s"]
-    v_at = lambda x: float(np.interp(x, pwr, v_pwr))  # noqa: E731
+    v_at = lambda x: float(np.interp(x, pwr, v_pwr))
     slope_hi = (v_at(1.0) - v_at(0.5)) / 0.5  # cm/s per unit PWR above 0.5
     slope_lo = (v_at(0.5) - v_at(0.1)) / 0.4
     slope_ratio = slope_hi / slope_lo if slope_lo > 0 else float("nan")

@@ -9,8 +9,18 @@ import numpy as np
 from ...units import CM
 from .. import register
 from ..common import pyplot
-from .speed_control import (DE_FULL, DE_QUICK, TABLE_6_2, describe, evolve, initial_state, mae_halves,
-                            plot_tracking, run_controllers, save_controller)
+from .speed_control import (
+    DE_FULL,
+    DE_QUICK,
+    TABLE_6_2,
+    describe,
+    evolve,
+    initial_state,
+    mae_halves,
+    plot_tracking,
+    run_controllers,
+    save_controller,
+)
 
 
 @register("6.2", "single-evaluation DE of MFAC parameters; the 120 s repetition test (Fig. 6.6)",

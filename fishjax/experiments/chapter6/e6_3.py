@@ -12,8 +12,20 @@ from ...control.mfac import decode_ch6
 from ...units import CM
 from .. import register
 from ..common import pyplot
-from .speed_control import (DE_FULL, DE_QUICK, TABLE_6_2, describe, evolve, initial_state, load_controller,
-                            plot_battery, plot_tracking, run_controllers, save_controller, test_battery)
+from .speed_control import (
+    DE_FULL,
+    DE_QUICK,
+    TABLE_6_2,
+    describe,
+    evolve,
+    initial_state,
+    load_controller,
+    plot_battery,
+    plot_tracking,
+    run_controllers,
+    save_controller,
+    test_battery,
+)
 
 
 def evolve_and_test(cfg, out_dir: Path, key, scenarios, tag, label):

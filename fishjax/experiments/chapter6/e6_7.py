@@ -15,8 +15,17 @@ from ...control.pid import pid_init
 from ...units import CM, GPA
 from .. import register
 from ..common import pyplot
-from .speed_control import (DE_FULL, DE_QUICK, DE_SEARCH, REFERENCES, TABLE_6_2, evolved_controller, initial_state,
-                            pid_baseline, plot_tracking)
+from .speed_control import (
+    DE_FULL,
+    DE_QUICK,
+    DE_SEARCH,
+    REFERENCES,
+    TABLE_6_2,
+    evolved_controller,
+    initial_state,
+    pid_baseline,
+    plot_tracking,
+)
 
 FULL = dict(DE_FULL, damage_time=30.0, length_before=8.0, length_after=5.2, modulus_before=3.0, modulus_after=2.1)
 QUICK = dict(DE_QUICK, damage_time=5.0, length_before=8.0, length_after=5.2, modulus_before=3.0, modulus_after=2.1)

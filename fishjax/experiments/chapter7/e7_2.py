@@ -14,8 +14,8 @@ import numpy as np
 from ... import modes
 from ...units import CM, GPA
 from .. import register
-from . import MDA_FULL, MDA_QUICK, boundary, plot_convergence, run_discovery, save_discovery
 from ..common import pyplot
+from . import MDA_FULL, MDA_QUICK, boundary, plot_convergence, run_discovery, save_discovery
 
 SHOW = {"length": 1 / CM, "depth": 1 / CM, "modulus": 1 / GPA}
 UNIT = {"length": "cm", "depth": "cm", "modulus": "GPa"}
@@ -48,7 +48,7 @@ def boundary_selection(cfg, out_dir: Path, key):
              tested=b["tested"], tested_feasible=b["tested_feasible"])
     plot_limits(out_dir / "limits.png", b)
     run = run_discovery(cfg, out_dir, key, modes.BoundarySelection(b["scenarios"][1:]))
-    mode = save_discovery(out_dir, run, cfg, b["tested"], b["tested_feasible"])
+    save_discovery(out_dir, run, cfg, b["tested"], b["tested_feasible"])
     plot_convergence(out_dir / "convergence.png", run.best_per_generation,
                      f"7.2 boundary selection: {cfg['runs']} runs x {cfg['population']}")
     show = {n: [v * SHOW[n] for v in b["limits"][n]] for n in modes.FIN}

@@ -18,7 +18,6 @@ from pathlib import Path
 import numpy as np
 
 from ... import modes
-from ...units import CM, GPA
 from .. import register
 from . import DAMAGED_FIN, feasibility_settings, plot_projections
 

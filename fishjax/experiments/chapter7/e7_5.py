@@ -16,8 +16,8 @@ import numpy as np
 
 from ... import modes
 from .. import register
-from . import MDA_FULL, MDA_QUICK, feasible_fn, sibling, tracking
 from ..common import pyplot
+from . import MDA_FULL, MDA_QUICK, feasible_fn, sibling, tracking
 
 
 def random_feasible(rng, n, inside, feasible, box=None, batch=200, max_tries=200):
@@ -52,7 +52,7 @@ def table_7_4(cfg, out_dir: Path, key):
     bmode = modes.Mode.load(sibling(out_dir, "7.2", cfg, "mode.json").with_suffix(""))
     vmode = modes.Mode.load(sibling(out_dir, "7.4", cfg, "mode.json").with_suffix(""))
     box = bmode.box()
-    in_box = lambda f: modes.inside_box(f, box, modes.FIN)  # noqa: E731
+    in_box = lambda f: modes.inside_box(f, box, modes.FIN)
     rng = np.random.default_rng(np.asarray(__import__("jax").random.key_data(key)).tolist())
     n = int(cfg["random_scenarios"])
     feas = feasible_fn(cfg)

@@ -14,8 +14,9 @@ import numpy as np
 from ... import modes
 from ...units import CM, GPA
 from .. import register
-from . import DAMAGED_FIN, MDA_FULL, MDA_QUICK, sibling, tracking
 from ..common import pyplot
+from . import DAMAGED_FIN, MDA_FULL, MDA_QUICK, sibling, tracking
+
 
 @register("7.6", "damage at 60 s: the volume controller recovers (Fig. 7.9)",
           full=dict(MDA_FULL, switch_time=60.0), quick=dict(MDA_QUICK, switch_time=10.0), requires=("7.4",))

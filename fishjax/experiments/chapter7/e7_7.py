@@ -127,7 +127,7 @@ def self_modelling(cfg, out_dir: Path, key):
     if not cfg.get("resume", False):
         for f in out_dir.glob("checkpoint_*.npz"):
             f.unlink()
-    genes, fit, inrun = {}, {}, {}
+    genes, inrun = {}, {}
     for ti, t in enumerate(TREATMENTS):
         ee = eea_settings(cfg, t)
         g, e = [], []
