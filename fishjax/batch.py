@@ -24,7 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import engine
-from .physics.simulate import clock_leaves, default_dt, swim_loop
+from .physics.simulate import clock_leaves, default_dt, default_step, swim_loop
 
 MAX_CHUNK = 16384  # members per compiled call; larger batches run in chunks
 
@@ -134,6 +134,30 @@ def seconds(name, value) -> float:
     return float(value)
 
 
+def by_step(steps, run):
+    """``run(dt, index)`` over the members (batch-first, ``index`` an int array) that share
+    each distinct step of ``steps`` (s, one per member), the outputs (pytrees with the
+    members on axis 0) put back in member order. One step: one ``run(dt, None)`` call."""
+    steps = np.asarray(steps, float).reshape(-1)
+    values = np.unique(steps)
+    if len(values) == 1:
+        return run(float(values[0]), None)
+    parts = [(index, run(float(v), index)) for v in values for index in [np.flatnonzero(steps == v)]]
+
+    def assemble(*leaves):
+        out = np.empty((len(steps),) + np.shape(leaves[0])[1:], np.asarray(leaves[0]).dtype)
+        for (index, _), leaf in zip(parts, leaves):
+            out[index] = leaf
+        return out
+
+    return jax.tree.map(assemble, *[p for _, p in parts])
+
+
+def members(tree, index):
+    """The members ``index`` of a batch-first pytree (all of it for ``index=None``)."""
+    return tree if index is None else jax.tree.map(lambda x: jnp.asarray(x)[index], tree)
+
+
 def evaluate(
     fish,
     controller,
@@ -152,8 +176,10 @@ def evaluate(
 
     Any leaf may carry a leading batch axis. Returns a dict of arrays with that leading
     batch axis (none if nothing was batched): the metrics of ``fishjax.metrics`` plus
-    ``record``, the trajectory every ``record_dt`` s, shape (batch, samples). ``dt`` (s)
-    defaults to ``physics.simulate.default_dt(N)``: 1 ms up to 9 segments, less for finer fins.
+    ``record``, the trajectory every ``record_dt`` s, shape (batch, samples). ``dt`` (s):
+    without it each member gets ``physics.simulate.default_step``: the segment-count
+    default ``default_dt(N)`` (1 ms up to 9 segments, less for finer fins), halved for a fin
+    too stiff for it (members grouped by step; a fin fine at the default keeps it exactly).
     ``backend``: "auto" (default, or ``$FISHJAX_BACKEND``), "cpu-kernel" or "jax" (see
     ``fishjax.engine``); on the JAX path ``devices`` (default all of ``jax.devices()``)
     share the batch.
@@ -161,10 +187,16 @@ def evaluate(
     (fish, controller, initial_speed), batch, unbatched = broadcast_batch(
         fish, controller, jnp.asarray(initial_speed, float)
     )
-    dt = default_dt(fish.n_segments) if dt is None else dt
-    loop, clock = swim_loop(seconds("duration", duration), seconds("dt", dt),
-                            None if window_start is None else seconds("window_start", window_start),
-                            seconds("record_dt", record_dt), bool(anchored), integrator)
-    clock = clock_leaves(clock, (batch,), jnp.result_type(fish.fin.segment_length))
-    out = engine.run(loop, (fish, controller, initial_speed, clock), batch, backend, devices)
+    duration, record_dt = seconds("duration", duration), seconds("record_dt", record_dt)
+    window_start = None if window_start is None else seconds("window_start", window_start)
+    # leaves are batch-first here, so N is the last axis (Fish.n_segments reads axis 0)
+    steps = default_step(fish.fin, default_dt(fish.fin.segment_length.shape[-1])) if dt is None else dt
+
+    def run(step, index):
+        loop, clock = swim_loop(duration, seconds("dt", step), window_start, record_dt, bool(anchored), integrator)
+        size = batch if index is None else len(index)
+        clock = clock_leaves(clock, (size,), jnp.result_type(fish.fin.segment_length))
+        return engine.run(loop, (*members((fish, controller, initial_speed), index), clock), size, backend, devices)
+
+    out = run(dt, None) if dt is not None else by_step(steps, run)
     return jax.tree.map(lambda x: x[0], out) if unbatched else out

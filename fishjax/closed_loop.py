@@ -38,14 +38,15 @@ import math
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from . import engine, validate
-from .batch import broadcast_batch, seconds
+from .batch import broadcast_batch, by_step, members, seconds
 from .control.mfac import mfac_control
 from .control.pid import pid_control
 from .engine import Loop
 from .physics.model import dynamics
-from .physics.simulate import MAX_RATE, MAX_SPEED, _steps, batch_last, clock_leaves, rk4_step
+from .physics.simulate import DEFAULT_DT, MAX_RATE, MAX_SPEED, _steps, batch_last, clock_leaves, default_step, rk4_step
 
 DEFAULT_AMPLITUDE = math.radians(20.0)  # rad, fixed tail amplitude of the speed loop
 _CONTROL = {"mfac": mfac_control, "pid": pid_control}
@@ -162,7 +163,7 @@ def track(
     controller_params_after=None,
     switch_time=math.inf,
     amplitude=DEFAULT_AMPLITUDE,
-    dt: float = 1e-3,
+    dt: float | None = None,
     record_dt: float = 0.05,
     window_start: float = 0.0,
     measure: str = "surge",
@@ -183,7 +184,10 @@ def track(
     ``r = reference_args`` (m/s, scalar or batch). reference_fn must be hashable (a
     module-level function): one compilation per distinct function and configuration.
     amplitude: NCO amplitude [rad] (default 20 degrees); switch_time [s] with fish_after
-    and / or controller_params_after: see the module docstring.
+    and / or controller_params_after: see the module docstring. dt [s]: without it each
+    member gets ``physics.simulate.default_step`` of ``DEFAULT_DT`` (1 ms) for the stiffer of
+    its two fins: 1 ms, halved for a fin too stiff for it (members grouped by step; a fin
+    fine at 1 ms keeps it exactly).
 
     Returns a dict with a leading batch axis (none if nothing was batched):
     ``mae`` mean |r - y| over [window_start, duration] [m/s] (NaN where infeasible); ``feasible`` (finite and
@@ -227,13 +231,22 @@ def track(
     else:
         controller_state = jax.tree.map(
             lambda x: jnp.broadcast_to(jnp.asarray(x), (batch,) + jnp.shape(x)), controller_state)
-    duration, dt, record_dt = seconds("duration", duration), seconds("dt", dt), seconds("record_dt", record_dt)
-    n_records, per_record = _steps(duration, dt, record_dt)
-    start_step = round(seconds("window_start", window_start) / dt)
-    loop = _tracking_loop(kind, reference_fn, measure, bool(anchored), n_records, per_record)
-    clock = clock_leaves(dict(dt=dt, start_step=start_step, per_record=per_record, window=duration - start_step * dt),
-                         (batch,), dtype)
-    params = (fish, fish_after, controller_params, controller_params_after, controller_state, ref_args,
-              switch_time, amplitude, clock)
-    out = engine.run(loop, params, batch, backend, devices)
+    duration, record_dt = seconds("duration", duration), seconds("record_dt", record_dt)
+    window_start = seconds("window_start", window_start)
+    inputs = (fish, fish_after, controller_params, controller_params_after, controller_state, ref_args,
+              switch_time, amplitude)
+
+    def run(step, index):
+        n_records, per_record = _steps(duration, step, record_dt)
+        start_step = round(window_start / step)
+        loop = _tracking_loop(kind, reference_fn, measure, bool(anchored), n_records, per_record)
+        size = batch if index is None else len(index)
+        clock = clock_leaves(dict(dt=step, start_step=start_step, per_record=per_record,
+                                  window=duration - start_step * step), (size,), dtype)
+        return engine.run(loop, (*members(inputs, index), clock), size, backend, devices)
+
+    if dt is not None:
+        out = run(seconds("dt", dt), None)
+    else:
+        out = by_step(np.minimum(default_step(fish.fin, DEFAULT_DT), default_step(fish_after.fin, DEFAULT_DT)), run)
     return jax.tree.map(lambda x: x[0], out) if unbatched else out

@@ -138,13 +138,36 @@ def _one_member(fish, controller):
 def value_and_grad(fn: Callable) -> Callable:
     """``g(theta) -> (value, grads, feasible)`` for ``fn(theta) -> (scalar, aux)`` with
     ``aux["feasible"]`` (a :func:`metric_fn` with ``has_aux=True``, composed with a builder
-    such as :func:`prototype_sinusoid` or :func:`select`'s).
+    such as :func:`prototype_sinusoid` or :func:`select`'s), or for ``fn(theta) -> scalar``
+    (a :func:`metric_fn` without ``has_aux``): its value is NaN where the swim is not
+    feasible, so feasible = a finite value. Anything else raises one
+    ``validate.ParameterTypeError`` (a TypeError and a ValueError) saying what to return.
 
     ``grads`` has ``theta``'s structure (units: metric per unit of each leaf, e.g. m/s per
     Pa). ``feasible`` is False when the swim diverged, a parameter is out of range, or any
     gradient is non-finite; then the value and every gradient are NaN, never data."""
-    vg = jax.value_and_grad(fn, has_aux=True)
+
+    def with_aux(theta):
+        out = fn(theta)
+        if isinstance(out, tuple) and len(out) == 2 and isinstance(out[1], dict) and "feasible" in out[1]:
+            return out
+        if hasattr(out, "shape") and jnp.shape(out) == ():
+            return out, dict(feasible=jnp.isfinite(out))
+        raise validate.ParameterTypeError(
+            "value_and_grad: fn must return a scalar metric or (scalar, aux) with aux['feasible'] "
+            f"(metric_fn(..., has_aux=True) gives that), got {_shape_of(out)}")
+
+    vg = jax.value_and_grad(with_aux, has_aux=True)
     return lambda theta: checked(*vg(theta))
+
+
+def _shape_of(out) -> str:
+    """``fn``'s output for an error message: its type and shapes, not its (traced) values."""
+    if isinstance(out, tuple):
+        return f"a tuple of {len(out)}: ({', '.join(_shape_of(x) for x in out)})"
+    if isinstance(out, dict):
+        return f"a dict with keys {sorted(map(str, out))}"
+    return f"an array of shape {jnp.shape(out)}" if hasattr(out, "shape") else f"a {type(out).__name__}"
 
 
 def checked(value_aux, grads):

@@ -18,9 +18,11 @@ Left alone, because they are not user input:
   simulator can flag such members infeasible;
 - instances that JAX or flax *rebuild* (``tree_unflatten`` behind ``jax.tree.map``, ``jit``
   outputs, ``grad`` cotangents, ``eval_shape`` and ``ShapeDtypeStruct`` leaves, placeholder
-  ``object()`` leaves, rank trees of ``fishjax.batch``): :func:`rebuilt` recognises them
-  from the caller, so a gradient or a tree of shapes with "bad" numbers is still a valid
-  pytree;
+  ``object()`` leaves, rank trees of ``fishjax.batch``), so a gradient or a tree of shapes
+  with "bad" numbers is still a valid pytree: ``fishjax.struct`` rebuilds pytrees without
+  calling the constructor (the same on a jit's first and its cached calls: a fin built with
+  a NaN modulus inside a user's ``jit`` is flagged infeasible by the simulator on every
+  call), and :func:`rebuilt` recognises the other rebuilds from the caller;
 - anything built inside ``with unchecked():`` -- for deliberate out-of-model cases such as
   a vacuum (``water_density = 0``) energy-conservation check.
 """

@@ -46,7 +46,8 @@ def test_quick_run_outputs(results, eid):
             assert z["history_objectives"].shape[:3] == (QUICK["generations"], QUICK["runs"], QUICK["population"])
             assert np.all(f[:, 1] > 0) and np.all(f[:, 1] < 1)  # efficiency is a fraction
     else:
-        assert s["source"].endswith("4.1")  # 4.2 and 4.3 reuse 4.1's fronts
+        assert s["source"].startswith("4.1")  # 4.2 and 4.3 reuse 4.1's fronts, and record which run
+        assert s["sources"]["4.1"]["id"] == "4.1" and len(s["sources"]["4.1"]["fingerprint"]) == 16
 
 
 def test_fallback_runs_own_search(tmp_path):

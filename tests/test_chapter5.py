@@ -132,4 +132,5 @@ def test_quick_runs_write_their_outputs(results, eid):
             assert np.all(np.isclose(z["objectives"][..., 1], e5_1.P_MAX * e5_1.TABLE_5_1.decode(z["genes"])["pwr"]))
             assert np.all(z["objectives"][..., 0][ok] >= 0)
     if eid == "5.2":
-        assert s["source"].startswith(str(results / "5.1"))  # read 5.1's output instead of re-running
+        assert s["source"].startswith("5.1")  # read 5.1's output instead of re-running, and record which
+        assert s["sources"]["5.1"]["mode"] == "quick"

@@ -203,12 +203,16 @@ CASES = {
             [("base:", R, N), ("volume equal or better", R, N)]),
     "7.6": (dict(mae_cm_s=dict(adaptive=[0.5, 0.6], frozen=[0.5, 2.0])),
             dict(mae_cm_s=dict(adaptive=[0.5, 2.0], frozen=[0.5, 2.0])), [("adaptive", R, N)]),
-    "7.7": (dict(score_pct=dict(known=list(np.linspace(96, 100, 12)), unknown=list(np.linspace(60, 80, 12)),
-                                inference=list(np.linspace(82, 98, 12))), intact_error=5.0),
-            dict(score_pct=dict(known=list(np.linspace(20, 60, 12)), unknown=list(np.linspace(80, 110, 12)),
-                                inference=list(np.linspace(10, 50, 12))), intact_error=5.0),
-            [("known beats unknown", R, N), ("inference beats unknown", R, N), ("known positions: median", R, N),
-             ("unknown positions: median", R, P), ("inference positions: median", R, N)]),
+    # 7.7 on held-out errors (of an intact-robot error of 5): the text's ~100 / ~70 / ~90 % are
+    # errors 0 / 1.5 / 0.5, i.e. ratios 0 and 1/3 to the unknown-position error
+    "7.7": (dict(battery_error=dict(known=list(np.linspace(0.0, 0.2, 12)), unknown=list(np.linspace(1.0, 2.0, 12)),
+                                    inference=list(np.linspace(0.2, 0.8, 12))), intact_error=5.0,
+                 score_pct=dict(known=[99.0], unknown=[70.0], inference=[90.0])),
+            dict(battery_error=dict(known=list(np.linspace(1.0, 2.0, 12)), unknown=list(np.linspace(0.5, 1.5, 12)),
+                                    inference=list(np.linspace(1.2, 2.5, 12))), intact_error=5.0,
+                 score_pct=dict(known=[70.0], unknown=[80.0], inference=[60.0])),
+            [("known beats unknown", R, N), ("inference beats unknown", R, N), ("known / unknown", R, N),
+             ("inference / unknown", R, N), ("known positions: median", v.INFO, v.INFO)]),
 }
 
 

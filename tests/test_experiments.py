@@ -51,7 +51,7 @@ def test_quick_run_outputs(results, eid):
 def test_report(results, capsys):
     assert cli.main(["report", "--results", str(results)]) == 0
     text = capsys.readouterr().out
-    assert "| 3.2 |" in text and "| 3.5 |" in text
+    assert "#### 3.2: " in text and "#### 3.5: " in text
     assert (results / "REPORT.md").read_text() == text
 
 
@@ -78,7 +78,7 @@ def test_report_into_replaces_only_its_block(tmp_path):
         assert cli.main(["report", "--results", str(tmp_path / "res"), "--into", str(doc)]) == 0
     text = doc.read_text()
     assert text.startswith("# title\n\nhand-written row\n")
-    assert text.count(cli.BEGIN) == 1 and sum(l.startswith("| 9.1 |") for l in text.splitlines()) == 1
+    assert text.count(cli.BEGIN) == 1 and sum(l.startswith("#### 9.1: ") for l in text.splitlines()) == 1
     assert "| 2 | partly |" in text and "| 9 | 0 | 1 | 0 |" in text  # the row and the chapter's counts
     row["verdict"] = "reproduced"
     (res / "summary.json").write_text(json.dumps(dict(id="9.1", description="d", mode="full", rows=[row])))

@@ -10,9 +10,8 @@ same fixed-step scheme, so an oscillator with dynamics is just more ODE state.
 from __future__ import annotations
 
 import jax.numpy as jnp
-from .. import struct
 
-from .. import validate
+from .. import struct, validate
 from ..validate import nonnegative, positive, real
 
 
@@ -20,10 +19,14 @@ from ..validate import nonnegative, positive, real
 class Sinusoid:
     """theta(t) = amplitude sin(2 pi frequency t) + bias (eq. 3.4). rad, Hz, rad.
 
-    Valid ranges (checked on construction): amplitude and bias any finite rad (a negative
-    amplitude is the half-period phase shift; the servo clips the command to its angle
-    limit, so a large amplitude saturates: chapter 3's genes reach 720 degrees); frequency
-    >= 0 Hz (0: the constant command ``bias``).
+    Valid ranges (checked on construction): amplitude and bias any finite rad; frequency
+    >= 0 Hz (0: the constant command ``bias``). A negative amplitude is accepted, as a
+    phase flip: ``-A sin(w t) = A sin(w t + pi)``, the same wave half a period later; with
+    ``bias = 0`` a swim from rest is the mirror image of the ``+A`` swim (y, heading and fin
+    angles negated, the same speed). Accepted rather than refused because eq. 3.4 is
+    defined for it and a gradient step (``fishjax.gradients``) may cross 0. The servo clips
+    the command to its angle limit, so a large amplitude saturates (chapter 3's genes reach
+    720 degrees).
     """
 
     _limits = dict(amplitude=real("rad"), frequency=nonnegative("Hz"), bias=real("rad"))

@@ -135,7 +135,7 @@ def get(eid: str) -> Experiment:
 
 
 def source_dir(exp: Experiment, req: str, cfg: dict, out_dir: Path) -> Path:
-    """Where ``exp`` reads the output of ``req``: ``--set from_<req>=DIR``, else the sibling
+    """Where ``exp`` reads the output of ``req`` (chapters 7, 8): ``--set from_<req>=DIR``, else the sibling
     results directory ``<out>/../<req>[-quick]``."""
     suffix = "-quick" if cfg.get("quick_mode") else ""
     return Path(cfg.get(f"from_{req.replace('.', '_')}") or Path(out_dir).parent / f"{req}{suffix}")
@@ -157,16 +157,18 @@ def _commit() -> str | None:
     return (head + ("-dirty" if dirty else "")) or None
 
 
-def _sources(exp: Experiment, cfg: dict, out_dir: Path) -> dict:
-    """{required id: :func:`fishjax.report.source_record`} of the summaries this run reads."""
+_READ: dict = {}  # the sources the running experiment has read (note_source), by id
+
+
+def note_source(req: str, directory) -> None:
+    """Record that the running experiment read experiment ``req``'s output in ``directory``
+    (its summary's id, mode, settings fingerprint, commit and scale go into ``sources``).
+    Called by the functions that read another experiment's results."""
     from ..report import source_record
 
-    out = {}
-    for req in exp.requires:
-        p = source_dir(exp, req, cfg, out_dir) / "summary.json"
-        if p.exists():
-            out[req] = source_record(json.loads(p.read_text()))
-    return out
+    p = Path(directory) / "summary.json"
+    if p.exists():
+        _READ[req] = source_record(json.loads(p.read_text()))
 
 
 def run_experiment(eid: str, out_dir, *, quick: bool = False, seed: int = 0, resume: bool = False,
@@ -188,9 +190,11 @@ def run_experiment(eid: str, out_dir, *, quick: bool = False, seed: int = 0, res
     cfg.setdefault("quick_mode", quick)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    sources = _sources(exp, cfg, out)  # before the run: what it reads
+    _READ.clear()
+    commit = _commit()  # the code that runs, before the run (a checkout may move during a long one)
     t0 = time.time()
     summary = dict(exp.fn(cfg, out, jax.random.key(seed)))
+    sources = dict(_READ)  # what the run read (note_source)
     unused = set(summary.pop("unused_settings", ()))  # settings of a step the run skipped (e.g. a read controller)
     # where the run read from is provenance (``sources``), not a setting: no path in the summary
     changed = {k: v for k, v in changed.items() if not k.startswith("from_")}
@@ -198,7 +202,7 @@ def run_experiment(eid: str, out_dir, *, quick: bool = False, seed: int = 0, res
                    mode="quick" if quick else ("reduced" if changed else "full"), overrides=changed,
                    config={k: v for k, v in cfg.items() if isinstance(v, (int, float, str, bool, list, type(None)))
                            and not k.startswith("from_") and k not in unused},
-                   commit=_commit(), **({"sources": sources} if sources else {}))
+                   commit=commit, **({"sources": sources} if sources else {}))
     summary = json.loads(json.dumps(summary, default=float))  # the numbers as summary.json holds them
     if verdicts.has_judge(eid):
         summary["rows"] = verdicts.judge(eid, summary)

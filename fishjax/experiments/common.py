@@ -17,12 +17,19 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import units, verdicts
+from .. import units, validate, verdicts
 from ..batch import evaluate
 from ..control.signals import Sinusoid
 from ..genes import GeneSpace
 from ..physics import DEFAULT_DT
 from ..search import Problem
+
+
+def setting(cfg, key: str, rng: validate.Range) -> float:
+    """The experiment setting ``cfg[key]`` (a number) as a float, checked against ``rng``
+    (unit and valid range): a bad ``--set key=...`` is named as the user wrote it, e.g.
+    ``setting 's_max' (N m/rad) must be finite and in (0, inf), got -0.018``."""
+    return float(validate.check(f"setting {key!r}", cfg[key], rng, scalar=True))
 
 
 def speed(metrics):
@@ -59,7 +66,8 @@ def evaluate_designs(space: GeneSpace, design, genomes, *, duration, window_star
         many = isinstance(swims, dict)
         out = {k: evaluate(f, c, duration, window_start=window_start, dt=dt, record_dt=record_dt)
                for k, (f, c) in (swims.items() if many else [("", swims)])}
-        out = jax.tree.map(lambda x: np.asarray(x)[: len(part)], out)
+        n_part = len(part)
+        out = jax.tree.map(lambda x, n=n_part: np.asarray(x)[:n], out)
         chunks.append(out if many else out[""])
     return jax.tree.map(lambda *xs: np.concatenate(xs), *chunks)
 
@@ -94,7 +102,8 @@ def swim_problem(name, space: GeneSpace, design, objective=speed, *, duration, w
 
 def speed_problem(name, make_fish, frequency_hz, amplitude_deg, duration, window_start, lower, upper, dt=DEFAULT_DT):
     """Maximise mean speed (m/s) of one gene in [lower, upper] under a fixed sinusoid.
-    ``make_fish(values [N]) -> Fish`` batch of N."""
+    ``make_fish(values [N]) -> Fish`` batch of N. Read a bound from an experiment setting
+    with :func:`setting`, so a bad one is named as the user's setting, not this gene."""
     ctrl = Sinusoid(amplitude=units.deg(amplitude_deg), frequency=frequency_hz)
     space = GeneSpace.create({"value": (lower, upper)})
     return swim_problem(name, space, lambda p: (make_fish(p["value"]), ctrl), speed,

@@ -133,9 +133,11 @@ def rectangular_fin(
 ):
     """Uniform fin of ``length`` x ``depth`` m in ``n_segments`` equal segments.
 
-    Flexibility from Young's ``modulus`` (Pa, via eq. 3.3) or directly from the spring
-    coefficient ``stiffness`` s (N m/rad, the chapter-3 gene); joints get (N-1) s each.
-    Other keywords go to ``segment_fin``. ``n_segments``: an integer 1..MAX_SEGMENTS (15).
+    Flexibility from Young's ``modulus`` (Pa, via eq. 3.3; >= 0, 0 a free hinge; the default
+    step of ``fishjax.evaluate`` follows stiff fins, tested on the prototype fin up to
+    1e12 Pa, about diamond's) or directly from the spring coefficient ``stiffness`` s
+    (N m/rad, the chapter-3 gene); joints get (N-1) s each. Other keywords go to ``segment_fin``.
+    ``n_segments``: an integer 1..MAX_SEGMENTS (15).
     """
     n_segments = validate.count("n_segments", n_segments, 1, MAX_SEGMENTS)
     if (modulus is None) == (stiffness is None):
@@ -165,7 +167,8 @@ def joint_rates(fin, water_density=WATER_DENSITY):
     about it, as for the damping. The fastest of them bounds a stable explicit step
     (``physics.simulate.stable_dt``)."""
     seg_l, seg_d = jnp.asarray(fin.segment_length), jnp.asarray(fin.segment_depth)
-    line_mass = 0.25 * jnp.pi * water_density * seg_d**2 + fin.density * seg_d * fin.thickness
+    per_member = lambda x: jnp.asarray(x)[..., None]  # a scalar per member (batch-first: (..., 1))
+    line_mass = 0.25 * jnp.pi * water_density * seg_d**2 + per_member(fin.density) * seg_d * per_member(fin.thickness)
     inertia = (line_mass * seg_l**3 / 3.0)[..., 1:]
     return jnp.sqrt(jnp.asarray(fin.joint_stiffness) / inertia)
 

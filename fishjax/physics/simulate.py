@@ -43,11 +43,47 @@ STABLE_RATE_DT = 0.5
 def stable_dt(fin, dt_max: float, limit: float = STABLE_RATE_DT):
     """Per member, the largest ``dt_max / 2**k`` (k >= 0) with fastest joint rate x dt <=
     ``limit``: an array over the fin's batch shape (s)."""
+    k = np.maximum(0, np.ceil(np.log2(np.maximum(_fastest_rate(fin) * dt_max / limit, 1e-300))))
+    return dt_max / 2.0 ** k
+
+
+def _fastest_rate(fin):
+    """Per member, the fastest joint rate (rad/s, ``fin.joint_rates``; 0 without joints)."""
     from .fin import joint_rates
 
-    rate = np.asarray(jnp.max(joint_rates(fin), axis=-1, initial=0.0), float)
-    k = np.maximum(0, np.ceil(np.log2(np.maximum(rate * dt_max / limit, 1e-300))))
-    return dt_max / 2.0 ** k
+    return np.asarray(jnp.max(joint_rates(fin), axis=-1, initial=0.0), float)
+
+
+#: The default step halves at most this often (a fin that needs a step 2**8 = 256 times finer
+#: than the default is an error that names the step, not a silent 256-fold slower swim).
+MAX_HALVINGS = 8
+
+
+def default_step(fin, base: float):
+    """The default RK4 step (s) of each member of ``fin`` (leaves batch-first, (..., N)):
+    ``base`` where its fastest joint rate x ``base`` <= ``STABLE_RATE_DT``, else halved to
+    that bound (``stable_dt``).
+
+    Chosen, not refused: fins in the documented ranges (N = 1..15, moduli up to 1e12 Pa on
+    the prototype fin, commands up to 720 deg at 20 Hz) diverge at any fixed table step once
+    stiff enough (the chain's fastest mode is ~4 x the joint rate at N >= 9, and RK4
+    diverges at rate x dt 0.70-0.75; measured, docs/model.md), so a step from the fin lets
+    them swim where an error would only move the same computation to the caller; a fin fine
+    at ``base`` keeps exactly ``base`` (bit-identical results). 0.5 is chapter 7's bound
+    (accurate there, a factor 1.4 inside the divergence edge). A member whose parameters are
+    out of range (``validate.within``: flagged infeasible anyway) keeps ``base``. Raises
+    ``ParameterError`` naming the ``dt`` to pass when a fin would need more than
+    ``MAX_HALVINGS`` halvings. Returns an array over the fin's batch shape."""
+    steps = np.where(np.asarray(validate.within(fin, batch_last=False)), stable_dt(fin, base), base)
+    if np.any(steps < base / 2.0 ** MAX_HALVINGS):
+        i = np.unravel_index(int(np.argmin(steps)), steps.shape)
+        member = f"member {[int(j) for j in i]}" if steps.ndim else "the fin"
+        raise validate.ParameterError(
+            f"dt: {member} is too stiff for a default step: its fastest joint rate "
+            f"{_fastest_rate(fin)[i]:.3g} rad/s needs dt <= {steps[i]:.3g} s (rate x dt <= {STABLE_RATE_DT}), "
+            f"1/{base / steps[i]:.0f} of the default {base:g} s; pass dt={float(steps[i])!r} explicitly "
+            "(or a softer fin)")
+    return steps
 
 
 MAX_SPEED = 5.0  # m/s; a body speed above this is divergence, not swimming

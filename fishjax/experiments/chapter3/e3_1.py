@@ -5,12 +5,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ... import robots
+from ... import robots, validate
 from ...batch import evaluate
 from ...units import GPA
 from .. import register
+from ..common import plot_speed_vs_modulus, setting
 from . import SIM_QUICK, sinusoid
-from ..common import plot_speed_vs_modulus
 
 MODEL_FULL = dict(points=101, e_max_gpa=5.0, duration=10.0, window_start=5.0, dt=1e-3, record_dt=0.05,
                   frequency_hz=0.9, amplitude_deg=30.0, segments=3)
@@ -33,7 +33,8 @@ def mathematical_model(cfg, out_dir: Path, key):
     balances the mean thrust (``thrust_speed``); no search (``key`` unused)."""
     del key
     segs, n = int(cfg["segments"]), int(cfg["points"])
-    moduli = np.linspace(0.0, float(cfg["e_max_gpa"]), n + 1)[1:]  # GPa; E = 0 is a free hinge
+    e_max = setting(cfg, "e_max_gpa", validate.positive("GPa"))
+    moduli = np.linspace(0.0, e_max, n + 1)[1:]  # GPa; E = 0 is a free hinge
     fish = robots.servo_prototype(segs, modulus=moduli * GPA, density=0.0)
     ctrl = sinusoid({}, amplitude=np.deg2rad(cfg["amplitude_deg"]), frequency=cfg["frequency_hz"])
     m = evaluate(fish, ctrl, float(cfg["duration"]), window_start=float(cfg["window_start"]), dt=float(cfg["dt"]),

@@ -6,11 +6,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ... import robots
+from ... import robots, validate
 from ...search import HillClimber, run
 from ...units import GPA
 from .. import register
-from ..common import checkpoint, plot_speed_vs_modulus, speed_problem
+from ..common import checkpoint, plot_speed_vs_modulus, setting, speed_problem
 
 HC_FULL = dict(runs=100, evaluations=100, duration=10.0, window_start=0.0, e_max_gpa=5.0,
                step_variance_gpa2=0.1, frequency_hz=0.9, amplitude_deg=30.0, segments=3)
@@ -23,7 +23,7 @@ def hill_climber_modulus(cfg, out_dir: Path, key):
     read in GPa^2 (sd 0.316 GPa), i.e. sd sqrt(0.1)/5 = 0.063 in gene units (the
     HillClimber default); steps are clipped to [0, 1]. Fitness = mean speed over the whole
     swim (window_start 0: 'average velocity achieved over this evaluation period')."""
-    runs, evals, e_max = int(cfg["runs"]), int(cfg["evaluations"]), float(cfg["e_max_gpa"])
+    runs, evals, e_max = int(cfg["runs"]), int(cfg["evaluations"]), setting(cfg, "e_max_gpa", validate.positive("GPa"))
     segs = int(cfg["segments"])
     prob = speed_problem("modulus", lambda e: robots.servo_prototype(segs, modulus=e), cfg["frequency_hz"],
                          cfg["amplitude_deg"], float(cfg["duration"]), float(cfg["window_start"]), 0.0, e_max * GPA)

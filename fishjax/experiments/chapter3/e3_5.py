@@ -6,12 +6,12 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from ... import robots
+from ... import robots, validate
 from ...search import GA, run
 from ...verdicts import TABLE_3_1  # Hz: (N m, cm/s)
 from .. import register
+from ..common import checkpoint, pyplot, setting, speed_problem
 from . import FIXED_GAIT_DT
-from ..common import checkpoint, pyplot, speed_problem
 
 SPRING_FULL = dict(runs=30, population=125, generations=100, duration=15.0, window_start=5.0, dt=FIXED_GAIT_DT,
                    s_max=1.8e-2, frequencies=[0.3, 0.6, 0.9], amplitude_deg=30.0, segments=3)
@@ -24,7 +24,7 @@ def evolved_spring(cfg, out_dir: Path, key):
     3-segment fin); GA (fishjax.search.GA defaults: tournament 3, elitism 1, crossover
     0.75, mutation sd 0.1). Fitness = mean speed over the swim after ``window_start``."""
     runs, pop, gens, segs = int(cfg["runs"]), int(cfg["population"]), int(cfg["generations"]), int(cfg["segments"])
-    s_max = float(cfg["s_max"])
+    s_max = setting(cfg, "s_max", validate.positive("N m/rad"))
     algo = GA(pop, 1)
     table, data = [], {}
     for i, f in enumerate(cfg["frequencies"]):

@@ -31,7 +31,7 @@ from ...physics import Fish, Servo, rectangular_fin
 from ...robots import servo_prototype_body
 from ...search import NSGA2, Problem, run
 from ...units import CM, GPA, MW
-from .. import register
+from .. import note_source, register
 from ..common import checkpoint, pyplot
 
 DAMPING_RANGE = (1e-6, 1e-4)  # N m s/rad (ours; see docs/chapter4.md)
@@ -178,6 +178,7 @@ def load_or_run(cfg: dict, out_dir: Path, key, my_id: str) -> tuple[dict, str]:
             data = {k: z[k] for k in z.files}
         same = tuple(data.get("settings", ())) == _settings(cfg)
         if same:
+            note_source("4.1", sibling)
             return data, "4.1 results (data.npz)"
     return nsga_runs(cfg, out_dir, key), "own run"
 

@@ -24,7 +24,7 @@ from ...search import NSGA2, Problem, run
 from ...search.nsga2 import rank_and_crowd
 from ...search.operators import lex_order, sanitize, violation
 from ...units import CM
-from .. import register
+from .. import note_source, register
 from ..common import checkpoint, evaluate_designs, pyplot
 
 # Table 5.1 in SI units. The spring gene is log-scaled: the range spans 3.3 decades, the
@@ -110,7 +110,9 @@ def load_or_run(cfg, out_dir: Path, key, quick: bool):
             s = json.loads((d / "summary.json").read_text())
             if s.get("id") == "5.1" and (quick or s.get("mode") == "full"):
                 with np.load(d / "data.npz") as z:
-                    return {k: z[k] for k in z.files}, f"{d.name} ({s.get('mode')})"
+                    data = {k: z[k] for k in z.files}
+                note_source("5.1", d)
+                return data, f"{d.name} ({s.get('mode')})"
         except (OSError, ValueError, KeyError):
             continue
     sub = dict(NSGA_QUICK if quick else NSGA_FULL, progress=cfg.get("progress", True), resume=cfg.get("resume", False))

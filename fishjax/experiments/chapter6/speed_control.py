@@ -244,6 +244,9 @@ def evolved_controller(cfg, out_dir, key, source_id, scenarios):
         genes, kd = found
         wk = jax.random.wrap_key_data(jnp.asarray(kd))
         how = f"read from {source_id}/controller.json" if not cfg.get("controller_from") else f"read from {src.name}"
+        from .. import note_source
+
+        note_source(source_id, src.parent)
     else:
         ev = evolve(cfg, out_dir, key, scenarios, f"evolved-{source_id}")
         genes, wk = ev["genes"][ev["best"]], ev["weight_key"]

@@ -83,10 +83,12 @@ def save_discovery(out_dir: Path, run: modes.Discovery, cfg, tested=None, tested
 def sibling(out_dir: Path, source_id: str, cfg, name: str) -> Path:
     """``name`` in the results directory of experiment ``source_id`` next to ``out_dir``;
     raises FileNotFoundError saying which experiment to run first."""
-    from .. import get, source_dir
+    from .. import get, note_source, source_dir
 
     p = source_dir(get(source_id), source_id, cfg, out_dir) / name
-    if not p.exists():
+    if p.exists():
+        note_source(source_id, p.parent)
+    else:
         raise FileNotFoundError(f"{p} not found: run experiment {source_id} first (same --quick / --out), or "
                                 f"pass --set from_{source_id.replace('.', '_')}=DIR")
     return p
