@@ -53,29 +53,38 @@ def provenance_problems(summary: dict, published_root) -> list[str]:
     ``published_root`` (empty: fine): a recorded source whose fingerprint differs from the
     published summary of that id."""
     out = []
+    missing = [r for r in summary.get("requires", []) if r not in (summary.get("sources") or {})]
+    if missing:
+        out.append(f"{summary.get('id')} did not read the published output of {', '.join(missing)} (it ran its own "
+                   f"search or read a directory without a summary): re-run it beside the published source")
     for req, rec in (summary.get("sources") or {}).items():
         path = Path(published_root) / req / "summary.json"
         if not path.exists():
             out.append(f"{summary.get('id')} read {req}, which is not published")
             continue
-        now = fingerprint(json.loads(path.read_text()))
-        if rec.get("fingerprint") != now:
-            out.append(f"{summary.get('id')} was computed on {req} with settings {rec.get('fingerprint')}; the "
-                       f"published {req} has {now}: re-run {summary.get('id')} on it")
+        pub = json.loads(path.read_text())
+        now = fingerprint(pub)
+        if rec.get("fingerprint") != now or rec.get("commit") != pub.get("commit"):
+            out.append(f"{summary.get('id')} was computed on {req} with settings {rec.get('fingerprint')} at commit "
+                       f"{rec.get('commit')}; the published {req} has {now} at {pub.get('commit')}: re-run "
+                       f"{summary.get('id')} on it")
     return out
 
 
 def provenance_table(summaries) -> str:
     """Each derived run's recorded sources against the published summaries beside it."""
     by = {s.get("id"): s for s in summaries}
-    lines = ["| id | reads | recorded source (mode, settings, commit) | published source | agrees |", "|---|---|---|---|---|"]
+    lines = ["| id | reads | recorded source (mode, scale, settings, commit) | published source (settings, commit) | "
+             "agrees |", "|---|---|---|---|---|"]
     for s in summaries:
         for req, rec in (s.get("sources") or {}).items():
             pub = by.get(req)
             now = fingerprint(pub) if pub else "-"
             scale = " x ".join(str(rec[k]) for k in SCALE if k in rec)
+            same = pub is not None and rec.get("fingerprint") == now and rec.get("commit") == pub.get("commit")
             lines.append(f"| {s.get('id')} | {req} | {rec.get('mode')} {scale}, {rec.get('fingerprint')}, "
-                         f"{str(rec.get('commit') or '-')[:10]} | {now} | {'yes' if rec.get('fingerprint') == now else 'NO'} |")
+                         f"{str(rec.get('commit') or '-')[:10]} | {now}, {str((pub or {}).get('commit') or '-')[:10]} | "
+                         f"{'yes' if same else 'NO'} |")
         for req in s.get("unrecorded_sources", []):
             lines.append(f"| {s.get('id')} | {req} | not recorded (run before sources were recorded) | "
                          f"{fingerprint(by[req]) if req in by else '-'} | unknown |")

@@ -91,11 +91,16 @@ def compare(value, target, rtol=0.3) -> str:
     return REPRODUCED if err <= rtol * abs(d) else (PARTLY if err <= 2 * rtol * abs(d) else NOT)
 
 
-def fails_outside(target, rtol=0.3) -> str:
-    """The "would fail if" phrase of :func:`compare`."""
+def fails_outside(target, rtol=0.3, domain=(-math.inf, math.inf)) -> str:
+    """The "would fail if" phrase of :func:`compare` for a value that can only lie in
+    ``domain``: the side of the partly band the value cannot reach is left out; "" when
+    neither side can be reached (then no outcome fails the claim)."""
     d = float(target)
     lo, hi = sorted((d * (1 - 2 * rtol), d * (1 + 2 * rtol)))
-    return f"outside {lo:.3g} to {hi:.3g}"
+    below, above = lo > domain[0], hi < domain[1]
+    if below and above:
+        return f"outside {lo:.3g} to {hi:.3g}"
+    return f"below {lo:.3g}" if below else (f"above {hi:.3g}" if above else "")
 
 
 def holds(condition) -> str:
@@ -316,9 +321,14 @@ class Claim:
     construction: str = ""
 
 
-def value(quantity, target, get, rtol=0.3, bound=None, construction="") -> Claim:
+def value(quantity, target, get, rtol=0.3, bound=None, construction="", domain=None) -> Claim:
     """A value claim: ``get()`` against ``target`` within ``rtol`` (:func:`compare`). An evolved
-    value passes ``bound=(lower, upper[, scale])`` of its gene: on a bound it is "definition"."""
+    value passes ``bound=(lower, upper[, scale])`` of its gene: on a bound it is "definition".
+    ``domain`` (default: the bound, else any number) is where the value can lie at all (a
+    constraint, a fraction); a claim no value in its domain can fail is "definition"."""
+    domain = domain or (bound[:2] if bound is not None else (-math.inf, math.inf))
+    fails = fails_outside(target, rtol, domain)
+    construction = construction or ("" if fails else DEFINITION + f": every value in {domain[0]:g}-{domain[1]:g} passes")
 
     def thunk():
         v = float(get())
@@ -327,7 +337,7 @@ def value(quantity, target, get, rtol=0.3, bound=None, construction="") -> Claim
                                     f"{100 * BOUND_TOL:g} % of the range)")
         return v, compare(v, target, rtol)
 
-    return Claim(quantity, target, thunk, fails_if=fails_outside(target, rtol), construction=construction)
+    return Claim(quantity, target, thunk, fails_if=fails, construction=construction)
 
 
 def judges(eid: str):
@@ -437,6 +447,8 @@ AMPLITUDE_DEG = (0.0, 720.0)
 FREQUENCY_HZ = (0.0, 20.0)
 SPRING_N_M = (0.0, 1.8e-2)
 SPRING_MAX_3_7 = SPRING_N_M[1]
+#: The servo's stroke (deg) and angular-velocity limit (rad/s) of our model (physics.model.Servo).
+SERVO_STROKE_DEG, SERVO_RATE_RAD_S = 55.0, 2 * math.pi
 #: Table 3.1's speed that the prototype's C_D was fitted on (docs/model.md); the others are held out.
 CALIBRATION_3_1_HZ = 0.9
 FIT_3_1 = CALIBRATED + ": at the 0.9 Hz, 30 degree gait the servo fish's C_D was fitted on (Table 3.1)"
@@ -534,7 +546,7 @@ def _compared(x, y, paired=False):
     return f"p = {p:.2g}, effect {100 * e:+.1f} %", verdict
 
 
-FAILS_BETTER = f"p >= {ALPHA:g} (one-sided) or the medians within {100 * EFFECT_MIN:g} %"
+FAILS_BETTER = f"p >= {ALPHA:g} (one-sided; significant but under {100 * EFFECT_MIN:g} %: partly)"
 
 
 @judges("3.7")
@@ -543,10 +555,15 @@ def _j3_7(s):
     superset = DEFINITION + ": the co-evolution gene box contains the grid baseline"
 
     yield value("sinusoid median best frequency (Hz)", 4.2, lambda: _median(sin("frequency")), bound=FREQUENCY_HZ)
-    # every amplitude above the servo's +/-55 degree stroke gives the same hinge motion: the
-    # gene is flat there and its median is wherever the GA left it
-    yield value("sinusoid median best amplitude (deg)", 100.0, lambda: np.degrees(_median(sin("amplitude"))),
-                construction=DEFINITION + ": a flat gene above the servo's reachable stroke")
+    # above the frequency where a full-stroke sinusoid outruns the servo's rate limit, every
+    # amplitude of at least the stroke drives the same triangle: the gene is flat there and its
+    # median is wherever the GA left it (tests/test_scoring.py measures the flatness)
+    def amplitude():
+        a, f = np.degrees(_median(sin("amplitude"))), _median(sin("frequency"))
+        flat = a >= SERVO_STROKE_DEG and f >= SERVO_RATE_RAD_S / (2 * np.pi * np.radians(SERVO_STROKE_DEG))
+        return a, (DEFINITION + ": a flat gene (rate-limited triangle)" if flat else compare(a, 100.0))
+
+    yield Claim("sinusoid median best amplitude (deg)", 100.0, amplitude, fails_if=fails_outside(100.0))
     yield value("sinusoid median best spring (N m)", 1.7e-2, lambda: _median(sin("spring")), bound=SPRING_N_M)
     yield value("sinusoid best speed (cm/s)", 11.0, lambda: np.nanmax(sin("speed_cm_s")))
     yield value("MNO overall-best spring (N m)", 9.2e-3,
@@ -652,7 +669,8 @@ def _j4_2(s):
     yield Claim("d speed / d length (cm/s per cm)", "> 0", lambda: sign("slope_speed_per_length", True), "a slope <= 0")
     yield Claim("d efficiency / d length (% per cm)", "< 0", lambda: sign("slope_efficiency_per_length", False),
                 "a slope >= 0")
-    yield value("median length:height (eq. 4.1 keeps it >= 3)", 3.2, lambda: s["median_ratio"], rtol=0.1)
+    yield value("median length:height (eq. 4.1 keeps it >= 3)", 3.2, lambda: s["median_ratio"], rtol=0.1,
+                domain=(3.0, math.inf))
     # which end of its range the front's modulus takes is a direction the simulation chose
     # (scored), not a value compared with a number
     yield Claim("median scaled modulus (0 = most flexible)", "near 0",
@@ -660,7 +678,7 @@ def _j4_2(s):
     yield Claim("median scaled amplitude - frequency", "> 0",
                 lambda: (sc("amplitude") - sc("frequency"), holds(sc("amplitude") > sc("frequency"))),
                 "the median scaled amplitude at or below the frequency's")
-    yield value("median power / MAX_POWER", 1.0, lambda: s["median_power_fraction"], rtol=0.05)
+    yield value("median power / MAX_POWER", 1.0, lambda: s["median_power_fraction"], rtol=0.05, domain=(0.0, 1.0))
 
 
 #: J/m = P / U = drag(U) / efficiency: along a speed-efficiency front sorted by speed, drag rises
@@ -680,14 +698,17 @@ def _j4_3(s):
 
 #: Table 5.1 gene bounds in the units the summaries report (tested against e5_1.TABLE_5_1).
 LENGTH_5_CM, HEIGHT_5_CM, SPRING_5_UN_M, FREQUENCY_5_HZ = (1.0, 4.0), (0.3, 1.3), (50.0, 1e5, "log"), (0.1, 5.0)
+#: Electrical power is P_max (240 mW, eq. 5.3) x the PWR gene (0.1-1): its bounds in mW.
+P_MAX_5_MW = 240.0
+POWER_5_MW = (0.1 * P_MAX_5_MW, 1.0 * P_MAX_5_MW)
 
 
 @judges("5.1")
 def _j5_1(s):
     yield value("fastest Pareto speed (cm/s)", 8.6,
                 lambda: measured(s, "fastest_speed_cm_s", "fastest Pareto speed (cm/s)"))
-    yield Claim("lowest Pareto power (mW) = P_max x the PWR gene's lower bound", 24.0,
-                lambda: (float(measured(s, "lowest_power_mw", "lowest Pareto power (mW)")), DEFINITION))
+    yield value("lowest Pareto power (mW) = P_max x PWR", 24.0,
+                lambda: measured(s, "lowest_power_mw", "lowest Pareto power (mW)"), bound=POWER_5_MW)
     yield value("final population feasible (fraction)", 1.0,
                 lambda: measured(s, "feasible_fraction", "final population feasible (fraction)"), rtol=0.05,
                 construction=DEFINITION + ": NSGA-II with constraint domination and one linear constraint "
@@ -719,9 +740,9 @@ def _j5_2(s):
                 "half or fewer of the control-morphology pairs significant with control larger")
     yield Claim("energy cluster median PWR (the cluster is P < 60 mW, i.e. PWR < 0.25)", 0.2,
                 lambda: (c("energy", "median_pwr"), DEFINITION))
-    yield value("speed cluster median PWR", 0.5, lambda: c("speed", "median_pwr"),
-                construction=DEFINITION + ": the speed cluster is P >= 60 mW, i.e. PWR >= 0.25, which bounds "
-                                          "its median from below")
+    # the cluster definition (P >= 60 mW) keeps the median at PWR >= 0.25: only "above" can fail
+    yield value("speed cluster median PWR (the cluster is P >= 60 mW, i.e. PWR >= 0.25)", 0.5,
+                lambda: c("speed", "median_pwr"), domain=(0.25, 1.0))
     yield value("energy cluster median frequency (Hz)", 1.5, lambda: c("energy", "median_frequency"),
                 bound=FREQUENCY_5_HZ)
     yield value("speed cluster median frequency (Hz)", 4.0, lambda: c("speed", "median_frequency"),
@@ -762,7 +783,7 @@ def _j5_3(s):
     yield Claim("Table 5.3 ranking: Spearman rho with the dissertation's simulation (> 0.7)", 1.0, ranking,
                 "rho <= 0.7")
     yield value(sweep.format("slowest"), 1.0, lambda: measured(s, "control_sweep_min_cm_s", sweep.format("slowest")),
-                rtol=0.5)
+                rtol=0.5, domain=(0.0, math.inf))
     yield value(sweep.format("fastest"), 9.0, lambda: measured(s, "control_sweep_max_cm_s", sweep.format("fastest")),
                 construction=CALIBRATED + ": the sweep contains the design C_D was fitted on")
     for end, theirs in (("low", 20.0), ("high", 220.0)):
@@ -811,14 +832,11 @@ def _j6_2(s):
         first = h()[_best(s), 0]
         return first, holds(tracks(first))
 
-    def repetition():  # the level decides; a paired, practically large rise over the runs is partly
+    def repetition():  # a level claim: the tracking level decides; the paired test is shown
         first, second = h()[_best(s)]
-        verdict, p, e = comparison(h()[:, 1], h()[:, 0], paired=True)
+        _, p, e = comparison(h()[:, 1], h()[:, 0], paired=True)
         text = f"{second:.3g} (runs' second / first half: paired sign test p = {p:.2g}, {100 * e:+.1f} %)"
-        if not tracks(second):
-            return text, REPRODUCED
-        return text, (PARTLY + ": still tracking, the runs significantly worse in the second half"
-                      if verdict == REPRODUCED else NOT)
+        return text, holds(not tracks(second))
 
     def replicates():
         lost = [not tracks(b) for a, b in h()]
@@ -827,8 +845,7 @@ def _j6_2(s):
     yield Claim(f"best single-evaluation MAE on its own 60 s (cm/s; good = {LEVEL})", "good (Fig. 6.6)", own,
                 FAILS_TRACKS)
     yield Claim(f"same controller, repeated reference, second half (cm/s; fails = not {LEVEL})", "poorer from 80 s",
-                repetition, f"the best's second half within {TRACKING_LEVEL_CM_S:.2g} cm/s and the runs not "
-                            f"significantly {100 * EFFECT_MIN:g} % worse in it")
+                repetition, f"the best's second half within {TRACKING_LEVEL_CM_S:.2g} cm/s")
     yield Claim("runs whose best loses tracking on the repetition", "all replicates", replicates,
                 "half or fewer of the runs' best lose tracking")
     # The 9-evaluation 6.3 controller, trained on these fins, does no better on the worst one:
@@ -970,8 +987,9 @@ def _j7_1(s):
                 "the mean best at generation 10 below 95 % of the final")
     yield value("evolved fin length (cm), median", 8.0, lambda: d("length_cm"), rtol=0.15, bound=LENGTH_7_CM)
     yield value("evolved fin depth (cm), median", 2.6, lambda: d("depth_cm"), rtol=0.15, bound=DEPTH_7_CM)
+    # the dissertation's optimum sits on the 3.0 GPa limit; on the bound ours is a definition too
     yield value("evolved modulus (GPa), median: at the 3.0 GPa fabrication limit", 3.0, lambda: d("modulus_gpa"),
-                rtol=0.05)
+                rtol=0.05, bound=MODULUS_7_GPA)
 
 
 @judges("7.2")
@@ -1005,7 +1023,7 @@ def _j7_3(s):
 @judges("7.4")
 def _j7_4(s):
     yield value("same boundaries as the sweep: balanced accuracy of the mode on the 7.3 grid (1 = same)", 1.0,
-                lambda: s["agreement_with_sweep"]["balanced_accuracy"], rtol=0.1)
+                lambda: s["agreement_with_sweep"]["balanced_accuracy"], rtol=0.1, domain=(0.0, 1.0))
     yield "tested scenarios", 10000, lambda: (int(s["n_tested"]), INFO)
 
 
@@ -1107,7 +1125,8 @@ def _j8_1(s):
             quiet = all(d is None for d in det)
             label = " (no damage)" if case == QUIET_CASE else " (the adaptive controller rides it out, 7.6)"
             yield Claim(f"{case}: no departure detected" + label, "-",
-                        lambda det=det, quiet=quiet, case=case: ("none" if quiet else f"at {det[0]:g} s",
+                        lambda det=det, quiet=quiet, case=case: ("none" if quiet else
+                                                                 f"at {next(d for d in det if d is not None):g} s",
                                                                  holds(quiet) if case == QUIET_CASE else INFO),
                         "a departure detected in any run")
             continue
@@ -1128,7 +1147,7 @@ def _j8_1(s):
 
         yield Claim(f"{case}: recovery tracks better than no recovery over runs (alpha {ALPHA:g}; a fixed "
                     f"no-recovery value: exact sign test)", "continues operation despite damage", better,
-                    f"p >= {ALPHA:g} or recovery's median MAE within {100 * EFFECT_MIN:g} % of no recovery's")
+                    FAILS_BETTER)
         yield (f"{case}: recovery / oracle MAE (median)", "-",
                lambda c=c: (_median(c["mae_cm_s"]["recovery"]) / _median(c["mae_cm_s"]["oracle"]), INFO))
         yield (f"{case}: self-model length / depth / modulus relative error (median)", "-",

@@ -183,7 +183,7 @@ def test_bad_scenarios_name_the_parameter():
 
 CASES = {
     "7.1": (dict(best_speed_cm_s=[22.0], mean_best_per_generation_cm_s=[20, 21.5] + [22.0] * 20,
-                 median_design=dict(length_cm=8.2, depth_cm=2.6, modulus_gpa=3.0)),
+                 median_design=dict(length_cm=8.2, depth_cm=2.6, modulus_gpa=2.95)),
             dict(best_speed_cm_s=[22.0], mean_best_per_generation_cm_s=list(np.linspace(5, 22, 30)),
                  median_design=dict(length_cm=18.0, depth_cm=4.0, modulus_gpa=1.0)),
             [("best speed", C, C), ("converged within 10", R, N), ("evolved fin length", R, N),

@@ -3,6 +3,7 @@ on a gene bound are "definition", comparisons need significance and a practical 
 rows decided by construction are proved to be, and the beyond-the-dissertation rows are
 counted apart. Each can-fail case uses an outcome the simulation could really produce."""
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -142,7 +143,7 @@ def test_8_1_a_deterministic_arm_uses_the_exact_sign_test():
     assert v.p_greater([1.108] * 8, np.linspace(0.2, 0.4, 8)) == pytest.approx(2.0 ** -8)
 
 
-def test_6_2_repetition_is_judged_on_the_level_then_a_paired_test():
+def test_6_2_repetition_is_judged_on_the_tracking_level():
     base = np.random.default_rng(2).normal(0.40, 0.02, 20)
 
     def verdict(second):
@@ -151,8 +152,7 @@ def test_6_2_repetition_is_judged_on_the_level_then_a_paired_test():
                                                table_6_2_mae_cm_s=[0.5])), "same controller")["verdict"])
 
     assert verdict(base + 2 * v.TRACKING_LEVEL_CM_S) == R  # loses tracking from 80 s
-    assert verdict(base * 1.2) == P  # still tracking, every run 20 % worse: paired p = 2^-20
-    assert verdict(base * 1.01) == N  # the published case: a 1-4 % rise is no "poorer performance"
+    assert verdict(base * 1.2) == N  # still tracking: a level claim has no partly, however large the rise
 
 
 def test_7_7_is_judged_on_held_out_errors_whatever_the_zero_point():
@@ -280,3 +280,32 @@ def test_3_7_amplitude_gene_is_flat_where_the_runs_leave_it():
                                    window_start=2.0)["speed"])
     assert np.ptp(speed[:3]) < 0.005 * speed[1]
     assert abs(speed[3] - speed[1]) > 0.03 * speed[1]
+
+
+# -------------------------------------------------------------------------- provenance
+
+
+def test_the_publisher_refuses_a_derived_run_on_another_source(tmp_path):
+    published = tmp_path / "docs"
+    source = dict(id="7.4", mode="full", overrides={}, config=dict(runs=40), commit="abc")
+    (published / "7.4").mkdir(parents=True)
+    (published / "7.4" / "summary.json").write_text(json.dumps(source))
+    derived = dict(id="7.6", requires=["7.4"], sources={"7.4": report.source_record(source)})
+    assert report.provenance_problems(derived, published) == []
+    for change in (dict(config=dict(runs=4)), dict(commit="def")):  # other settings, or another run of them
+        other = dict(derived, sources={"7.4": report.source_record(dict(source, **change))})
+        assert "re-run 7.6 on it" in report.provenance_problems(other, published)[0]
+    own = dict(id="7.6", requires=["7.4"])  # it evolved its own instead of reading 7.4
+    assert "did not read the published output of 7.4" in report.provenance_problems(own, published)[0]
+    assert report.fingerprint(dict(source, config=dict(runs=40, resume=True, from_7_3="/tmp/x"))) == \
+        report.fingerprint(source)  # how a run was driven and where it read from are not settings
+
+
+def test_5_2_speed_cluster_pwr_can_fail_only_above():
+    s = json.loads((PUBLISHED[0].parents[1] / "5.2" / "summary.json").read_text())
+    row = _row(v.judge("5.2", s), "speed cluster median PWR")
+    assert v.kind(row["verdict"]) == R and row["fails_if"] == "above 0.8"  # PWR >= 0.25 by the cluster definition
+    s["clusters"]["speed"]["median_pwr"] = 0.9  # a speed cluster that uses nearly all the power
+    assert v.kind(_row(v.judge("5.2", s), "speed cluster median PWR")["verdict"]) == N
+    # a claim no value in its domain can fail is not scored
+    assert v.fails_outside(0.5, 0.3, (0.25, 0.8)) == "" and v.fails_outside(3.2, 0.1, (3.0, math.inf)) == "above 3.84"
