@@ -105,6 +105,12 @@ def test_bound_constants_are_the_experiments_gene_bounds():
     assert v.LENGTH_7_CM == pytest.approx((lo[0] / CM, hi[0] / CM))
     assert v.DEPTH_7_CM == pytest.approx((lo[1] / CM, hi[1] / CM))
     assert v.MODULUS_7_GPA == pytest.approx((lo[2] / GPA, hi[2] / GPA))
+    from fishjax.experiments.chapter5.e5_1 import P_MAX
+    from fishjax.physics.model import Servo
+
+    assert v.POWER_5_MW == pytest.approx((g5["pwr"].lower * P_MAX * 1e3, g5["pwr"].upper * P_MAX * 1e3))
+    assert v.SERVO_STROKE_DEG == pytest.approx(np.degrees(Servo().angle_limit))
+    assert v.SERVO_RATE_RAD_S == pytest.approx(Servo().rate_limit)
 
 
 # ------------------------------------------------------------- comparisons: effect sizes
