@@ -315,3 +315,22 @@ def test_5_2_speed_cluster_pwr_can_fail_only_above():
     assert v.kind(_row(v.judge("5.2", s), "speed cluster median PWR")["verdict"]) == N
     # a claim no value in its domain can fail is not scored
     assert v.fails_outside(0.5, 0.3, (0.25, 0.8)) == "" and v.fails_outside(3.2, 0.1, (3.0, math.inf)) == "above 3.84"
+
+
+# ------------------------------------------------------------ sensitivity: joint stiffness
+
+
+def test_the_other_joint_stiffness_reading_is_ours_relabelled_by_n_minus_1():
+    """docs/sensitivity.md re-judges 3.2, 3.3 and 3.5 without a simulation: the physics sees only
+    the joint stiffness K, ours is K = (N - 1) s(E) per joint and eq. 3.3 is linear in E, so the
+    reading K = s gives the same fin at (N - 1) E (and (N - 1) s)."""
+    from fishjax import robots
+    from fishjax.physics.fin import spring_coefficient
+    from fishjax.units import CM
+
+    for n in (3, 5):
+        ours = np.asarray(robots.servo_prototype(n, modulus=1.05e9).fin.joint_stiffness)
+        other = float(spring_coefficient((n - 1) * 1.05e9, 8.0 * CM, 2.5 * CM))  # K = s((N - 1) E)
+        np.testing.assert_allclose(ours, other, rtol=1e-6)
+    text = (PUBLISHED[0].parents[1].parent / "sensitivity.md").read_text()
+    assert "| 3.2 | median final E (GPa) | 1.05 | partly | 2.09 |" in text
