@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 
 from .report import BEGIN, END, _fmt, markdown_summary, publish, report  # noqa: F401 (re-exported)
@@ -93,8 +94,9 @@ def main(argv=None):
 def _main(args):
     if args.cmd == "report":
         text = report(args.results, rejudge=args.rejudge)
-        if args.into:
-            publish(text, args.into)
+        if args.into:  # figure links relative to the file written into
+            rel = os.path.relpath(args.results, os.path.dirname(os.path.abspath(args.into)))
+            publish(report(args.results, write=False, rejudge=args.rejudge, figures=rel + "/"), args.into)
         sys.stdout.write(text)
         return 0
 

@@ -71,7 +71,8 @@ def test_report_into_replaces_only_its_block(tmp_path):
     res = tmp_path / "res" / "9.1"
     res.mkdir(parents=True)
     row = dict(quantity="speed (cm/s)", fishjax=1.0, dissertation=2.0, verdict="partly")
-    (res / "summary.json").write_text(json.dumps(dict(id="9.1", description="d", mode="full", rows=[row])))
+    (res / "summary.json").write_text(json.dumps(dict(id="9.1", description="d (Fig. 9.2)", mode="full", rows=[row],
+                                                      files=["summary.json", "a.png"])))
     doc = tmp_path / "REPRODUCTION.md"
     doc.write_text("# title\n\nhand-written row\n")
     for _ in range(2):  # idempotent: the second call replaces the block written by the first
@@ -80,6 +81,7 @@ def test_report_into_replaces_only_its_block(tmp_path):
     assert text.startswith("# title\n\nhand-written row\n")
     assert text.count(cli.BEGIN) == 1 and sum(l.startswith("#### 9.1: ") for l in text.splitlines()) == 1
     assert "| 2 | partly |" in text and "| 9 | 0 | 1 | 0 |" in text  # the row and the chapter's counts
+    assert "](res/9.1/a.png) *a.png -- dissertation: Fig. 9.2*" in text  # the figure, linked from the doc
     row["verdict"] = "reproduced"
     (res / "summary.json").write_text(json.dumps(dict(id="9.1", description="d", mode="full", rows=[row])))
     cli.main(["report", "--results", str(tmp_path / "res"), "--into", str(doc)])
