@@ -1,4 +1,6 @@
-"""Judges of chapter 3 (3.1-3.10): the servo prototype's speed, gene and gait optima, irregular fins."""
+"""Judges of chapter 3 (3.1-3.10): the servo prototype's speed, gene and gait optima, irregular
+fins.
+"""
 from __future__ import annotations
 
 import math
@@ -25,37 +27,19 @@ from .stats import median_of
 #: the experiments' GeneSpaces): E (GPa), length (cm), sinusoid amplitude (deg), frequency (Hz),
 #: spring (N m/rad).
 E_MAX_3_3_GPA = 5.0
-
-
 E_MAX_3_4_GPA = 10.0
-
-
 LENGTH_3_4_CM = (4.0, 14.0)
-
-
 LENGTH_MAX_3_4_CM = LENGTH_3_4_CM[1]
-
-
 AMPLITUDE_DEG = (0.0, 720.0)
-
-
 FREQUENCY_HZ = (0.0, 20.0)
-
-
 SPRING_N_M = (0.0, 1.8e-2)
-
-
 SPRING_MAX_3_7 = SPRING_N_M[1]
-
 
 #: The servo's stroke (deg) and angular-velocity limit (rad/s) of our model (physics.model.Servo).
 SERVO_STROKE_DEG, SERVO_RATE_RAD_S = 55.0, 2 * math.pi
 
-
 #: Table 3.1's speed that the prototype's C_D was fitted on (docs/model.md); the others are held out.
 CALIBRATION_3_1_HZ = 0.9
-
-
 FIT_3_1 = CALIBRATED + ": at the 0.9 Hz, 30 degree gait the servo fish's C_D was fitted on (Table 3.1)"
 
 

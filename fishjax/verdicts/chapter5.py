@@ -9,11 +9,8 @@ from .stats import spearman
 #: Table 5.1 gene bounds in the units the summaries report (tested against e5_1.TABLE_5_1).
 LENGTH_5_CM, HEIGHT_5_CM, SPRING_5_UN_M, FREQUENCY_5_HZ = (1.0, 4.0), (0.3, 1.3), (50.0, 1e5, "log"), (0.1, 5.0)
 
-
 #: Electrical power is P_max (240 mW, eq. 5.3) x the PWR gene (0.1-1): its bounds in mW.
 P_MAX_5_MW = 240.0
-
-
 POWER_5_MW = (0.1 * P_MAX_5_MW, 1.0 * P_MAX_5_MW)
 
 
@@ -69,7 +66,6 @@ def _j5_2(s):
 
 
 TABLE_5_3 = dict(best_speed=8.6, best_energy=2.2, dominated=3.2, hand_chosen=2.7)  # cm/s, simulation column
-
 
 #: The Table 5.2 design the chapter-5 body's C_D was fitted on (docs/chapter5.md).
 CALIBRATION_5_3 = "best_speed"

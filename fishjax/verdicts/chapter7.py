@@ -24,8 +24,6 @@ from .stats import median_of
 
 #: Table 7.2 limits (cm, cm, GPa) and Table 7.4 MAE (%): (boundary, volume).
 TABLE_7_2_LIMITS = {"length": (6.0, 8.4), "depth": (1.0, 2.7), "modulus": (2.5, 3.0)}
-
-
 TABLE_7_4 = {"base": (2.76, 2.60), "length_min": (9.30, 7.63), "length_max": (2.74, 2.73),
              "depth_min": (6.23, 4.87), "depth_max": (3.12, 2.92), "modulus_min": (2.98, 2.93),
              "rand_boundary": (4.70, 4.54), "rand_volume": (3.19, 3.14)}
@@ -35,10 +33,7 @@ TABLE_7_4 = {"base": (2.76, 2.60), "length_min": (9.30, 7.63), "length_max": (2.
 #: one-at-a-time box. 7.6 "quickly adapts and re-establishes tracking": MAE after the damage
 #: <= RECOVERY_FACTOR x before.
 MUCH_LARGER = 2.0
-
-
 RECOVERY_FACTOR = 1.5
-
 
 #: 7.1 gene bounds (cm, cm, GPa; tested against e7_1.LOWER / UPPER).
 LENGTH_7_CM, DEPTH_7_CM, MODULUS_7_GPA = (2.0, 20.0), (0.5, 4.0), (0.1, 3.0)
@@ -148,11 +143,7 @@ def _j7_6(s):
 #: score near 100 %). Judged on the raw held-out errors: known / unknown = 0 / 30 (at most
 #: EEA_KNOWN_RATIO: "~100 %" rounds a score of 97 % or more), inference / unknown = 10 / 30.
 EEA_PCT = {"known": 100.0, "unknown": 70.0, "inference": 90.0}
-
-
 EEA_KNOWN_RATIO = 0.1
-
-
 EEA_INFERENCE_RATIO = (100 - EEA_PCT["inference"]) / (100 - EEA_PCT["unknown"])
 
 

@@ -1,4 +1,6 @@
-"""The verdict kinds, the one rule per kind of claim, :class:`Claim` and the judges' registry, :func:`judge` and the counts."""
+"""The verdict kinds, the one rule per kind of claim, :class:`Claim` and the judges' registry,
+:func:`judge` and the counts.
+"""
 from __future__ import annotations
 
 import math
@@ -11,27 +13,15 @@ import numpy as np
 from .stats import effect, p_greater
 
 REPRODUCED, PARTLY, NOT = "reproduced", "partly", "not"
-
-
 CALIBRATED, DEFINITION = "calibrated", "definition"
-
-
 INFO, STALE = "-", "stale: needs re-run"
-
-
 SCORED = (REPRODUCED, PARTLY, NOT)
-
-
 KINDS = SCORED + (CALIBRATED, DEFINITION)
-
-
 ALPHA = 0.05  # one-sided significance level of every statistical verdict
-
 
 #: A significant difference is a reproduced "better" / "worse" only when the medians differ by
 #: at least this share of the compared (baseline) median; a smaller one is "partly" at most.
 EFFECT_MIN = 0.05
-
 
 #: An evolved value within this share of its gene's range from a bound sits on the bound
 #: (the bound, not the simulation, put it there): "definition". The searches clip genomes to
@@ -40,11 +30,9 @@ EFFECT_MIN = 0.05
 #: (3.5's 0.3 Hz spring: 0.44 % of the range, the dissertation's own 2 %) is measured.
 BOUND_TOL = 0.001
 
-
 #: Experiments that test our own designs: the dissertation has no experiment or number for
 #: them; their rows are counted apart ("beyond the dissertation").
 BEYOND = ("8.1", "X.1")
-
 
 #: Chapter 6 gives no MAE numbers (figures only) and no tolerance rule. The same author's
 #: Table 7.4 reports MFAC MAE of 2.6-9.3 % for every scenario inside a controller's mode;
@@ -52,11 +40,7 @@ BEYOND = ("8.1", "X.1")
 #: on the default fin, near Table 7.4's 2.6-2.8 % base case) and call a controller
 #: *tracking* while its MAE <= 10 % of the chapter-6 reference's 13 cm/s peak.
 CH6_REFERENCE_PEAK_CM_S = 13.0  # cm/s, fishjax.control.references.CH6_V_CM.max()
-
-
 TRACKING_LEVEL_CM_S = 0.10 * CH6_REFERENCE_PEAK_CM_S
-
-
 TABLE_5_1_FREQUENCY_MAX_HZ = 5.0  # Hz, upper bound of the chapter-5 frequency gene (Table 5.1)
 
 
@@ -292,8 +276,6 @@ def compared(x, y, paired=False):
 
 
 FAILS_BETTER = f"p >= {ALPHA:g} (one-sided; significant but under {100 * EFFECT_MIN:g} %: partly)"
-
-
 FAILS_RANGE = "a range overlapping less than half the union of the two"
 
 

@@ -1,4 +1,6 @@
-"""Statistics of the verdicts: Mann-Whitney U (exact and asymptotic), the exact sign test, Spearman's rho, effect sizes. Pure NumPy (tested against scipy)."""
+"""Statistics of the verdicts: Mann-Whitney U (exact and asymptotic), the exact sign test,
+Spearman's rho, effect sizes. Pure NumPy (tested against scipy).
+"""
 from __future__ import annotations
 
 import math
