@@ -26,7 +26,7 @@ def _fmt(v):
 
 #: Config keys that say how a run was driven, not what it computed: left out of a fingerprint.
 DRIVING = ("resume", "progress", "quick_mode")
-#: Experiments that read another's output (``requires``), for the provenance table.
+#: The scale a source record keeps (shown in the provenance table).
 SCALE = ("runs", "population", "generations")
 
 
@@ -48,6 +48,13 @@ def source_record(summary: dict) -> dict:
                 commit=summary.get("commit"), **{k: cfg[k] for k in SCALE if k in cfg})
 
 
+def agrees(record: dict, published: dict | None) -> bool:
+    """Is the source a derived run recorded the published summary of that id (same settings
+    fingerprint, same commit)?"""
+    return published is not None and record.get("fingerprint") == fingerprint(published) \
+        and record.get("commit") == published.get("commit")
+
+
 def provenance_problems(summary: dict, published_root) -> list[str]:
     """Why a derived ``summary`` must not be published beside the sources under
     ``published_root`` (empty: fine): a recorded source whose fingerprint differs from the
@@ -63,10 +70,9 @@ def provenance_problems(summary: dict, published_root) -> list[str]:
             out.append(f"{summary.get('id')} read {req}, which is not published")
             continue
         pub = json.loads(path.read_text())
-        now = fingerprint(pub)
-        if rec.get("fingerprint") != now or rec.get("commit") != pub.get("commit"):
+        if not agrees(rec, pub):
             out.append(f"{summary.get('id')} was computed on {req} with settings {rec.get('fingerprint')} at commit "
-                       f"{rec.get('commit')}; the published {req} has {now} at {pub.get('commit')}: re-run "
+                       f"{rec.get('commit')}; the published {req} has {fingerprint(pub)} at {pub.get('commit')}: re-run "
                        f"{summary.get('id')} on it")
     return out
 
@@ -81,10 +87,9 @@ def provenance_table(summaries) -> str:
             pub = by.get(req)
             now = fingerprint(pub) if pub else "-"
             scale = " x ".join(str(rec[k]) for k in SCALE if k in rec)
-            same = pub is not None and rec.get("fingerprint") == now and rec.get("commit") == pub.get("commit")
             lines.append(f"| {s.get('id')} | {req} | {rec.get('mode')} {scale}, {rec.get('fingerprint')}, "
                          f"{str(rec.get('commit') or '-')[:10]} | {now}, {str((pub or {}).get('commit') or '-')[:10]} | "
-                         f"{'yes' if same else 'NO'} |")
+                         f"{'yes' if agrees(rec, pub) else 'NO'} |")
         for req in s.get("unrecorded_sources", []):
             lines.append(f"| {s.get('id')} | {req} | not recorded (run before sources were recorded) | "
                          f"{fingerprint(by[req]) if req in by else '-'} | unknown |")
@@ -140,11 +145,6 @@ def counts_table(summaries, part="dissertation") -> str:
     return "\n".join(lines) + "\n"
 
 
-def _order(eid: str):
-    """Experiment ids in numeric order ("3.10" after "3.9", "X.1" last)."""
-    return tuple((0, int(p), "") if p.isdigit() else (1, 0, p) for p in str(eid).split("."))
-
-
 def dissertation_figure(filename: str, description: str = "") -> str:
     """The dissertation's figure or table a published figure stands beside: from the file name
     (``fig4_6_front.png`` -> "Fig. 4.6", ``table_7_4.png`` -> "Table 7.4"), else the figures or
@@ -165,7 +165,7 @@ def rows_table(summaries, part="dissertation", figures="") -> str:
     one, then the experiment's published figures (relative links under ``figures``, each with
     the dissertation's figure or table beside it)."""
     lines = []
-    for s in sorted(summaries, key=lambda s: _order(s.get("id", "?"))):
+    for s in sorted(summaries, key=lambda s: verdicts.id_order(s.get("id", "?"))):
         rows = [r for r in s.get("rows") or [] if verdicts.beyond(s.get("id"), r) == (part == "beyond")]
         if not rows:
             continue

@@ -54,7 +54,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     dest_root = Path(args.docs) / "results"
     refused = []
-    for summary in sorted(Path(args.results).glob("*/summary.json"), key=lambda p: report._order(p.parent.name)):
+    for summary in sorted(Path(args.results).glob("*/summary.json"), key=lambda p: verdicts.id_order(p.parent.name)):
         src = summary.parent
         if src.name.endswith("-quick"):
             continue

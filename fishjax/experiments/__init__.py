@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
+from ..verdicts import id_order
+
 _REGISTRY: dict[str, "Experiment"] = {}
 
 
@@ -104,11 +106,6 @@ class Experiment:
         return self.check_setting(key, value)
 
 
-def _sort_key(eid: str):
-    """Numeric parts in numeric order; a part that is not a number ("X" of X.1) after them."""
-    return tuple((0, int(p), "") if p.isdigit() else (1, 0, p) for p in eid.split("."))
-
-
 def register(eid: str, description: str, *, full: dict | None = None, quick: dict | None = None,
              requires: tuple = ()):
     """Decorator registering ``fn(config, out_dir, key) -> summary dict`` under ``eid``.
@@ -125,20 +122,13 @@ def register(eid: str, description: str, *, full: dict | None = None, quick: dic
 
 
 def list_experiments() -> list[Experiment]:
-    return [_REGISTRY[k] for k in sorted(_REGISTRY, key=_sort_key)]
+    return [_REGISTRY[k] for k in sorted(_REGISTRY, key=id_order)]
 
 
 def get(eid: str) -> Experiment:
     if eid not in _REGISTRY:
         raise KeyError(f"unknown experiment {eid!r}; known: {', '.join(e.id for e in list_experiments())}")
     return _REGISTRY[eid]
-
-
-def source_dir(exp: Experiment, req: str, cfg: dict, out_dir: Path) -> Path:
-    """Where ``exp`` reads the output of ``req`` (chapters 7, 8): ``--set from_<req>=DIR``, else the sibling
-    results directory ``<out>/../<req>[-quick]``."""
-    suffix = "-quick" if cfg.get("quick_mode") else ""
-    return Path(cfg.get(f"from_{req.replace('.', '_')}") or Path(out_dir).parent / f"{req}{suffix}")
 
 
 def _commit() -> str | None:

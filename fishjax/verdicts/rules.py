@@ -224,6 +224,12 @@ def rejudge(summary: dict) -> dict:
     return dict(summary, rows=judge(eid, summary))
 
 
+def id_order(eid: str):
+    """Sort key of experiment ids: numeric parts in numeric order ("3.10" after "3.9"), a part
+    that is not a number ("X" of X.1) after them."""
+    return tuple((0, int(p), "") if p.isdigit() else (1, 0, p) for p in str(eid).split("."))
+
+
 def chapter(eid: str) -> str:
     return str(eid).split(".")[0]
 

@@ -83,9 +83,10 @@ def save_discovery(out_dir: Path, run: modes.Discovery, cfg, tested=None, tested
 def sibling(out_dir: Path, source_id: str, cfg, name: str) -> Path:
     """``name`` in the results directory of experiment ``source_id`` next to ``out_dir``;
     raises FileNotFoundError saying which experiment to run first."""
-    from .. import get, note_source, source_dir
+    from .. import note_source
 
-    p = source_dir(get(source_id), source_id, cfg, out_dir) / name
+    suffix = "-quick" if cfg.get("quick_mode") else ""
+    p = Path(cfg.get(f"from_{source_id.replace('.', '_')}") or Path(out_dir).parent / f"{source_id}{suffix}") / name
     if p.exists():
         note_source(source_id, p.parent)
     else:

@@ -135,25 +135,22 @@ def recovery_loop(cfg, out_dir: Path, key):
         res = []
         for r in range(runs):
             path = out_dir / f"checkpoint_{_slug(case)}_{r}_done.npz"
-            if path.exists():
+            if path.exists():  # a finished mission (a resumed run)
                 with np.load(path) as z:
                     res.append(json.loads(str(z["result"])))
-                if res[-1]["detected_at"] is None:  # deterministic: every run of the case is the same
-                    res = res * runs
-                    break
-                continue
-            k = jax.random.fold_in(jax.random.fold_in(key, ci), r)
-            m = rec.mission(k, library, 0, BASE_FIN, fin,
-                            checkpoint=str(out_dir / f"checkpoint_eea_{_slug(case)}_{r}.npz"))
-            if r == 0:
-                plot(out_dir / f"mission_{_slug(case)}.png", case, m, rec, fin)
-            res.append(_jsonable(m))
-            np.savez(path, result=np.asarray(json.dumps(res[-1], default=float)))
-            if cfg.get("progress", True):
-                print(f"[8.1] {case} run {r + 1}/{runs}: detected at {m['detected_at']} s; "
-                      + (", ".join(f"{n} {v / CM:.2f}" for n, v in m["mae"].items()) + " cm/s"
-                         if m["detected_at"] is not None else "no recovery needed"), flush=True)
-            if m["detected_at"] is None:  # deterministic: every run of the case is the same
+            else:
+                k = jax.random.fold_in(jax.random.fold_in(key, ci), r)
+                m = rec.mission(k, library, 0, BASE_FIN, fin,
+                                checkpoint=str(out_dir / f"checkpoint_eea_{_slug(case)}_{r}.npz"))
+                if r == 0:
+                    plot(out_dir / f"mission_{_slug(case)}.png", case, m, rec, fin)
+                res.append(_jsonable(m))
+                np.savez(path, result=np.asarray(json.dumps(res[-1], default=float)))
+                if cfg.get("progress", True):
+                    print(f"[8.1] {case} run {r + 1}/{runs}: detected at {m['detected_at']} s; "
+                          + (", ".join(f"{n} {v / CM:.2f}" for n, v in m["mae"].items()) + " cm/s"
+                             if m["detected_at"] is not None else "no recovery needed"), flush=True)
+            if res[-1]["detected_at"] is None:  # deterministic: every run of the case is the same
                 res = res * runs
                 break
         if (out_dir / f"mission_{_slug(case)}.png").exists():  # drawn by this run or the one it resumes
