@@ -10,6 +10,10 @@ So far one choice, the one that re-judges exactly without a simulation:
   (or E_A) is the optimum s_B = (N - 1) s_A (E_B = (N - 1) E_A) of the other reading -- exact
   while that value lies inside the search box (else "needs a run"). Speeds do not change.
 
+And the two scoring choices of the method section, re-judged on the published summaries:
+the value rule's partly band (2 rtol, or the factor of two used before) and the gene-bound
+tolerance (0.1 % of the range, or 1 %): the dissertation's counts under each.
+
 The servo limit, the chapter-7 C_D gait, MAX_POWER's rule and the T_s floor need runs (the
 model issue) and are listed as open.
 
@@ -23,6 +27,7 @@ import json
 from pathlib import Path
 
 from fishjax import report, verdicts
+from fishjax.verdicts import rules
 
 
 #: Each relabel multiplies a summary's stiffness-like optima by a factor and returns them with
@@ -66,6 +71,33 @@ def joint_stiffness_rows(results: Path) -> list[str]:
     return lines
 
 
+READINGS = [("primary: partly within 2 rtol, bound tolerance 0.1 %", dict(PARTLY_BAND="2 rtol", BOUND_TOL=0.001)),
+            ("partly within a factor of two", dict(PARTLY_BAND="factor 2", BOUND_TOL=0.001)),
+            ("bound tolerance 1 % of the range", dict(PARTLY_BAND="2 rtol", BOUND_TOL=0.01))]
+
+
+def scoring_rows(results: Path) -> list[str]:
+    """The dissertation's counts under each reading of the scoring choices."""
+    summaries = [json.loads(p.read_text()) for p in sorted(results.glob("*/summary.json"))]
+    saved = {k: getattr(rules, k) for k in READINGS[0][1]}
+    lines = ["| reading | " + " | ".join(verdicts.KINDS) + " | scored |", "|---" * (len(verdicts.KINDS) + 2) + "|"]
+    try:
+        for name, setting in READINGS:
+            for k, val in setting.items():
+                setattr(rules, k, val)
+            c = {k: 0 for k in verdicts.KINDS}
+            for s in summaries:
+                for r in verdicts.rejudge(s).get("rows", []):
+                    if not verdicts.beyond(s.get("id"), r) and verdicts.kind(r["verdict"]) in c:
+                        c[verdicts.kind(r["verdict"])] += 1
+            lines.append(f"| {name} | " + " | ".join(str(c[k]) for k in verdicts.KINDS) +
+                         f" | {sum(c[k] for k in verdicts.SCORED)} |")
+    finally:
+        for k, val in saved.items():
+            setattr(rules, k, val)
+    return lines
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--docs", default="docs")
@@ -90,6 +122,14 @@ def main(argv=None):
         "(3.4's relabelled E leaves its 10 GPa box; 3.6-3.9 press the spring on its bound).",
         "",
         *joint_stiffness_rows(docs / "results"),
+        "",
+        "## Scoring choices (docs/REPRODUCTION.md, method section)",
+        "",
+        "The partly band of a value claim and the tolerance of the gene-bound rule were argued in the",
+        "method section (a symmetric band scaled to the row's tolerance; genomes clipped to [0, 1]",
+        "end on a pressed bound to float precision). The dissertation's counts under each reading:",
+        "",
+        *scoring_rows(docs / "results"),
         "",
         "## Choices that need runs (the model issue)",
         "",

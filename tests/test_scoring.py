@@ -334,3 +334,7 @@ def test_the_other_joint_stiffness_reading_is_ours_relabelled_by_n_minus_1():
         np.testing.assert_allclose(ours, other, rtol=1e-6)
     text = (PUBLISHED[0].parents[1].parent / "sensitivity.md").read_text()
     assert "| 3.2 | median final E (GPa) | 1.05 | partly | 2.09 |" in text
+    counts = v.counts([v.rejudge(json.loads(p.read_text())) for p in PUBLISHED])  # the primary scoring row
+    scored = sum(c[k] for c in counts.values() for k in v.SCORED)
+    assert f"| primary: partly within 2 rtol, bound tolerance 0.1 % | {sum(c[R] for c in counts.values())} |" in text
+    assert f" | {scored} |" in text.split("| primary:")[1].split("\n")[0]

@@ -49,14 +49,23 @@ def kind(verdict) -> str:
     return str(verdict).split(":")[0].strip()
 
 
+#: The value rule's partly band: "2 rtol" (primary: symmetric, twice the row's tolerance) or
+#: "factor 2" (the rule before session 10, shown beside it in docs/sensitivity.md).
+PARTLY_BAND = "2 rtol"
+
+
 def compare(value, target, rtol=0.3) -> str:
-    """reproduced within ``rtol`` (relative) of ``target``, partly within ``2 rtol``, else not
-    (also for non-finite values)."""
+    """reproduced within ``rtol`` (relative) of ``target``, partly within ``2 rtol`` (or a factor
+    of two, :data:`PARTLY_BAND`), else not (also for non-finite values)."""
     v, d = float(value), float(target)
     if not (math.isfinite(v) and math.isfinite(d)):
         return NOT
     err = abs(v - d)
-    return REPRODUCED if err <= rtol * abs(d) else (PARTLY if err <= 2 * rtol * abs(d) else NOT)
+    if err <= rtol * abs(d):
+        return REPRODUCED
+    if PARTLY_BAND == "factor 2":
+        return PARTLY if d != 0 and 0.5 <= v / d <= 2.0 else NOT
+    return PARTLY if err <= 2 * rtol * abs(d) else NOT
 
 
 def fails_outside(target, rtol=0.3, domain=(-math.inf, math.inf)) -> str:
@@ -113,8 +122,10 @@ def share(k: int, n: int) -> str:
     return REPRODUCED if n and k == n else (PARTLY if 2 * k > n else NOT)
 
 
-def on_bound(value, lower, upper, scale="linear", tol=BOUND_TOL) -> bool:
-    """Is ``value`` within ``tol`` of its gene's range (in the gene's own scale) from a bound?"""
+def on_bound(value, lower, upper, scale="linear", tol=None) -> bool:
+    """Is ``value`` within ``tol`` (default :data:`BOUND_TOL`) of its gene's range (in the
+    gene's own scale) from a bound?"""
+    tol = BOUND_TOL if tol is None else tol
     v = float(value)
     if not math.isfinite(v):
         return False
