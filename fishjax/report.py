@@ -10,6 +10,7 @@ import re
 from pathlib import Path
 
 from . import verdicts
+from .revision import MODEL_REVISION, revision_of
 
 BEGIN, END = "<!-- fishjax report: begin -->", "<!-- fishjax report: end -->"
 
@@ -170,9 +171,10 @@ def rows_table(summaries, part="dissertation", figures="") -> str:
         if not rows:
             continue
         desc = s.get("description", "")
-        lines += [f"#### {s.get('id', '?')}: {desc}", "",
+        old = revision_of(s) < MODEL_REVISION
+        lines += [f"#### {s.get('id', '?')}: {desc}" + (f" (model revision {revision_of(s)}: stale)" if old else ""), "",
                   f"mode **{s.get('mode', '')}**, run dir `{s.get('_dir', '.')}`, wall "
-                  f"{_fmt(s.get('wall_s', float('nan')))} s", "", *_HEADER]
+                  f"{_fmt(s.get('wall_s', float('nan')))} s, model revision {revision_of(s)}", "", *_HEADER]
         for r in rows:
             lines.append(f"| {r.get('quantity', '')} | {_fmt(r.get('fishjax'))} | {_fmt(r.get('dissertation'))} | "
                          f"{r.get('verdict', '-')} | {r.get('fails_if', '')} |")
@@ -186,6 +188,16 @@ def rows_table(summaries, part="dissertation", figures="") -> str:
     return "\n".join(lines) + "\n"
 
 
+def stale_note(summaries) -> str:
+    """A paragraph naming the results computed on an earlier model revision ("" if none)."""
+    old = sorted((s.get("id", "?") for s in summaries if revision_of(s) < MODEL_REVISION), key=verdicts.id_order)
+    if not old:
+        return ""
+    return (f"**{len(old)} of {len(summaries)} results were computed on an earlier model revision** "
+            f"(the model is at revision {MODEL_REVISION}, `fishjax/revision.py`): {', '.join(old)}. Their rows "
+            "describe the old model and are counted below until their re-runs are published.\n\n")
+
+
 def report(results_dir="results", write=True, rejudge=False, figures="") -> str:
     """Markdown report of every ``summary.json`` under ``results_dir``: verdict counts per
     chapter and every experiment's rows and figures for the dissertation's claims, then the
@@ -194,7 +206,8 @@ def report(results_dir="results", write=True, rejudge=False, figures="") -> str:
     ``figures``: the figures' path prefix relative to where the report is read
     (``"results/"`` for docs/REPRODUCTION.md)."""
     summaries = load_summaries(results_dir, rejudge)
-    text = ("# fishjax experiment report\n\n" + "The dissertation's claims, verdicts per chapter:\n\n" +
+    text = ("# fishjax experiment report\n\n" + stale_note(summaries) +
+            "The dissertation's claims, verdicts per chapter:\n\n" +
             counts_table(summaries) + "\n" + rows_table(summaries, figures=figures) + "\n" +
             "### Beyond the dissertation\n\nOur own experiments (" + ", ".join(verdicts.BEYOND) +
             ") and rows with no dissertation number: counted apart.\n\n" +

@@ -13,7 +13,7 @@ import jax.numpy as jnp
 
 from . import validate
 from .physics.fin import FIN_DENSITY, WATER_DENSITY, rectangular_fin
-from .physics.model import MAX_SEGMENTS, Body, ElectromagneticActuator, Fish, Servo
+from .physics.model import MAX_SEGMENTS, NO_RATE_LIMIT, Body, ElectromagneticActuator, Fish, Servo
 from .units import CM, GPA
 
 
@@ -25,7 +25,7 @@ def servo_prototype_body() -> Body:
         sway_mass=0.45,  # kg: 0.222 body + ~100 % added
         yaw_inertia=8.0e-4,  # kg m^2: 4.0e-4 body + ~100 % added
         wetted_area=0.025,  # m^2: ellipsoid surface ~ 2.5e-2 m^2
-        drag_coefficient=0.90,  # -: calibrated on Table 3.1's 0.9 Hz speed (docs/model.md)
+        drag_coefficient=1.26,  # -: calibrated on Table 3.1's 0.9 Hz speed (scripts/calibrate.py, docs/model.md)
         lift_coefficient=4.0,  # 1/rad: Wang & Tan report C_L of order 4
         yaw_drag=5.0e-4,  # kg m^2: order of Wang & Tan's K_D for a 15-20 cm fish
         hinge_offset=0.07,  # m: centre of mass to the tail hinge, half the body length
@@ -53,7 +53,7 @@ def mfac_fish_body() -> Body:
         sway_mass=0.29,  # kg: body + ~100 % added
         yaw_inertia=4.0e-4,  # kg m^2: 2.0e-4 body + ~100 % added
         wetted_area=0.018,  # m^2: ellipsoid surface
-        drag_coefficient=0.10,  # -: calibrated on the chapter-6 top speed, 15 cm/s (docs/model.md)
+        drag_coefficient=0.14,  # -: calibrated on the chapter-6 top speed, 15 cm/s (scripts/calibrate.py)
         lift_coefficient=4.0,  # 1/rad
         yaw_drag=3.0e-4,  # kg m^2
         hinge_offset=0.062,  # m: half the body length
@@ -67,15 +67,15 @@ def mfac_fish(n_segments: int = 5, length: float = 7.6 * CM, depth: float = 2.5 
     The fin depth is not given for chapter 6: 2.5 cm (the chapter-3 fin's), the deepest that
     keeps 7.6 cm >= 3 x depth (the chapter-7 base fin is 8.0 x 2.6 cm)."""
     fin = rectangular_fin(length, depth, n_segments, modulus=modulus, **fin_kwargs)
-    return Fish(body=mfac_fish_body(), fin=fin, servo=Servo())
+    return Fish(body=mfac_fish_body(), fin=fin, servo=Servo(rate_limit=NO_RATE_LIMIT))  # Simulink base (ch. 6)
 
 
-#: Chapter-7 drag coefficient: calibrated so the best gait of the 8.0 x 2.6 cm, 3.0 GPa base fin
-#: (3 segments, amplitude <= 55 deg, 1-3 Hz grid, 15 s swims) reaches the ~22 cm/s of section 7.1
-#: (21.97 cm/s at 55 deg, 1.75 Hz; docs/chapter7.md). The chapter-6 value (0.10) is calibrated to
-#: that chapter's 15 cm/s top speed at the loop's 20 deg; the two chapters' speeds disagree, so
-#: each chapter gets its own fitted constant and 7.1's speed counts as "calibrated".
-CHAPTER7_DRAG_COEFFICIENT = 0.049
+#: Chapter-7 drag coefficient: calibrated (scripts/calibrate.py) so the best gait of the 8.0 x
+#: 2.6 cm, 3.0 GPa base fin (3 segments, amplitude <= 55 deg, 1-3 Hz grid, 15 s swims) reaches
+#: the ~22 cm/s of section 7.1 (docs/chapter7.md). The chapter-6 value is calibrated to that
+#: chapter's 15 cm/s top speed at its NCO's 20 deg; the two chapters' speeds disagree, so each
+#: chapter gets its own fitted constant and 7.1's speed counts as "calibrated".
+CHAPTER7_DRAG_COEFFICIENT = 0.171
 
 
 def chapter7_fish_body() -> Body:
@@ -90,7 +90,7 @@ def chapter7_fish(length=8.0 * CM, depth=2.6 * CM, modulus=3.0 * GPA, n_segments
     Leaves may be arrays (a batch of fins). The length >= 3 x depth limit of the fin model is
     not enforced here: the chapter-7 feasibility test (``fishjax.modes``) reports it."""
     fin = rectangular_fin(length, depth, n_segments, modulus=modulus, min_aspect=0.0)
-    return Fish(body=chapter7_fish_body(), fin=fin, servo=Servo())
+    return Fish(body=chapter7_fish_body(), fin=fin, servo=Servo(rate_limit=NO_RATE_LIMIT))  # Simulink base (ch. 7)
 
 
 def electromagnetic_fish_body() -> Body:
@@ -103,7 +103,7 @@ def electromagnetic_fish_body() -> Body:
         sway_mass=0.045,  # kg: body + ~100 % added
         yaw_inertia=1.2e-5,  # kg m^2: 6.1e-6 body + ~100 % added
         wetted_area=4.5e-3,  # m^2: ellipsoid surface (Thomsen's approximation)
-        drag_coefficient=0.15,  # -: calibrated on the Table 5.2 Best Speed design (docs/model.md)
+        drag_coefficient=0.11,  # -: calibrated on the Table 5.2 Best Speed design (scripts/calibrate.py)
         lift_coefficient=4.0,  # 1/rad: as the other presets (Wang & Tan order)
         yaw_drag=1.6e-5,  # kg m^2: the 14 cm prototype's 5e-4 scaled by length^5
         hinge_offset=0.035,  # m: half the body length

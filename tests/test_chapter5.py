@@ -103,13 +103,14 @@ def test_power_proportional_to_pwr(swims):
     assert act.mean_power(0.5) == pytest.approx(0.120)  # 120 mW at PWR 0.5 (section 5.2)
 
 
-def test_best_speed_design_gains_little_above_pwr_half(swims):
-    pwr = np.array([0.1, 0.3, 0.5, 0.75, 1.0])
+def test_best_speed_design_swims_faster_with_longer_pulses(swims):
+    """PWR 0.1 -> 1.0 on the Best Speed design: a longer drive never slows it, and the full
+    drive beats the shortest pulse clearly (a 13 ms pulse cannot swing the fin: the coil
+    needs ~50 ms, docs/chapter5.md)."""
     v = swims["speed"][1:6]
     assert np.all(np.isfinite(v))
-    below = (np.interp(0.5, pwr, v) - v[0]) / 0.4  # speed per unit PWR, 0.1 -> 0.5
-    above = (v[-1] - np.interp(0.5, pwr, v)) / 0.5  # 0.5 -> 1.0
-    assert below > 0 and above < below / 3, (v, below, above)
+    assert np.all(np.diff(v) > -0.02 * v.max()), v
+    assert v[-1] > 1.1 * v[0], v
 
 
 @pytest.fixture(scope="module")

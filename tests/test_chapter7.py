@@ -18,10 +18,11 @@ BASE = np.asarray(modes.CHAPTER7.base, float)
 
 
 def test_feasibility_classifies_hand_built_fins():
-    # base fin (stiff, direct acting); a very soft short fin that switches (faster at 1.5 than
-    # 2.5 Hz); a short fin that never reaches 15 cm/s; a fin outside length >= 3 x depth
-    L = np.asarray([8.0, 5.0, 2.0, 8.0]) * CM
-    Dp = np.asarray([2.6, 0.8, 0.5, 2.7]) * CM
+    # base fin (stiff, direct acting); a very soft deep fin that switches (faster at 1.5 than
+    # 2.5 Hz: 7.2 vs 7.0 cm/s at 55 deg); a short fin that never reaches 15 cm/s; a fin outside
+    # length >= 3 x depth
+    L = np.asarray([8.0, 9.0, 2.0, 8.0]) * CM
+    Dp = np.asarray([2.6, 3.0, 0.5, 2.7]) * CM
     E = np.asarray([3.0, 0.1, 3.0, 3.0]) * GPA
     r = modes.fin_feasibility(L, Dp, E)
     assert r["feasible"].tolist() == [True, False, False, False]

@@ -143,4 +143,4 @@ def test_select_rebuilds_the_chosen_leaves():
     assert float(f2.body.drag_coefficient) == 0.5 and float(c2.amplitude) == pytest.approx(0.1)
     assert float(f2.body.surge_mass) == float(fish.body.surge_mass)
     np.testing.assert_array_equal(np.asarray(f2.fin.joint_stiffness), np.asarray(fish.fin.joint_stiffness))
-    assert float(theta["fish.body.drag_coefficient"]) == pytest.approx(0.9)
+    assert float(theta["fish.body.drag_coefficient"]) == pytest.approx(float(fish.body.drag_coefficient))

@@ -6,7 +6,7 @@ import pytest
 
 import fishjax as fj
 from fishjax.physics.fin import segment_fin
-from fishjax.physics.model import Body, Fish, Servo, dynamics
+from fishjax.physics.model import NO_RATE_LIMIT, SERVO_RATE_LIMIT, Body, Fish, Servo, dynamics
 from fishjax.validate import unchecked
 
 DEG = np.pi / 180
@@ -52,7 +52,7 @@ def conservative_fish(n):
     rng = np.random.default_rng(n)
     fin = segment_fin(rng.uniform(0.02, 0.03, n), rng.uniform(0.005, 0.01, n), rng.uniform(1e-3, 3e-3, n - 1),
                       density=1200.0, thickness=2e-3, damping=0.0, water_density=0.0, min_aspect=0)
-    return jax.tree.map(lambda x: jnp.asarray(x, jnp.float64), Fish(body, fin, Servo()))
+    return jax.tree.map(lambda x: jnp.asarray(x, jnp.float64), Fish(body, fin, Servo(rate_limit=NO_RATE_LIMIT)))
 
 
 def sampled_points(fish, q, npts):
@@ -148,12 +148,12 @@ def test_servo_tracks_slow_command_and_rate_limits_fast_one():
     rec = slow["record"]
     err = np.asarray(rec["hinge"] - rec["command"])[100:]
     assert np.max(np.abs(err)) < 2 * DEG  # a slow command is followed closely
-    # 50 degrees at 5 Hz demands 27 rad/s > 1 rev/s: a rate-limited, triangular hinge motion
+    # 50 degrees at 5 Hz demands 27 rad/s > the limit: a rate-limited, triangular hinge motion
     fast = fj.evaluate(proto(), fj.Sinusoid(50 * DEG, 5.0), 4.0, dt=5e-4, record_dt=0.0025)
     h = np.asarray(fast["record"]["hinge"])[800:]
-    rate = np.diff(h) / 0.0025
-    assert np.max(np.abs(rate)) < 2 * np.pi * 1.02
-    assert np.mean(np.abs(np.abs(rate) - 2 * np.pi) < 0.1 * 2 * np.pi) > 0.7  # mostly at the limit
+    rate, limit = np.diff(h) / 0.0025, SERVO_RATE_LIMIT
+    assert np.max(np.abs(rate)) < limit * 1.02
+    assert np.mean(np.abs(np.abs(rate) - limit) < 0.1 * limit) > 0.7  # mostly at the limit
     crest = np.max(np.abs(h - h.mean())) / np.std(h)
     assert abs(crest - np.sqrt(3)) < 0.12  # triangle wave: sqrt(3) (a sine: sqrt(2))
     assert np.ptp(h) < 2 * 50 * DEG * 0.5  # the amplitude collapses

@@ -273,19 +273,20 @@ def test_5_2_cluster_pwr_medians_are_bounded_by_the_cluster_definition():
 def test_3_7_amplitude_gene_is_flat_where_the_runs_leave_it():
     """At 3.7's evolved 6.2 Hz the servo's rate limit turns every command of 20 degrees or more
     into the same triangle: the speed does not depend on the amplitude gene there (so its median
-    is wherever the GA drifted), while a very large command does change it (the test can fail)."""
+    is wherever the GA drifted), while a command below the triangle's amplitude does change it
+    (the test can fail)."""
     import jax.numpy as jnp
 
     import fishjax as fj
     from fishjax.experiments.chapter3 import prototype, sinusoid
     from fishjax.units import DEG
 
-    amps = jnp.asarray([20, 100, 200, 700], jnp.float32) * DEG
+    amps = jnp.asarray([3, 20, 100, 200], jnp.float32) * DEG
     params = dict(amplitude=amps, frequency=jnp.full(4, 6.23, jnp.float32), spring=jnp.full(4, 1.8e-2, jnp.float32))
     speed = np.asarray(fj.evaluate(prototype(params, 3), sinusoid(params), duration=4.0, dt=2e-3,
                                    window_start=2.0)["speed"])
-    assert np.ptp(speed[:3]) < 0.005 * speed[1]
-    assert abs(speed[3] - speed[1]) > 0.03 * speed[1]
+    assert np.ptp(speed[1:]) < 0.01 * speed[1]  # 0.8 % at the 2.47 rad/s limit
+    assert abs(speed[0] - speed[1]) > 0.2 * speed[1]  # 26 %: 3 deg is below the 5.7 deg triangle: not flat
 
 
 # -------------------------------------------------------------------------- provenance
@@ -338,3 +339,15 @@ def test_the_other_joint_stiffness_reading_is_ours_relabelled_by_n_minus_1():
     scored = sum(c[k] for c in counts.values() for k in v.SCORED)
     assert f"| primary: partly within 2 rtol, bound tolerance 0.1 % | {sum(c[R] for c in counts.values())} |" in text
     assert f" | {scored} |" in text.split("| primary:")[1].split("\n")[0]
+
+
+def test_the_report_marks_results_of_an_earlier_model_revision(tmp_path):
+    """A summary without ``model_revision`` (run before it was recorded) is revision 1 and
+    named as stale; one at the current revision is not."""
+    from fishjax.report import stale_note
+    from fishjax.revision import MODEL_REVISION
+
+    old, new = dict(id="3.2"), dict(id="3.1", model_revision=MODEL_REVISION)
+    note = stale_note([old, new])
+    assert "3.2" in note and "3.1" not in note and f"revision {MODEL_REVISION}" in note
+    assert stale_note([new]) == ""

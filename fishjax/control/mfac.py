@@ -298,15 +298,22 @@ def _full(like, v):
     return jnp.full(like.shape, v, like.dtype)
 
 
-def decode_ch6(genes, f_max=3.5) -> MFACParams:
+def decode_ch6(genes, f_max=3.5, t_s_min=0.0) -> MFACParams:
     """Genes [..., 5] in [0, 1] -> MFACParams over Table 6.1 ranges, order
     (T_s, e_b, N, K_c, eta); linear maps, N in equal-width bins 1..8 used for both N_I
-    and N_H, t_wt = t_out = T_s, beta = 0 (S_f = 1).  Traceable."""
+    and N_H, t_wt = t_out = T_s, beta = 0 (S_f = 1).  Traceable.
+
+    ``t_s_min`` (s) floors the control period: T_s maps onto [t_s_min, 0.17] (Table 6.1:
+    [0, 0.17]). A period below the integration step samples every step, a controller no
+    microcontroller runs; chapter 6 floors it at its 2 ms step (``T_S_MIN``)."""
+    if not 0.0 <= float(t_s_min) < RANGES["t_out"][1]:
+        raise ValueError(f"t_s_min (s) must be in [0, {RANGES['t_out'][1]}), got {t_s_min}")
     g_ts, g_eb, g_n, g_kc, g_eta = _genes(genes, 5)
     n = _int(g_n, "n_inputs")
+    t_s = t_s_min + g_ts * (RANGES["t_out"][1] - t_s_min)
     return MFACParams(
         k_c=_lin(g_kc, "k_c"), e_b=_lin(g_eb, "e_b"), eta=_lin(g_eta, "eta"),
-        n_inputs=n, n_hidden=n, t_out=_lin(g_ts, "t_out"), t_wt=_lin(g_ts, "t_wt"),
+        n_inputs=n, n_hidden=n, t_out=t_s, t_wt=t_s,
         alpha=_full(g_ts, 1.0), beta=_full(g_ts, 0.0), f_min=_full(g_ts, 0.0),
         f_max=_full(g_ts, f_max), anti_windup=_full(g_ts, 0.0),
     )

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
+from ..revision import MODEL_REVISION
 from ..verdicts import id_order
 
 _REGISTRY: dict[str, "Experiment"] = {}
@@ -192,7 +193,8 @@ def run_experiment(eid: str, out_dir, *, quick: bool = False, seed: int = 0, res
                    mode="quick" if quick else ("reduced" if changed else "full"), overrides=changed,
                    config={k: v for k, v in cfg.items() if isinstance(v, (int, float, str, bool, list, type(None)))
                            and not k.startswith("from_") and k not in unused},
-                   commit=commit, **({"requires": list(exp.requires)} if exp.requires else {}),
+                   commit=commit, model_revision=MODEL_REVISION,
+                   **({"requires": list(exp.requires)} if exp.requires else {}),
                    **({"sources": sources} if sources else {}))
     summary = json.loads(json.dumps(summary, default=float))  # the numbers as summary.json holds them
     if verdicts.has_judge(eid):

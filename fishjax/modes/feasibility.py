@@ -31,7 +31,10 @@ FREQUENCIES = (0.5, 1.5, 2.5)  # Hz, section 7.2.2
 DURATION = 15.0  # s
 WINDOW = 5.0  # s, the last 5 s
 MIN_SPEED = 15.0 * CM  # m/s
-AMPLITUDE = math.radians(20.0)  # rad, the speed loop's NCO amplitude (closed_loop.DEFAULT_AMPLITUDE)
+#: rad, the chapter-7 speed loop's NCO amplitude: the base system's (section 7.1: "the three
+#: morphological parameters and control amplitude ... represent our base system"), which presses on
+#: the servo's 55 deg stroke; 20 deg (the chapter-6 NCO) until session 11 (docs/chapter7.md).
+AMPLITUDE = math.radians(55.0)
 MIN_ASPECT = 3.0  # length >= 3 x depth
 DT = 2e-3  # s, RK4 (docs/chapter7.md: the 3-segment fin; stiff short fins need the retry)
 SEGMENTS = 3

@@ -118,6 +118,7 @@ def segment_fin(
         density=jnp.asarray(density, dtype),
         joint_stiffness=K.astype(dtype),
         joint_damping=c.astype(dtype),
+        energy_consistent=jnp.ones((), dtype),
     )
 
 

@@ -42,6 +42,18 @@ from ..validate import nonnegative, positive
 # ``_limits`` table ({field: validate.Range}): a bad value raises at once, naming the field,
 # its unit and range; ``validate.within`` evaluates the same table on traced values.
 
+#: rad/s: the chapter-3 servo's angular-velocity limit. Section 3.1.2 names the limit without
+#: a number; section 3.3.1 brackets it: at 0.9 Hz and 30 deg the hinge cannot reach the
+#: amplitude (Fig. 3.9's triangle), so it is below that sinusoid's peak rate 2 pi 0.9 (pi/6) =
+#: 2.96 rad/s, and the 0.6 Hz run (1.97 rad/s) is not named as limited. Nothing in the text
+#: places it inside the bracket, so we take its midpoint (the least worst-case error);
+#: docs/sensitivity.md re-judges at both ends.
+SERVO_RATE_LIMIT = 2.47
+#: rad/s: a base with no rate limit. Chapters 4, 6 and 7 simulate Wang's model in Simulink,
+#: which "does not limit power supplied at the base of the caudal fin" (section 4.1.2); 1e3 rad/s
+#: is 100 x the fastest command of Table 4.1 (0.5 rad at 3 Hz: 9.4 rad/s), so it never binds.
+NO_RATE_LIMIT = 1.0e3
+
 MAX_SEGMENTS = 15  # fin segments N = 1..15: the right-hand side is unrolled over N (its
 # compiled size grows ~N^3: N = 100 took minutes and ~5 GB before it was killed)
 
@@ -92,8 +104,25 @@ class Fin:
 
     Valid ranges (checked on construction): segment lengths, depths and the thickness
     > 0 (m); material density >= 0 (kg/m^3, 0 = massless fin); joint stiffness
-    (N m/rad) and damping (N m s/rad) >= 0. All finite. Build fins with
-    ``rectangular_fin``, ``segment_fin`` or ``irregular_fin``.
+    (N m/rad) and damping (N m s/rad) >= 0; ``munk_moment`` in [0, 1]. All finite. Build
+    fins with ``rectangular_fin``, ``segment_fin`` or ``irregular_fin``.
+
+    ``energy_consistent`` chooses how Lighthill's reactive forces are applied (docs/model.md,
+    "Passivity"); values between blend the two readings.
+
+    * 0, eqs. 3.1-3.2 as the text writes them: ``-m d/dt(v_perp n)`` along every segment,
+      ``[-m v_perp^2 / 2 m_hat + m v_perp v_par n]`` at the tip. It is not passive: the
+      water can do net work on the fin (6 of 186 converged chapter-4 swims drew energy from
+      still water).
+    * 1 (default): two terms make it so. Each segment's added mass carries the moment
+      ``-m v_par integral(v_perp ds)`` of the impulse it drags along (Kirchhoff's ``V x P``,
+      the Munk moment; the body's ``(m1 - m2) u v`` is the same term), which the convective
+      part of Lighthill's local force puts there; without it the power ``m omega v_par
+      integral(v_perp ds)`` is not a total derivative. And the tip's momentum flux ``m v_perp
+      v_par n`` is an outflow: it acts while water leaves past the tip (``v_par < 0``), not
+      while the tip moves along its own axis into its wake (``v_par > 0``, where eq. 3.2
+      returns energy). Then the water's work on the fin is the change of its added kinetic
+      energy plus ``m v_perp^2 |v_par| / 2`` shed at the tip, never less.
     """
 
     _limits = dict(
@@ -103,6 +132,7 @@ class Fin:
         density=nonnegative("kg/m^3"),
         joint_stiffness=nonnegative("N m/rad"),
         joint_damping=nonnegative("N m s/rad"),
+        energy_consistent=nonnegative("-", 1.0),
     )
 
     segment_length: np.ndarray = struct.field(metadata={"rank": 1})  # l_i, m, shape (N,)
@@ -111,6 +141,7 @@ class Fin:
     density: float  # fin material density, kg/m^3 (0 = massless fin)
     joint_stiffness: np.ndarray = struct.field(metadata={"rank": 1})  # K_k, N m/rad, (N-1,)
     joint_damping: np.ndarray = struct.field(metadata={"rank": 1})  # c_k, N m s/rad, (N-1,)
+    energy_consistent: float = 1.0  # reactive-force reading: 1 passive (default), 0 eqs. 3.1-3.2 as written
 
     def __post_init__(self):
         if validate.rebuilt():
@@ -155,7 +186,7 @@ class Servo:
     )
 
     angle_limit: float = float(np.deg2rad(55.0))  # rad (±55 degrees, chapter 3.1.2)
-    rate_limit: float = float(2 * np.pi)  # rad/s; ours: section 3.1.2 names the limit without a number, Fig. 3.9 puts it below 2.96 rad/s
+    rate_limit: float = SERVO_RATE_LIMIT  # rad/s (chapter 3's; ``NO_RATE_LIMIT`` for chapters 4, 6, 7)
     velocity_time_constant: float = 0.005  # s (ours: a fast hobby servo)
     position_time_constant: float = 0.010  # s (ours: 2x the velocity loop, zeta = 0.71)
 
@@ -172,6 +203,17 @@ def check_concrete(owner: str, checks):
         return
     for name, value, low, high in checks:
         validate.check(f"{owner}.{name}", value, validate.Range("", low, high))
+
+
+#: kg m^2, calibrated: the rotor's effective inertia (eq. 5.1's I_effective less the fin).
+#: Section 5.2: a 40 ms activation "is not enough time to rotate the caudal fin" and "there
+#: appears to be a lower limit of approximately 50 ms"; with the text's 500 uN m coil this
+#: inertia makes the full-voltage swing of the converged fin (3.4 x 1 cm, 5e-5 N m/rad) from
+#: rest to 95 % of the 38 deg stop take 50 ms (a 40 ms pulse reaches 24 deg; measured at
+#: 0.25 ms steps). A 35 mm^3 magnet alone would be ~1e-9 (18 ms): the fit lumps whatever
+#: slows the real coil (current rise, clamp, friction) into one number. Every other
+#: chapter-5 number is held out (docs/chapter5.md).
+ROTOR_INERTIA = 8.4e-7  # scripts/calibrate.py: 8.38e-7
 
 
 @struct.dataclass
@@ -205,7 +247,7 @@ class ElectromagneticActuator:
     supply_voltage: float = 3.3  # V (+-3.3 V drive, 5.1.5)
     max_power: float = 0.24  # W: P_MAX of eq. 5.3 (120 mW at PWR 0.5, section 5.2)
     centering_stiffness: float = 3.0e-4  # N m/rad (ours: 40 % of the stall torque at the stop)
-    rotor_inertia: float = 1.0e-9  # kg m^2 (ours: ~35 mm^3 NdFeB magnet + fin clamp)
+    rotor_inertia: float = ROTOR_INERTIA  # kg m^2 (calibrated: see ROTOR_INERTIA)
     amplitude_limit: float = float(np.deg2rad(38.0))  # rad ("fixed maximum amplitude of 38", 5.1.4)
     stop_frequency: float = 1500.0  # rad/s (ours: contact time scale of the hard stop; needs dt <= 1 ms)
 
@@ -395,10 +437,11 @@ def velocity_terms(fish: Fish, q, qd, xp):
         lateral = omega[i] * (vn * L[i] + omega[i] * l2[i])
         wx = -m_w[i] * (a0 * L[i] * nx[i] - lateral * tx[i])
         wy = -m_w[i] * (a0 * L[i] * ny[i] - lateral * ty[i])
-        wm = -m_w[i] * a0 * l2[i]
+        wm = -m_w[i] * (a0 * l2[i] + fin.energy_consistent * vt * (vn * L[i] + omega[i] * l2[i]))  # 3.1 (+ Munk)
         if i == N - 1:
             v_perp = vn + L[i] * omega[i]
-            tip_t, tip_n = -0.5 * m_w[i] * v_perp**2, m_w[i] * v_perp * vt
+            outflow = vt - fin.energy_consistent * xp.maximum(vt, 0.0)  # energy-consistent: min(vt, 0)
+            tip_t, tip_n = -0.5 * m_w[i] * v_perp**2, m_w[i] * v_perp * outflow
             wx, wy = wx + tip_t * tx[i] + tip_n * nx[i], wy + tip_t * ty[i] + tip_n * ny[i]
             wm = wm + L[i] * tip_n
         Wx.append(wx), Wy.append(wy), Wm.append(wm)

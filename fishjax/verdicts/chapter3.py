@@ -36,7 +36,7 @@ SPRING_N_M = (0.0, 1.8e-2)
 SPRING_MAX_3_7 = SPRING_N_M[1]
 
 #: The servo's stroke (deg) and angular-velocity limit (rad/s) of our model (physics.model.Servo).
-SERVO_STROKE_DEG, SERVO_RATE_RAD_S = 55.0, 2 * math.pi
+SERVO_STROKE_DEG, SERVO_RATE_RAD_S = 55.0, 2.47  # the chapter-3 servo (physics.model.SERVO_RATE_LIMIT)
 
 #: Table 3.1's speed that the prototype's C_D was fitted on (docs/model.md); the others are held out.
 CALIBRATION_3_1_HZ = 0.9

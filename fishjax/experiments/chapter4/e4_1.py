@@ -11,9 +11,10 @@ The chapter-4 problem lives here and experiments 4.2 and 4.3 reuse it (docs/chap
   torque x hinge rate, ``metrics.actuator_power``).
 - Constraints, ``g <= 0`` feasible: eq. 4.1 as ``3 height / length - 1``, eq. 4.2 as
   ``power / MAX_POWER - 1`` with power = the same shaft power, and a model-validity guard
-  ``max(-water power, -shaft power, effective - shaft power) / MAX_POWER`` (the segmented
-  reactive model must not draw net energy from still water, nor return more propulsive
-  power than the servo puts in). A diverged swim gives NaN = infeasible.
+  ``max(-water power, -shaft power, effective - shaft power) / MAX_POWER`` (the 5 s window is
+  not whole drive cycles, so a design of almost no shaft power can show negative water power
+  or effective > shaft power from the energy it stores; docs/chapter4.md). A diverged swim
+  gives NaN = infeasible.
 """
 from __future__ import annotations
 
@@ -28,6 +29,7 @@ from ...batch import evaluate
 from ...control.signals import Sinusoid
 from ...genes import GeneSpace
 from ...physics import Fish, Servo, rectangular_fin
+from ...physics.model import NO_RATE_LIMIT, SERVO_RATE_LIMIT
 from ...robots import servo_prototype_body
 from ...search import NSGA2, Problem, run
 from ...units import CM, GPA, MW
@@ -43,12 +45,17 @@ TABLE_4_1 = GeneSpace.create({
     "modulus": (0.1 * GPA, 3.0 * GPA),  # Pa
     "damping": (*DAMPING_RANGE, {"scale": "log"}),  # N m s/rad
 })
-# Mean shaft power (W) the servo model puts into the prototype's own 8.0 x 2.5 cm, 1.9 GPa
-# fin (default damping) at the largest Table 4.1 amplitude it tracks without rate saturation:
-# 0.5 rad at 2 Hz (peak rate 2 pi rad/s = the 1 rev/s limit); 10 s swim, last 5 s, dt 1 ms.
-# Measured with ``reference_power()``; see docs/chapter4.md.
-MAX_POWER = 9.86 * MW
-REFERENCE_DESIGN = dict(amplitude=0.5, frequency=2.0, length=8.0 * CM, height=2.5 * CM, modulus=1.9 * GPA)
+# MAX_POWER stands for the servo the Simulink model lacks: "since the dynamic model itself does
+# not limit power supplied at the base of the caudal fin, presumably by a servomotor, we
+# impose a maximum power constraint" (section 4.1.2). Rule (ours, the text says only
+# "determined experimentally"): the mean shaft power the chapter-3 servo can put into the
+# prototype's own 8.0 x 2.5 cm, 1.9 GPa fin (default damping) at the largest Table 4.1
+# amplitude, 0.5 rad, at the frequency where that sinusoid's peak rate reaches the servo's
+# angular-velocity limit (SERVO_RATE_LIMIT / (2 pi 0.5) = 0.79 Hz); 10 s swim, last 5 s,
+# dt 1 ms. Measured with ``reference_power()``; see docs/chapter4.md.
+MAX_POWER = 0.169 * MW
+REFERENCE_DESIGN = dict(amplitude=0.5, frequency=SERVO_RATE_LIMIT / (2 * np.pi * 0.5), length=8.0 * CM,
+                        height=2.5 * CM, modulus=1.9 * GPA)
 OBJECTIVES = ("speed", "efficiency")
 CONSTRAINTS = ("aspect", "power", "validity")
 
@@ -64,7 +71,7 @@ def make_fish(params: dict, segments: int) -> Fish:
     violate it are swum and reported infeasible rather than rejected."""
     fin = rectangular_fin(params["length"], params["height"], segments, modulus=params["modulus"],
                           damping=jnp.asarray(params["damping"])[..., None], min_aspect=0)
-    return Fish(body=servo_prototype_body(), fin=fin, servo=Servo())
+    return Fish(body=servo_prototype_body(), fin=fin, servo=Servo(rate_limit=NO_RATE_LIMIT))
 
 
 def swim(params: dict, cfg: dict) -> dict:
@@ -118,11 +125,11 @@ def problem(cfg: dict) -> Problem:
 
 
 def reference_power(cfg: dict = NSGA_FULL) -> float:
-    """MAX_POWER's measurement: shaft power (W) of ``REFERENCE_DESIGN`` with fin.py's default damping."""
-    from ...robots import servo_prototype
-
+    """MAX_POWER's measurement: shaft power (W) of ``REFERENCE_DESIGN`` with fin.py's default
+    damping, driven as a clean sinusoid (the chapter-4 base: no rate limit)."""
     d = REFERENCE_DESIGN
-    m = evaluate(servo_prototype(int(cfg["segments"]), modulus=d["modulus"]),
+    fin = rectangular_fin(d["length"], d["height"], int(cfg["segments"]), modulus=d["modulus"])
+    m = evaluate(Fish(servo_prototype_body(), fin, Servo(rate_limit=NO_RATE_LIMIT)),
                  Sinusoid(amplitude=d["amplitude"], frequency=d["frequency"]), float(cfg["duration"]),
                  window_start=float(cfg["window_start"]), dt=float(cfg["dt"]))
     return float(m["actuator_power"])

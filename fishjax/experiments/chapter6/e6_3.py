@@ -8,7 +8,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ...control.mfac import decode_ch6
 from ...units import CM
 from .. import register
 from ..common import pyplot
@@ -16,6 +15,7 @@ from .speed_control import (
     DE_FULL,
     DE_QUICK,
     TABLE_6_2,
+    decode,
     describe,
     evolve,
     initial_state,
@@ -71,7 +71,7 @@ def nine_evaluations(cfg, out_dir: Path, key):
     found = load_controller(Path(out_dir).parent / f"6.2{mode}" / "controller.json")
     if found is not None:  # the chapter's contrast: the single-evaluation best on the same battery
         genes, kd = found
-        p62 = decode_ch6(jnp.asarray(genes)[None])
+        p62 = decode(jnp.asarray(genes)[None], cfg)
         s62 = initial_state(jax.random.wrap_key_data(jnp.asarray(kd)), p62)
         _, m62, _ = test_battery(p62, s62, float(cfg["duration"]), dt=float(cfg["dt"]), segments=int(cfg["segments"]))
         single = dict(single_test_mae_cm_s={n: float(m62[0, i]) for i, n in enumerate(names)})

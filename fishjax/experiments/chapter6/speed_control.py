@@ -46,6 +46,16 @@ NOVEL_TESTS = {"length 80 %": (100, 80), "length 120 %": (100, 120), "flexibilit
 #: and of the wider set (a 5-segment fin at 10 % flexibility, 30 GPa, diverges even at 1 ms;
 #: at 5 ms the 3-segment 10 % / 67 % fin diverges).
 SIM = dict(dt=2e-3, segments=3)
+#: s: the floor of the evolved control period T_s (``decode_ch6``): the integration step. Below
+#: it the controller samples every step (the published 0.71 / 0.88 ms controllers were such
+#: integrator-rate controllers and failed when the step changed); ``t_s_min`` in a run's
+#: settings overrides it (docs/sensitivity.md measures 20, 50 and 100 ms).
+T_S_MIN = SIM["dt"]
+
+
+def decode(genes, cfg=None):
+    """Table 6.1 genes -> MFACParams with the run's T_s floor (``cfg["t_s_min"]``, default ``T_S_MIN``)."""
+    return decode_ch6(genes, t_s_min=float((cfg or {}).get("t_s_min", T_S_MIN)))
 
 
 def ref_ch6(t, args):
@@ -109,14 +119,15 @@ def initial_state(weight_key, params):
     return jax.vmap(lambda p: mfac_init(weight_key, p))(params)
 
 
-def tracking_problem(name, scenarios, weight_key, reference="ch6", duration=60.0, **track_kw):
-    """DE objective over Table 6.1 genes: sum over ``scenarios`` of MAE [cm/s] (minimised)."""
+def tracking_problem(name, scenarios, weight_key, reference="ch6", duration=60.0, t_s_min=T_S_MIN, **track_kw):
+    """DE objective over Table 6.1 genes: sum over ``scenarios`` of MAE [cm/s] (minimised);
+    ``t_s_min`` (s): the control period's floor (``decode_ch6``)."""
     scenarios = tuple(map(tuple, scenarios))
 
     def host(x):
         x = np.asarray(x, np.float32)
         flat = jnp.asarray(x.reshape(-1, 5), jnp.result_type(float))
-        params = decode_ch6(flat)
+        params = decode_ch6(flat, t_s_min=t_s_min)
         out = run_controllers(params, initial_state(weight_key, params), scenarios, reference, duration,
                               **track_kw)
         total = np.sum(out["mae"], axis=1) / CM  # NaN if any scenario diverged
@@ -181,7 +192,7 @@ def mae_halves(record, split=60.0):
 
 #: DE settings of section 6.2.3 and the full / quick run sizes shared by 6.2, 6.3 and 6.5.
 DE_FULL = dict(runs=20, population=50, generations=150, duration=60.0, differential_weight=0.8,
-               crossover_rate=0.7, checkpoint_every=2, **SIM)
+               crossover_rate=0.7, checkpoint_every=2, t_s_min=T_S_MIN, **SIM)
 DE_QUICK = dict(DE_FULL, runs=1, population=6, generations=2, duration=10.0)
 #: The settings of the DE that :func:`evolved_controller` runs only when no controller is found.
 DE_SEARCH = ("runs", "population", "generations", "differential_weight", "crossover_rate", "checkpoint_every")
@@ -197,7 +208,8 @@ def evolve(cfg, out_dir, key, scenarios, tag):
 
     k_weights, k_search = jax.random.split(key)
     prob = tracking_problem(f"mfac-{tag}", scenarios, k_weights, "ch6", float(cfg["duration"]),
-                            dt=float(cfg["dt"]), segments=int(cfg["segments"]))
+                            t_s_min=float(cfg.get("t_s_min", T_S_MIN)), dt=float(cfg["dt"]),
+                            segments=int(cfg["segments"]))
     algo = DE(int(cfg["population"]), 5)
     res = run(algo, prob, k_search, int(cfg["generations"]), int(cfg["runs"]),
               params=algo.default_params(float(cfg["differential_weight"]), float(cfg["crossover_rate"])),
@@ -205,7 +217,7 @@ def evolve(cfg, out_dir, key, scenarios, tag):
     genes = np.asarray(res.state.best_genome, float)
     fitness = np.asarray(res.state.best_fitness, float)
     return dict(genes=genes, fitness=fitness, best_per_gen=np.asarray(res.best[..., 0]),
-                best=int(np.nanargmin(fitness)), params=decode_ch6(jnp.asarray(genes)), weight_key=k_weights)
+                best=int(np.nanargmin(fitness)), params=decode(jnp.asarray(genes), cfg), weight_key=k_weights)
 
 
 def load_controller(path):
@@ -251,7 +263,7 @@ def evolved_controller(cfg, out_dir, key, source_id, scenarios):
         ev = evolve(cfg, out_dir, key, scenarios, f"evolved-{source_id}")
         genes, wk = ev["genes"][ev["best"]], ev["weight_key"]
         how = f"evolved here ({cfg['runs']} x {cfg['population']} x {cfg['generations']}; no {source_id} controller)"
-    params = decode_ch6(jnp.asarray(genes)[None])
+    params = decode(jnp.asarray(genes)[None], cfg)
     return params, initial_state(wk, params), how
 
 

@@ -1,0 +1,19 @@
+"""The model's revision: bumped whenever the equations or a calibrated constant change.
+
+Every run records it (``summary["model_revision"]``; runs from before it was recorded are
+revision 1), and the report marks published results computed on an earlier revision, so a
+reader sees which rows still describe the old model. Free of JAX (the report imports it).
+
+1. Through session 10: eqs. 3.1-3.2 segment by segment, the servo's 1 rev/s rate limit on
+   every robot, the 1e-9 kg m^2 coil rotor, MAX_POWER 9.86 mW, chapter-6 T_s down to 0.
+2. Session 11 (issue 23): passive reactive forces (``Fin.energy_consistent``), the chapter-3
+   servo's 2.47 rad/s (no rate limit in chapters 4, 6, 7), the calibrated 8.4e-7 kg m^2 rotor,
+   MAX_POWER 0.169 mW, T_s >= the 2 ms step, chapter 7's loops at 55 deg, and every drag
+   coefficient re-fitted by scripts/calibrate.py.
+"""
+MODEL_REVISION = 2
+
+
+def revision_of(summary: dict) -> int:
+    """The model revision a run was computed on (1 for runs that did not record it)."""
+    return int(summary.get("model_revision", 1))
