@@ -36,7 +36,8 @@ def fingerprint(summary: dict) -> str:
     how it was driven or where it read from): equal for runs of the same settings."""
     cfg = {k: v for k, v in (summary.get("config") or {}).items() if k not in DRIVING and not k.startswith("from_")}
     over = {k: v for k, v in (summary.get("overrides") or {}).items() if not k.startswith("from_")}
-    text = json.dumps(dict(id=summary.get("id"), mode=summary.get("mode"), overrides=over, config=cfg),
+    text = json.dumps(dict(id=summary.get("id"), mode=summary.get("mode"), overrides=over, config=cfg,
+                           **({"readings": summary["readings"]} if summary.get("readings") else {})),
                       sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 

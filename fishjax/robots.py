@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from . import validate
+from . import readings, validate
 from .physics.fin import FIN_DENSITY, WATER_DENSITY, rectangular_fin
 from .physics.model import MAX_SEGMENTS, NO_RATE_LIMIT, Body, ElectromagneticActuator, Fish, Servo
 from .units import CM, GPA
@@ -42,7 +42,13 @@ def servo_prototype(n_segments: int = 3, modulus: float = 1.9 * GPA, **fin_kwarg
     if "stiffness" in fin_kwargs:
         modulus = None
     fin = rectangular_fin(8.0 * CM, 2.5 * CM, n_segments, modulus=modulus, **fin_kwargs)
-    return Fish(body=servo_prototype_body(), fin=fin, servo=Servo())
+    return Fish(body=servo_prototype_body(), fin=fin, servo=chapter3_servo())
+
+
+def chapter3_servo() -> Servo:
+    """The chapter-3 servo (section 3.1.2): +-55 deg and the reading ``servo_rate_limit``
+    (``fishjax.readings``; primary ``SERVO_RATE_LIMIT``, 2.47 rad/s)."""
+    return Servo(rate_limit=readings.get("servo_rate_limit"))
 
 
 def mfac_fish_body() -> Body:
@@ -75,13 +81,13 @@ def mfac_fish(n_segments: int = 5, length: float = 7.6 * CM, depth: float = 2.5 
 #: the ~22 cm/s of section 7.1 (docs/chapter7.md). The chapter-6 value is calibrated to that
 #: chapter's 15 cm/s top speed at its NCO's 20 deg; the two chapters' speeds disagree, so each
 #: chapter gets its own fitted constant and 7.1's speed counts as "calibrated".
-CHAPTER7_DRAG_COEFFICIENT = 0.171
+CHAPTER7_DRAG_COEFFICIENT = readings.CHAPTER7_DRAG[readings.PRIMARY["chapter7_amplitude_deg"]]
 
 
 def chapter7_fish_body() -> Body:
     """The chapter-6 body with ``CHAPTER7_DRAG_COEFFICIENT``: the Simulink fish of sections 3.4
     and 7 (the 3.10 baseline and the 7.1 base system both swim ~22 cm/s with a ~8 cm, 3 GPa fin)."""
-    return mfac_fish_body().replace(drag_coefficient=CHAPTER7_DRAG_COEFFICIENT)
+    return mfac_fish_body().replace(drag_coefficient=readings.chapter7_drag())
 
 
 def chapter7_fish(length=8.0 * CM, depth=2.6 * CM, modulus=3.0 * GPA, n_segments: int = 3) -> Fish:

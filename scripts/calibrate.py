@@ -78,10 +78,12 @@ def mfac_fish():
     return fit(lambda c: best_speed(fishes, gaits, c, duration=20.0, window_start=10.0, dt=2e-3), 15.0, 0.01, 1.0)
 
 
-def chapter7_fish():
-    """Chapter-7 fish: the base fin's best gait (amplitude <= 55 deg, 1-3 Hz) = 22 cm/s (7.1),
-    15 s swims (last 5 s), dt 2 ms."""
-    gaits = [Sinusoid(amplitude=a * DEG, frequency=f) for a in range(20, 56, 5) for f in np.arange(1.0, 3.01, 0.25)]
+def chapter7_fish(max_amplitude_deg=55):
+    """Chapter-7 fish: the base fin's best gait (amplitude <= ``max_amplitude_deg``, 1-3 Hz) =
+    22 cm/s (7.1), 15 s swims (last 5 s), dt 2 ms. 55 deg: the primary reading (the loops run at
+    the base system's amplitude); 20 deg: the other (the loops at chapter 6's NCO amplitude)."""
+    amps = [a for a in range(20, 56, 5) if a <= max_amplitude_deg] or [max_amplitude_deg]
+    gaits = [Sinusoid(amplitude=a * DEG, frequency=f) for a in amps for f in np.arange(1.0, 3.01, 0.25)]
     fishes = [robots.chapter7_fish()]
     return fit(lambda c: best_speed(fishes, gaits, c, duration=15.0, window_start=10.0, dt=2e-3), 22.0, 0.005, 0.5)
 
@@ -114,7 +116,8 @@ def rotor():
 
 FITS = {"ch3": ("prototype C_D", prototype), "ch5-rotor": ("rotor inertia (kg m^2)", rotor),
         "ch5": ("electromagnetic C_D", electromagnetic_fish), "ch6": ("MFAC fish C_D", mfac_fish),
-        "ch7": ("chapter-7 C_D", chapter7_fish)}
+        "ch7": ("chapter-7 C_D", chapter7_fish),
+        "ch7-20deg": ("chapter-7 C_D, loops at 20 deg", lambda: chapter7_fish(20))}
 
 
 def main(argv=None):

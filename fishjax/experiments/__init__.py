@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
+from .. import readings
 from ..revision import MODEL_REVISION
 from ..verdicts import id_order
 
@@ -194,6 +195,7 @@ def run_experiment(eid: str, out_dir, *, quick: bool = False, seed: int = 0, res
                    config={k: v for k, v in cfg.items() if isinstance(v, (int, float, str, bool, list, type(None)))
                            and not k.startswith("from_") and k not in unused},
                    commit=commit, model_revision=MODEL_REVISION,
+                   **({"readings": readings.differing()} if readings.differing() else {}),
                    **({"requires": list(exp.requires)} if exp.requires else {}),
                    **({"sources": sources} if sources else {}))
     summary = json.loads(json.dumps(summary, default=float))  # the numbers as summary.json holds them

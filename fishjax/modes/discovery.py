@@ -36,7 +36,7 @@ from ..control.mfac import decode_ch7, mfac_init
 from ..control.references import FourSegment, four_segment_reference
 from ..search import DE
 from ..units import CM
-from .feasibility import AMPLITUDE, SEGMENTS, scenario_feasibility
+from .feasibility import SEGMENTS, loop_amplitude, scenario_feasibility
 from .space import CHAPTER7, ScenarioSpace, contiguous_span, reference_args
 
 FULL_SCALE = 20.0 * CM  # m/s: MAE in % is 100 x MAE / 20 cm/s (Table 7.3's top reference speed)
@@ -56,7 +56,7 @@ def repeated_reference(t, args):
 class Chapter7Tracking:
     """Cost of chapter-7 MFAC genes (``decode_ch7``, Table 7.1) on chapter-7 scenarios: the
     mean |r - y| (m/s) of a ``duration`` s closed speed loop on ``robots.chapter7_fish`` with
-    the scenario's fin and reference (NCO at 20 deg, tail frequency 0-3.5 Hz, RK4 at ``dt``).
+    the scenario's fin and reference (NCO at ``feasibility.loop_amplitude()``, tail frequency 0-3.5 Hz, RK4 at ``dt``).
     Every controller starts from the initial weights of ``weight_seed`` (``mfac_init``).
     With ``amplitude_range`` (low, high) rad, a tenth gene in [0, 1] sets each controller's
     NCO amplitude (a new gait, as the recovery loop may evolve) instead of ``amplitude``."""
@@ -65,7 +65,7 @@ class Chapter7Tracking:
     duration: float = 60.0
     dt: float = 2e-3
     n_segments: int = SEGMENTS
-    amplitude: float = AMPLITUDE
+    amplitude: float | None = None  # rad; None: feasibility.loop_amplitude()
     backend: str | None = None
     amplitude_range: tuple | None = None
 
@@ -84,7 +84,7 @@ class Chapter7Tracking:
         genes = jnp.asarray(np.asarray(genes, float), jnp.result_type(float))
         if genes.ndim != 2 or genes.shape[1] != self.num_dims:
             raise ValueError(f"genes must have shape [M, {self.num_dims}] for this cost, got {genes.shape}")
-        amplitude = self.amplitude
+        amplitude = loop_amplitude() if self.amplitude is None else self.amplitude
         if self.amplitude_range is not None:
             lo, hi = self.amplitude_range
             amplitude, genes = lo + (hi - lo) * jnp.clip(genes[:, 9], 0.0, 1.0), genes[:, :9]

@@ -1,7 +1,7 @@
 """The chapter-7 feasibility test of a fin (dissertation section 7.2.2), batched.
 
 A fin (length, depth, modulus) is simulated open loop for ``duration`` = 15 s at each tail
-frequency 0.5, 1.5 and 2.5 Hz (sinusoid of the speed loop's amplitude, 20 deg); its speed is
+frequency 0.5, 1.5 and 2.5 Hz (sinusoid of the speed loop's amplitude, ``loop_amplitude()``); its speed is
 the mean over the last ``window`` = 5 s. The fin is **feasible** iff
 
 - the speed is monotone in frequency: strictly increasing (direct acting, ``acting = +1``) or
@@ -22,7 +22,7 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
-from .. import robots
+from .. import readings, robots
 from ..batch import evaluate
 from ..control.signals import Sinusoid
 from ..units import CM
@@ -31,10 +31,12 @@ FREQUENCIES = (0.5, 1.5, 2.5)  # Hz, section 7.2.2
 DURATION = 15.0  # s
 WINDOW = 5.0  # s, the last 5 s
 MIN_SPEED = 15.0 * CM  # m/s
-#: rad, the chapter-7 speed loop's NCO amplitude: the base system's (section 7.1: "the three
-#: morphological parameters and control amplitude ... represent our base system"), which presses on
-#: the servo's 55 deg stroke; 20 deg (the chapter-6 NCO) until session 11 (docs/chapter7.md).
-AMPLITUDE = math.radians(55.0)
+def loop_amplitude() -> float:
+    """rad, the chapter-7 speed loop's NCO amplitude: the base system's (section 7.1: "the three
+    morphological parameters and control amplitude ... represent our base system"), which presses
+    on the servo's 55 deg stroke; the reading ``chapter7_amplitude_deg`` (``fishjax.readings``;
+    20 deg, the chapter-6 NCO, until session 11: docs/chapter7.md)."""
+    return math.radians(readings.get("chapter7_amplitude_deg"))
 MIN_ASPECT = 3.0  # length >= 3 x depth
 DT = 2e-3  # s, RK4 (docs/chapter7.md: the 3-segment fin; stiff short fins need the retry)
 SEGMENTS = 3
@@ -77,13 +79,15 @@ def open_loop_speed(length, depth, modulus, amplitude, frequency, **kw):
     return open_loop_swim(length, depth, modulus, amplitude, frequency, **kw)["speed"]
 
 
-def fin_feasibility(length, depth, modulus, *, frequencies=FREQUENCIES, amplitude=AMPLITUDE,
+def fin_feasibility(length, depth, modulus, *, frequencies=FREQUENCIES, amplitude=None,
                     min_speed=MIN_SPEED, duration=DURATION, window=WINDOW, dt=DT, n_segments=SEGMENTS,
                     chunk=8192, progress=False, backend=None) -> dict:
     """Feasibility of fins ``length``, ``depth`` (m) and ``modulus`` (Pa), broadcast to one
     shape [n] (see module docstring). Returns a dict of arrays [n] (``speed`` [n, F] m/s):
     ``feasible``, ``acting`` (+1 direct, -1 reverse, 0 switching), ``reaches`` (fastest >=
-    min_speed), ``aspect_ok``, ``diverged``, ``speed``. ``chunk`` fins per simulator call."""
+    min_speed), ``aspect_ok``, ``diverged``, ``speed``. ``chunk`` fins per simulator call;
+    ``amplitude`` (rad) defaults to ``loop_amplitude()``."""
+    amplitude = loop_amplitude() if amplitude is None else amplitude
     L, D, E = (np.asarray(x, float).ravel() for x in np.broadcast_arrays(length, depth, modulus))
     if len(frequencies) < 2 or np.any(np.diff(frequencies) <= 0):
         raise ValueError(f"frequencies must be at least two increasing values in Hz, got {frequencies!r}")

@@ -24,7 +24,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
-from .. import validate
+from .. import readings, validate
 from ..validate import nonnegative, positive
 from .model import MAX_SEGMENTS, Fin
 
@@ -118,7 +118,7 @@ def segment_fin(
         density=jnp.asarray(density, dtype),
         joint_stiffness=K.astype(dtype),
         joint_damping=c.astype(dtype),
-        energy_consistent=jnp.ones((), dtype),
+        energy_consistent=jnp.asarray(readings.get("energy_consistent"), dtype),
     )
 
 

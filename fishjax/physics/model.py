@@ -33,7 +33,7 @@ from types import SimpleNamespace
 import jax
 import numpy as np
 
-from .. import struct, validate
+from .. import readings, struct, validate
 from ..validate import nonnegative, positive
 
 # ----------------------------------------------------------------------------- parameters
@@ -48,7 +48,7 @@ from ..validate import nonnegative, positive
 #: 2.96 rad/s, and the 0.6 Hz run (1.97 rad/s) is not named as limited. Nothing in the text
 #: places it inside the bracket, so we take its midpoint (the least worst-case error);
 #: docs/sensitivity.md re-judges at both ends.
-SERVO_RATE_LIMIT = 2.47
+SERVO_RATE_LIMIT = readings.PRIMARY["servo_rate_limit"]  # 2.47
 #: rad/s: a base with no rate limit. Chapters 4, 6 and 7 simulate Wang's model in Simulink,
 #: which "does not limit power supplied at the base of the caudal fin" (section 4.1.2); 1e3 rad/s
 #: is 100 x the fastest command of Table 4.1 (0.5 rad at 3 Hz: 9.4 rad/s), so it never binds.

@@ -29,8 +29,8 @@ import numpy as np
 
 from ...control.signals import Sinusoid
 from ...genes import GeneSpace
-from ...physics import DEFAULT_DT, Fish, Servo, aspect_margin, irregular_fin
-from ...robots import chapter7_fish_body
+from ...physics import DEFAULT_DT, Fish, aspect_margin, irregular_fin
+from ...robots import chapter3_servo, chapter7_fish_body
 from ...search import DE, Problem, run
 from ...units import CM, GPA, to_deg
 from ...verdicts import TABLE_3_2  # cm/s
@@ -88,7 +88,7 @@ def design(params: dict):
     """Decoded genes ``{name: [N]}`` -> (Fish batch, Sinusoid batch) of N chapter-7-body fish."""
     lengths, depths, moduli = morphology(params)
     fin = irregular_fin(lengths, depths, moduli=moduli, min_aspect=0.0)  # elongation: a constraint
-    return Fish(chapter7_fish_body(), fin, Servo()), Sinusoid(params["amplitude"], params["frequency"])
+    return Fish(chapter7_fish_body(), fin, chapter3_servo()), Sinusoid(params["amplitude"], params["frequency"])
 
 
 def elongation_constraint(space: GeneSpace):

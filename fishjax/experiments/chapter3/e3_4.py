@@ -7,7 +7,7 @@ import numpy as np
 
 from ... import robots
 from ...genes import GeneSpace
-from ...physics import Fish, Servo, rectangular_fin, spring_coefficient
+from ...physics import Fish, rectangular_fin, spring_coefficient
 from ...units import CM, GPA
 from .. import register
 from ..common import pyplot
@@ -25,7 +25,7 @@ def fixed_area_fish(modulus, length, segments: int = 3) -> Fish:
     Lengths below sqrt(3 AREA) = 7.7 cm break the length >= 3 x height rule of the
     elongated-body model; the dissertation allows them (4 cm), so the check is lifted."""
     fin = rectangular_fin(length, AREA / length, segments, modulus=modulus, min_aspect=0.0)
-    return Fish(body=robots.servo_prototype_body(), fin=fin, servo=Servo())
+    return Fish(body=robots.servo_prototype_body(), fin=fin, servo=robots.chapter3_servo())
 
 
 @register("3.4", "GA on Young's modulus and fin length, fixed area (Fig. 3.8)", full=SHAPE_FULL, quick=SHAPE_QUICK)

@@ -1,0 +1,52 @@
+"""The model's open choices (``fishjax.readings``): selected explicitly, checked, recorded."""
+import pytest
+
+from fishjax import readings, robots
+from fishjax.modes.feasibility import loop_amplitude
+
+
+def test_primary_readings_are_the_defaults():
+    assert readings.differing() == {}
+    assert robots.servo_prototype().actuator.rate_limit == pytest.approx(2.47)
+    assert float(robots.servo_prototype().fin.energy_consistent) == 1.0
+    assert robots.chapter7_fish().body.drag_coefficient == pytest.approx(readings.CHAPTER7_DRAG[55.0])
+
+
+def test_other_readings_reach_the_robots_and_are_restored(monkeypatch):
+    with readings.use(servo_rate_limit=1.97, energy_consistent=0.0, chapter7_amplitude_deg=20.0):
+        assert robots.servo_prototype().actuator.rate_limit == pytest.approx(1.97)
+        assert float(robots.servo_prototype().fin.energy_consistent) == 0.0
+        assert robots.chapter7_fish().body.drag_coefficient == pytest.approx(readings.CHAPTER7_DRAG[20.0])
+        assert loop_amplitude() == pytest.approx(0.349, abs=1e-3)
+        assert set(readings.differing()) == {"servo_rate_limit", "energy_consistent", "chapter7_amplitude_deg"}
+    assert readings.differing() == {}
+    monkeypatch.setenv("FISHJAX_READINGS", "servo_rate_limit=2.96")
+    assert readings.get("servo_rate_limit") == 2.96 and readings.differing() == {"servo_rate_limit": 2.96}
+    # the Simulink robots have no rate limit under any reading
+    assert robots.mfac_fish().actuator.rate_limit == robots.chapter7_fish().actuator.rate_limit == 1e3
+
+
+@pytest.mark.parametrize("bad, match", [(dict(servo_rate=2.0), "unknown model reading 'servo_rate'"),
+                                        (dict(energy_consistent=2.0), r"energy_consistent must be in \[0, 1\]"),
+                                        (dict(servo_rate_limit="fast"), "must be a number")])
+def test_bad_readings_are_named(bad, match):
+    with pytest.raises(ValueError, match=match):
+        with readings.use(**bad):
+            pass
+
+
+def test_a_loop_amplitude_without_a_fitted_drag_is_refused():
+    with readings.use(chapter7_amplitude_deg=30.0):
+        with pytest.raises(ValueError, match="calibrate"):
+            robots.chapter7_fish()
+
+
+def test_a_run_records_the_readings_it_used_and_they_change_its_fingerprint(tmp_path):
+    from fishjax.experiments import run_experiment
+    from fishjax.report import fingerprint
+
+    primary = run_experiment("3.1", tmp_path / "a", quick=True, progress=False)
+    with readings.use(energy_consistent=0.0):
+        other = run_experiment("3.1", tmp_path / "b", quick=True, progress=False)
+    assert "readings" not in primary and other["readings"] == {"energy_consistent": 0.0}
+    assert fingerprint(primary) != fingerprint(other)
