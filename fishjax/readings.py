@@ -1,22 +1,26 @@
-"""The model's open choices: where the dissertation leaves a modelling choice open, the reading
-fishjax uses (argued from the text in docs/, before its verdicts were seen) and the others
-docs/sensitivity.md re-judges beside it.
+"""The model's open choices and its calibrated constants, in one place.
 
-Each choice is read where a robot is built (``robots``, ``physics.fin``, ``modes``), never
-inside the compiled step, so a run's model is fixed when it starts. The primary readings are
-the defaults; ``FISHJAX_READINGS="servo_rate_limit=1.97,energy_consistent=0"`` (or
-``with readings.use(servo_rate_limit=1.97):``) selects others for a sensitivity run, and every
-run records the readings it used that differ from the primary ones (``summary["readings"]``),
-so a sensitivity run never passes for a primary one. Free of JAX.
+Where the dissertation leaves a modelling choice open, ``PRIMARY`` holds the reading fishjax
+uses (argued from the text in docs/, before its verdicts were seen) and ``ALTERNATIVES`` the
+others docs/sensitivity.md re-judges beside it:
 
 | choice | primary | others | argued in |
 |---|---|---|---|
 | ``energy_consistent`` | 1 (passive reactive forces) | 0 (eqs. 3.1-3.2 as written) | docs/model.md, "Passivity" |
 | ``servo_rate_limit`` (rad/s) | 2.47 (midpoint of the text's bracket) | 1.97, 2.96 (its ends) | docs/model.md, "Servo" |
-| ``chapter7_amplitude_deg`` | 55 (7.1's base system, C_D 0.171) | 20 (chapter 6's NCO, C_D re-fitted there) | docs/chapter7.md |
+| ``chapter7_amplitude_deg`` | 55 (7.1's base system) | 20 (chapter 6's NCO) | docs/chapter7.md |
 
-Chapter 4's MAX_POWER (``max_power_mw``) and chapter 6's T_s floor (``t_s_min``) are run
-settings, overridden like any other (``--set``).
+``CALIBRATED`` holds the constants fitted on one number of the text each (the drag
+coefficients, the coil's rotor inertia, chapter 4's MAX_POWER rule), under the primary
+readings (scripts/calibrate.py; docs/model.md). Another reading is judged with its own fits
+(scripts/sensitivity.py refits them under it) and passes them the same way.
+
+Each value is read where a robot is built (``robots``, ``physics.fin``, ``modes``), never
+inside the compiled step, so a run's model is fixed when it starts. The defaults hold unless
+``FISHJAX_READINGS="servo_rate_limit=1.97,prototype_drag=1.1"`` or ``with readings.use(...):``
+selects others; every run records what differs from the defaults (``summary["readings"]``,
+part of its settings fingerprint), so a sensitivity run never passes for a primary one.
+Chapter 6's T_s floor (``t_s_min``) is a run setting, overridden with ``--set``. Free of JAX.
 """
 from __future__ import annotations
 
@@ -26,20 +30,20 @@ import os
 PRIMARY = dict(energy_consistent=1.0, servo_rate_limit=2.47, chapter7_amplitude_deg=55.0)
 #: The other readings docs/sensitivity.md re-judges.
 ALTERNATIVES = dict(energy_consistent=(0.0,), servo_rate_limit=(1.97, 2.96), chapter7_amplitude_deg=(20.0,))
-#: Valid values of each choice (closed ranges).
-LIMITS = dict(energy_consistent=(0.0, 1.0), servo_rate_limit=(0.1, 1e3), chapter7_amplitude_deg=(1.0, 55.0))
-#: Chapter 7's drag coefficient for each loop amplitude (scripts/calibrate.py: the base fin's
-#: best gait at that amplitude and below reaches section 7.1's 22 cm/s).
-CHAPTER7_DRAG = {55.0: 0.171, 20.0: 0.0397}
-
-
-def chapter7_drag() -> float:
-    """Chapter 7's drag coefficient for the current loop amplitude (``CHAPTER7_DRAG``)."""
-    amplitude = get("chapter7_amplitude_deg")
-    if amplitude not in CHAPTER7_DRAG:
-        raise ValueError(f"chapter7_amplitude_deg has a fitted drag coefficient only at {sorted(CHAPTER7_DRAG)} deg, "
-                         f"got {amplitude:g}: run scripts/calibrate.py for it")
-    return CHAPTER7_DRAG[amplitude]
+#: Fitted under the primary readings by scripts/calibrate.py (session 11), rounded.
+CALIBRATED = dict(
+    prototype_drag=1.26,  # C_D of the servo prototype: Table 3.1's 0.9 Hz speed, 3.02 cm/s
+    mfac_drag=0.14,  # C_D of the chapter-6 fish: its 15 cm/s top speed at 20 deg
+    chapter7_drag=0.171,  # C_D of the chapter-7 fish: 7.1's ~22 cm/s best gait (<= the loop amplitude)
+    electromagnetic_drag=0.11,  # C_D of the chapter-5 fish: Table 5.2 Best Speed's 8.6 cm/s
+    rotor_inertia=8.4e-7,  # kg m^2, the coil's rotor: section 5.2's 50 ms swing
+    max_power_mw=0.169,  # chapter 4's MAX_POWER by the rule of docs/chapter4.md
+)
+DEFAULTS = {**PRIMARY, **CALIBRATED}
+#: Valid values (closed ranges).
+LIMITS = dict(energy_consistent=(0.0, 1.0), servo_rate_limit=(0.1, 1e3), chapter7_amplitude_deg=(1.0, 55.0),
+              prototype_drag=(1e-4, 1e2), mfac_drag=(1e-4, 1e2), chapter7_drag=(1e-4, 1e2),
+              electromagnetic_drag=(1e-4, 1e2), rotor_inertia=(0.0, 1e-3), max_power_mw=(1e-6, 1e6))
 
 _override: dict = {}
 
@@ -55,8 +59,9 @@ def _parse(text: str) -> dict:
 def _checked(values: dict) -> dict:
     out = {}
     for name, value in values.items():
-        if name not in PRIMARY:
-            raise ValueError(f"unknown model reading {name!r}; the open choices are {sorted(PRIMARY)}")
+        if name not in DEFAULTS:
+            raise ValueError(f"unknown model reading {name!r}; the open choices are {sorted(PRIMARY)} and the "
+                             f"calibrated constants {sorted(CALIBRATED)}")
         try:
             x = float(value)
         except (TypeError, ValueError):
@@ -69,23 +74,28 @@ def _checked(values: dict) -> dict:
 
 
 def current() -> dict:
-    """Every choice's reading now: the primary ones, then ``$FISHJAX_READINGS``, then ``use``."""
-    return {**PRIMARY, **_checked(_parse(os.environ.get("FISHJAX_READINGS", ""))), **_override}
+    """Every choice and constant now: the defaults, then ``$FISHJAX_READINGS``, then ``use``."""
+    return {**DEFAULTS, **_checked(_parse(os.environ.get("FISHJAX_READINGS", ""))), **_override}
 
 
 def get(name: str) -> float:
-    """The current reading of one choice (``PRIMARY`` unless overridden)."""
+    """The current value of one choice or calibrated constant."""
     return current()[name]
 
 
 def differing() -> dict:
-    """The readings that differ from the primary ones (what a run records)."""
-    return {k: v for k, v in current().items() if v != PRIMARY[k]}
+    """What differs from the defaults (what a run records)."""
+    return {k: v for k, v in current().items() if v != DEFAULTS[k]}
+
+
+def as_text(values: dict) -> str:
+    """``values`` in the ``$FISHJAX_READINGS`` form (``name=value,...``)."""
+    return ",".join(f"{k}={v:.6g}" for k, v in sorted(values.items()))
 
 
 @contextlib.contextmanager
 def use(**values):
-    """Select other readings inside a ``with`` block (robots built inside it use them)."""
+    """Select other readings or constants inside a ``with`` block (robots built inside use them)."""
     global _override
     before = _override
     _override = {**_override, **_checked(values)}

@@ -25,7 +25,7 @@ def servo_prototype_body() -> Body:
         sway_mass=0.45,  # kg: 0.222 body + ~100 % added
         yaw_inertia=8.0e-4,  # kg m^2: 4.0e-4 body + ~100 % added
         wetted_area=0.025,  # m^2: ellipsoid surface ~ 2.5e-2 m^2
-        drag_coefficient=1.26,  # -: calibrated on Table 3.1's 0.9 Hz speed (scripts/calibrate.py, docs/model.md)
+        drag_coefficient=readings.get("prototype_drag"),  # -: calibrated on Table 3.1's 0.9 Hz speed (docs/model.md)
         lift_coefficient=4.0,  # 1/rad: Wang & Tan report C_L of order 4
         yaw_drag=5.0e-4,  # kg m^2: order of Wang & Tan's K_D for a 15-20 cm fish
         hinge_offset=0.07,  # m: centre of mass to the tail hinge, half the body length
@@ -59,7 +59,7 @@ def mfac_fish_body() -> Body:
         sway_mass=0.29,  # kg: body + ~100 % added
         yaw_inertia=4.0e-4,  # kg m^2: 2.0e-4 body + ~100 % added
         wetted_area=0.018,  # m^2: ellipsoid surface
-        drag_coefficient=0.14,  # -: calibrated on the chapter-6 top speed, 15 cm/s (scripts/calibrate.py)
+        drag_coefficient=readings.get("mfac_drag"),  # -: calibrated on the chapter-6 top speed, 15 cm/s
         lift_coefficient=4.0,  # 1/rad
         yaw_drag=3.0e-4,  # kg m^2
         hinge_offset=0.062,  # m: half the body length
@@ -81,13 +81,13 @@ def mfac_fish(n_segments: int = 5, length: float = 7.6 * CM, depth: float = 2.5 
 #: the ~22 cm/s of section 7.1 (docs/chapter7.md). The chapter-6 value is calibrated to that
 #: chapter's 15 cm/s top speed at its NCO's 20 deg; the two chapters' speeds disagree, so each
 #: chapter gets its own fitted constant and 7.1's speed counts as "calibrated".
-CHAPTER7_DRAG_COEFFICIENT = readings.CHAPTER7_DRAG[readings.PRIMARY["chapter7_amplitude_deg"]]
+CHAPTER7_DRAG_COEFFICIENT = readings.CALIBRATED["chapter7_drag"]  # the primary reading's
 
 
 def chapter7_fish_body() -> Body:
     """The chapter-6 body with ``CHAPTER7_DRAG_COEFFICIENT``: the Simulink fish of sections 3.4
     and 7 (the 3.10 baseline and the 7.1 base system both swim ~22 cm/s with a ~8 cm, 3 GPa fin)."""
-    return mfac_fish_body().replace(drag_coefficient=readings.chapter7_drag())
+    return mfac_fish_body().replace(drag_coefficient=readings.get("chapter7_drag"))
 
 
 def chapter7_fish(length=8.0 * CM, depth=2.6 * CM, modulus=3.0 * GPA, n_segments: int = 3) -> Fish:
@@ -109,7 +109,7 @@ def electromagnetic_fish_body() -> Body:
         sway_mass=0.045,  # kg: body + ~100 % added
         yaw_inertia=1.2e-5,  # kg m^2: 6.1e-6 body + ~100 % added
         wetted_area=4.5e-3,  # m^2: ellipsoid surface (Thomsen's approximation)
-        drag_coefficient=0.11,  # -: calibrated on the Table 5.2 Best Speed design (scripts/calibrate.py)
+        drag_coefficient=readings.get("electromagnetic_drag"),  # -: calibrated on the Table 5.2 Best Speed design
         lift_coefficient=4.0,  # 1/rad: as the other presets (Wang & Tan order)
         yaw_drag=1.6e-5,  # kg m^2: the 14 cm prototype's 5e-4 scaled by length^5
         hinge_offset=0.035,  # m: half the body length
@@ -145,7 +145,9 @@ def electromagnetic_fish(length=3.4e-2, height=1.0e-2, spring=5e-5, n_segments: 
         inertia = line_mass * (length / n_segments) ** 3 / 3.0
         spring = jnp.minimum(spring, inertia * (2 * jnp.pi * max_joint_hz) ** 2 / (n_segments - 1))
     fin = rectangular_fin(length, height, n_segments, stiffness=spring, **fin_kwargs)
-    return Fish(electromagnetic_fish_body(), fin, ElectromagneticActuator() if actuator is None else actuator)
+    if actuator is None:
+        actuator = ElectromagneticActuator(rotor_inertia=readings.get("rotor_inertia"))
+    return Fish(electromagnetic_fish_body(), fin, actuator)
 
 
 PRESETS = {

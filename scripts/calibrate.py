@@ -1,7 +1,9 @@
-"""Re-fit the model's calibrated constants, each by its written rule (docs/model.md).
+"""Re-fit the model's calibrated constants (``fishjax.readings.CALIBRATED``), each by its
+written rule (docs/model.md), under the current readings.
 
-    python scripts/calibrate.py            # every fit, prints a table, writes results/calibration.json
-    python scripts/calibrate.py --only ch5
+    python scripts/calibrate.py                       # every fit: a table and results/calibration.json
+    python scripts/calibrate.py --only rotor_inertia
+    FISHJAX_READINGS=servo_rate_limit=1.97 python scripts/calibrate.py   # the fits of another reading
 
 Each body has one drag coefficient fitted on one number of the dissertation (every other
 number is held out and judged); the electromagnetic actuator's rotor inertia is fitted on the
@@ -21,7 +23,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from fishjax import robots
+from fishjax import readings, robots
 from fishjax.batch import evaluate
 from fishjax.control.signals import PWRSquareWave, Sinusoid
 from fishjax.physics.model import ElectromagneticActuator
@@ -61,45 +63,44 @@ def fit(measure, target, low, high, points=7, rounds=3):
     return best, float(measure(best))
 
 
-def prototype():
-    """Servo prototype: Table 3.1's 0.9 Hz speed, 3.02 cm/s = the best spring's speed at 30 deg
-    (3.5's protocol: 15 s, last 10 s, dt 5 ms; spring 0..1.8e-2 N m/rad)."""
+def prototype_speed(c_d):
+    """Servo prototype: the best spring's speed (cm/s) at 0.9 Hz, 30 deg (3.5's protocol: 15 s,
+    last 10 s, dt 5 ms; spring 0..1.8e-2 N m/rad). Target: Table 3.1's 3.02 cm/s."""
     springs = np.concatenate([[0.0], np.geomspace(1e-4, 1.8e-2, 24)])
     fishes = [robots.servo_prototype(3, stiffness=s) for s in springs]
-    gait = [Sinusoid(amplitude=30 * DEG, frequency=0.9)]
-    return fit(lambda c: best_speed(fishes, gait, c, duration=15.0, window_start=5.0, dt=5e-3), 3.02, 0.1, 5.0)
+    return best_speed(fishes, [Sinusoid(amplitude=30 * DEG, frequency=0.9)], c_d, duration=15.0, window_start=5.0,
+                      dt=5e-3)
 
 
-def mfac_fish():
-    """Chapter-6 fish: top speed at the NCO's 20 deg over u in (0, 3.5] Hz = 15 cm/s (6.2.1),
-    the default 7.6 cm, 3.0 GPa fin, 3 segments, dt 2 ms, 20 s swims (last 10 s)."""
+def mfac_speed(c_d):
+    """Chapter-6 fish: top speed (cm/s) at the NCO's 20 deg over u in 1..3.5 Hz, the default
+    7.6 cm, 3.0 GPa fin, 3 segments, dt 2 ms, 20 s swims (last 10 s). Target: 15 cm/s (6.2.1)."""
     gaits = [Sinusoid(amplitude=20 * DEG, frequency=f) for f in np.arange(1.0, 3.51, 0.25)]
-    fishes = [robots.mfac_fish(3)]
-    return fit(lambda c: best_speed(fishes, gaits, c, duration=20.0, window_start=10.0, dt=2e-3), 15.0, 0.01, 1.0)
+    return best_speed([robots.mfac_fish(3)], gaits, c_d, duration=20.0, window_start=10.0, dt=2e-3)
 
 
-def chapter7_fish(max_amplitude_deg=55):
-    """Chapter-7 fish: the base fin's best gait (amplitude <= ``max_amplitude_deg``, 1-3 Hz) =
-    22 cm/s (7.1), 15 s swims (last 5 s), dt 2 ms. 55 deg: the primary reading (the loops run at
-    the base system's amplitude); 20 deg: the other (the loops at chapter 6's NCO amplitude)."""
-    amps = [a for a in range(20, 56, 5) if a <= max_amplitude_deg] or [max_amplitude_deg]
+def chapter7_speed(c_d):
+    """Chapter-7 fish: the base fin's best gait (cm/s; amplitude <= the loop amplitude reading,
+    1-3 Hz), 15 s swims (last 5 s), dt 2 ms. Target: 7.1's ~22 cm/s."""
+    top = readings.get("chapter7_amplitude_deg")
+    amps = [a for a in range(20, 56, 5) if a <= top] or [top]
     gaits = [Sinusoid(amplitude=a * DEG, frequency=f) for a in amps for f in np.arange(1.0, 3.01, 0.25)]
-    fishes = [robots.chapter7_fish()]
-    return fit(lambda c: best_speed(fishes, gaits, c, duration=15.0, window_start=10.0, dt=2e-3), 22.0, 0.005, 0.5)
+    return best_speed([robots.chapter7_fish()], gaits, c_d, duration=15.0, window_start=10.0, dt=2e-3)
 
 
-def electromagnetic_fish():
-    """Chapter-5 fish: the Table 5.2 Best Speed design swims 8.6 cm/s (Table 5.3), 10 s, last 5 s, dt 1 ms."""
+def electromagnetic_speed(c_d):
+    """Chapter-5 fish: the Table 5.2 Best Speed design's speed (cm/s), 10 s, last 5 s, dt 1 ms.
+    Target: Table 5.3's 8.6 cm/s."""
     from fishjax.experiments.chapter5.e5_3 import TABLE_5_2
 
-    d, speed = TABLE_5_2["best_speed"]
-    fishes = [robots.electromagnetic_fish(d["length"], d["height"], d["spring"], 3, min_aspect=0)]
-    gait = [PWRSquareWave(d["frequency"], d["pwr"])]
-    return fit(lambda c: best_speed(fishes, gait, c, duration=10.0, window_start=5.0, dt=1e-3), speed, 0.01, 2.0)
+    d, _ = TABLE_5_2["best_speed"]
+    fish = robots.electromagnetic_fish(d["length"], d["height"], d["spring"], 3, min_aspect=0)
+    return best_speed([fish], [PWRSquareWave(d["frequency"], d["pwr"])], c_d, duration=10.0, window_start=5.0, dt=1e-3)
 
 
 def swing_ms(rotor_inertia, length=3.4 * CM, height=1.0 * CM, spring=5e-5):
-    """Full-voltage swing from rest to 95 % of the 38 deg stop (ms) of a chapter-5 fin."""
+    """Full-voltage swing from rest to 95 % of the 38 deg stop (ms) of a chapter-5 fin (the
+    converged 3.4 x 1 cm one). Target: section 5.2's "lower limit of approximately 50 ms"."""
     act = ElectromagneticActuator(rotor_inertia=float(rotor_inertia))
     fish = robots.electromagnetic_fish(length, height, spring, 3, actuator=act, min_aspect=0)
     m = evaluate(fish, PWRSquareWave(0.5, 1.0), 0.3, dt=2.5e-4, record_dt=5e-4, window_start=0.0)
@@ -108,31 +109,48 @@ def swing_ms(rotor_inertia, length=3.4 * CM, height=1.0 * CM, spring=5e-5):
     return float(t[np.argmax(reached)] * 1e3) if reached.any() else np.inf
 
 
-def rotor():
-    """Rotor inertia: the converged fin's swing takes 50 ms (section 5.2's "lower limit of
-    approximately 50 ms"; a 40 ms activation "is not enough time to rotate the caudal fin")."""
-    return fit(lambda i: -swing_ms(i), -50.0, 1e-7, 3e-6)
+def max_power_mw(_=None):
+    """Chapter 4's MAX_POWER (mW) by its rule (``e4_1.reference_power``, docs/chapter4.md): a
+    measurement under the current readings, not a fit."""
+    from fishjax.experiments.chapter4.e4_1 import reference_power
+
+    return reference_power() * 1e3
 
 
-FITS = {"ch3": ("prototype C_D", prototype), "ch5-rotor": ("rotor inertia (kg m^2)", rotor),
-        "ch5": ("electromagnetic C_D", electromagnetic_fish), "ch6": ("MFAC fish C_D", mfac_fish),
-        "ch7": ("chapter-7 C_D", chapter7_fish),
-        "ch7-20deg": ("chapter-7 C_D, loops at 20 deg", lambda: chapter7_fish(20))}
+#: ``readings.CALIBRATED`` name -> (measure of the constant, target, search range; None: the
+#: measure is the value), in dependency order: the rotor before the chapter-5 drag, the
+#: prototype drag before MAX_POWER (which swims the prototype body).
+FITS = {"prototype_drag": (prototype_speed, 3.02, (0.1, 5.0)),
+        "rotor_inertia": (lambda i: -swing_ms(i), -50.0, (1e-7, 3e-6)),
+        "electromagnetic_drag": (electromagnetic_speed, 8.6, (0.01, 2.0)),
+        "mfac_drag": (mfac_speed, 15.0, (0.01, 1.0)),
+        "chapter7_drag": (chapter7_speed, 22.0, (0.005, 0.5)),
+        "max_power_mw": (max_power_mw, None, None)}
+
+
+def fit_all(only=None, echo=print) -> dict:
+    """Every fit (or ``only`` these) under the current readings, each one using those before it:
+    {name: (value rounded to 3 significant digits, what that value gives)}."""
+    out = {}
+    for name in only or FITS:
+        measure, target, box = FITS[name]
+        with readings.use(**{k: v for k, (v, _) in out.items()}):
+            value = measure() if target is None else float(f"{fit(measure, target, *box)[0]:.3g}")
+            achieved = value if target is None else measure(value)
+        out[name] = (value, achieved)
+        echo(f"{name:22s} {value:.4g}   (gives {abs(achieved):.4g}; default {readings.CALIBRATED[name]:.4g})")
+    return out
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--only", nargs="*", choices=sorted(FITS), help="fits to run (default: all)")
+    ap.add_argument("--only", nargs="*", choices=list(FITS), help="fits to run (default: all)")
     ap.add_argument("--out", default="results/calibration.json")
     args = ap.parse_args(argv)
-    out = {}
-    for key in args.only or FITS:
-        name, fn = FITS[key]
-        value, check = fn()
-        out[key] = dict(constant=name, value=value, achieved=check)
-        print(f"{key:10s} {name:26s} {value:.4g}   (achieves {check:.4g})", flush=True)
+    out = fit_all(args.only, echo=lambda line: print(line, flush=True))
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(out, indent=1))
+    Path(args.out).write_text(json.dumps(dict(readings=readings.current(),
+                                              fits={k: dict(value=v, achieved=a) for k, (v, a) in out.items()}), indent=1))
 
 
 if __name__ == "__main__":

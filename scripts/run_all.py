@@ -77,8 +77,13 @@ def status(eid: str, root: Path, mode: str, overrides: dict) -> str:
     return "done"
 
 
-def saved_dir(eid: str, mode: str) -> Path:
-    return SAVED / f"{eid}-{mode}"
+def saved_dir(eid: str, mode: str, root: Path | None = None) -> Path:
+    """Where the checkpoints of an unfinished run are committed: ``checkpoints/<id>-<mode>``
+    for the primary queue (``--out results``), ``checkpoints/<out name>/<id>-<mode>`` for
+    another (a sensitivity queue, say)."""
+    if root is None or Path(root).resolve() == Path("results").resolve():
+        return SAVED / f"{eid}-{mode}"
+    return SAVED / Path(root).name / f"{eid}-{mode}"
 
 
 def _copy_checkpoints(src: Path, dest: Path) -> int:
@@ -93,12 +98,27 @@ def _copy_checkpoints(src: Path, dest: Path) -> int:
 def save_progress(eid: str, out: Path, mode: str) -> int:
     """Copy the checkpoints of an unfinished run (no summary yet) to ``saved_dir``;
     returns how many were copied."""
-    return 0 if _summary(out) is not None else _copy_checkpoints(out, saved_dir(eid, mode))
+    return 0 if _summary(out) is not None else _copy_checkpoints(out, saved_dir(eid, mode, out.parent))
 
 
 def restore_progress(eid: str, out: Path, mode: str) -> int:
     """Start a run without checkpoints from the saved ones; returns how many were copied."""
-    return 0 if any(out.glob("checkpoint_*.npz")) else _copy_checkpoints(saved_dir(eid, mode), out)
+    return 0 if any(out.glob("checkpoint_*.npz")) else _copy_checkpoints(saved_dir(eid, mode, out.parent), out)
+
+
+def setting_overrides(items) -> dict:
+    """``--set NAME=VALUE`` items as {name: value} (numbers parsed; each applies to the
+    experiments that have that setting)."""
+    out = {}
+    for item in items or []:
+        name, eq, value = item.partition("=")
+        if not eq:
+            sys.exit(f"--set takes NAME=VALUE, got {item!r}")
+        try:
+            out[name] = json.loads(value)
+        except ValueError:
+            out[name] = value
+    return out
 
 
 def main(argv=None):
@@ -113,6 +133,8 @@ def main(argv=None):
     ap.add_argument("--force", action="store_true", help="rerun experiments that are done")
     ap.add_argument("--publish", action="store_true", help="publish each finished run to docs/")
     ap.add_argument("--list", action="store_true", help="print the queue and exit")
+    ap.add_argument("--set", nargs="*", metavar="NAME=VALUE",
+                    help="setting overrides for the experiments that have the setting (a sensitivity run)")
     ap.add_argument("--save-progress", action="store_true",
                     help=f"copy the checkpoints of unfinished runs to {SAVED.name}/ (commit them) and exit")
     args = ap.parse_args(argv)
@@ -121,14 +143,17 @@ def main(argv=None):
     root = Path(args.out)
     queue = [e for e in ORDER if (args.chapter is None or e.split(".")[0] == str(args.chapter))
              and (not args.only or e in args.only)]
+    settings = setting_overrides(args.set)
     for eid in queue:
         over = REDUCED.get(eid, {}) if args.reduced else {}
+        exp = experiments.get(eid)
+        over = {**over, **{k: v for k, v in settings.items() if k in exp.full or k in exp.quick}}
         mode = "quick" if args.quick else ("reduced" if over else "full")
         state = status(eid, root, mode, over)
         out = root / (f"{eid}-quick" if args.quick else eid)
         if args.save_progress:
             if n := save_progress(eid, out, mode):
-                print(f"[{eid}] saved {n} checkpoint(s) of the unfinished {mode} run to {saved_dir(eid, mode)}")
+                print(f"[{eid}] saved {n} checkpoint(s) of the unfinished {mode} run to {saved_dir(eid, mode, root)}")
             continue
         if args.list:
             print(f"{eid:5s} {mode:8s} {state:10s} {experiments.get(eid).description}")
@@ -144,7 +169,7 @@ def main(argv=None):
             shutil.move(str(out), str(aside))
             print(f"[{eid}] moved the {old} run to {aside}", flush=True)
         if n := restore_progress(eid, out, mode):
-            print(f"[{eid}] resuming from {n} saved checkpoint(s) in {saved_dir(eid, mode)}", flush=True)
+            print(f"[{eid}] resuming from {n} saved checkpoint(s) in {saved_dir(eid, mode, root)}", flush=True)
         t0 = time.time()
         s = experiments.run_experiment(eid, out, quick=args.quick, seed=args.seed, resume=True, **over)
         print(f"[{eid}] {mode} run finished in {time.time() - t0:.0f} s -> {out}", flush=True)
@@ -155,7 +180,7 @@ def main(argv=None):
             import publish_results
 
             publish_results.main(["--results", str(root)])
-            shutil.rmtree(saved_dir(eid, mode), ignore_errors=True)
+            shutil.rmtree(saved_dir(eid, mode, root), ignore_errors=True)
 
 
 if __name__ == "__main__":

@@ -9,16 +9,18 @@ def test_primary_readings_are_the_defaults():
     assert readings.differing() == {}
     assert robots.servo_prototype().actuator.rate_limit == pytest.approx(2.47)
     assert float(robots.servo_prototype().fin.energy_consistent) == 1.0
-    assert robots.chapter7_fish().body.drag_coefficient == pytest.approx(readings.CHAPTER7_DRAG[55.0])
+    assert robots.chapter7_fish().body.drag_coefficient == pytest.approx(readings.CALIBRATED["chapter7_drag"])
+    assert robots.electromagnetic_fish().actuator.rotor_inertia == readings.CALIBRATED["rotor_inertia"]
 
 
 def test_other_readings_reach_the_robots_and_are_restored(monkeypatch):
-    with readings.use(servo_rate_limit=1.97, energy_consistent=0.0, chapter7_amplitude_deg=20.0):
+    with readings.use(servo_rate_limit=1.97, energy_consistent=0.0, chapter7_amplitude_deg=20.0, chapter7_drag=0.04):
         assert robots.servo_prototype().actuator.rate_limit == pytest.approx(1.97)
         assert float(robots.servo_prototype().fin.energy_consistent) == 0.0
-        assert robots.chapter7_fish().body.drag_coefficient == pytest.approx(readings.CHAPTER7_DRAG[20.0])
+        assert robots.chapter7_fish().body.drag_coefficient == pytest.approx(0.04)
         assert loop_amplitude() == pytest.approx(0.349, abs=1e-3)
-        assert set(readings.differing()) == {"servo_rate_limit", "energy_consistent", "chapter7_amplitude_deg"}
+        assert set(readings.differing()) == {"servo_rate_limit", "energy_consistent", "chapter7_amplitude_deg",
+                                             "chapter7_drag"}
     assert readings.differing() == {}
     monkeypatch.setenv("FISHJAX_READINGS", "servo_rate_limit=2.96")
     assert readings.get("servo_rate_limit") == 2.96 and readings.differing() == {"servo_rate_limit": 2.96}
@@ -33,12 +35,6 @@ def test_bad_readings_are_named(bad, match):
     with pytest.raises(ValueError, match=match):
         with readings.use(**bad):
             pass
-
-
-def test_a_loop_amplitude_without_a_fitted_drag_is_refused():
-    with readings.use(chapter7_amplitude_deg=30.0):
-        with pytest.raises(ValueError, match="calibrate"):
-            robots.chapter7_fish()
 
 
 def test_a_run_records_the_readings_it_used_and_they_change_its_fingerprint(tmp_path):

@@ -213,7 +213,7 @@ def check_concrete(owner: str, checks):
 #: 0.25 ms steps). A 35 mm^3 magnet alone would be ~1e-9 (18 ms): the fit lumps whatever
 #: slows the real coil (current rise, clamp, friction) into one number. Every other
 #: chapter-5 number is held out (docs/chapter5.md).
-ROTOR_INERTIA = 8.4e-7  # scripts/calibrate.py: 8.38e-7
+ROTOR_INERTIA = readings.CALIBRATED["rotor_inertia"]  # 8.4e-7 (scripts/calibrate.py: 8.38e-7)
 
 
 @struct.dataclass

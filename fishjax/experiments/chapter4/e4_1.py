@@ -25,11 +25,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ... import readings
 from ...batch import evaluate
 from ...control.signals import Sinusoid
 from ...genes import GeneSpace
 from ...physics import Fish, Servo, rectangular_fin
-from ...physics.model import NO_RATE_LIMIT, SERVO_RATE_LIMIT
+from ...physics.model import NO_RATE_LIMIT
 from ...robots import servo_prototype_body
 from ...search import NSGA2, Problem, run
 from ...units import CM, GPA, MW
@@ -53,9 +54,8 @@ TABLE_4_1 = GeneSpace.create({
 # amplitude, 0.5 rad, at the frequency where that sinusoid's peak rate reaches the servo's
 # angular-velocity limit (SERVO_RATE_LIMIT / (2 pi 0.5) = 0.79 Hz); 10 s swim, last 5 s,
 # dt 1 ms. Measured with ``reference_power()``; see docs/chapter4.md.
-MAX_POWER = 0.169 * MW
-REFERENCE_DESIGN = dict(amplitude=0.5, frequency=SERVO_RATE_LIMIT / (2 * np.pi * 0.5), length=8.0 * CM,
-                        height=2.5 * CM, modulus=1.9 * GPA)
+MAX_POWER = readings.CALIBRATED["max_power_mw"] * MW  # 0.169 mW
+REFERENCE_DESIGN = dict(amplitude=0.5, length=8.0 * CM, height=2.5 * CM, modulus=1.9 * GPA)
 OBJECTIVES = ("speed", "efficiency")
 CONSTRAINTS = ("aspect", "power", "validity")
 
@@ -125,9 +125,10 @@ def problem(cfg: dict) -> Problem:
 
 
 def reference_power(cfg: dict = NSGA_FULL) -> float:
-    """MAX_POWER's measurement: shaft power (W) of ``REFERENCE_DESIGN`` with fin.py's default
-    damping, driven as a clean sinusoid (the chapter-4 base: no rate limit)."""
-    d = REFERENCE_DESIGN
+    """MAX_POWER's rule: shaft power (W) of ``REFERENCE_DESIGN`` with fin.py's default damping,
+    driven as a clean sinusoid (the chapter-4 base: no rate limit) at the frequency where its
+    peak rate reaches the chapter-3 servo's limit (the ``servo_rate_limit`` reading)."""
+    d = dict(REFERENCE_DESIGN, frequency=readings.get("servo_rate_limit") / (2 * np.pi * REFERENCE_DESIGN["amplitude"]))
     fin = rectangular_fin(d["length"], d["height"], int(cfg["segments"]), modulus=d["modulus"])
     m = evaluate(Fish(servo_prototype_body(), fin, Servo(rate_limit=NO_RATE_LIMIT)),
                  Sinusoid(amplitude=d["amplitude"], frequency=d["frequency"]), float(cfg["duration"]),
