@@ -10,7 +10,7 @@ import re
 from pathlib import Path
 
 from . import verdicts
-from .revision import MODEL_REVISION, revision_of
+from .revision import MODEL_REVISION, is_current, revision_of
 
 BEGIN, END = "<!-- fishjax report: begin -->", "<!-- fishjax report: end -->"
 
@@ -172,7 +172,7 @@ def rows_table(summaries, part="dissertation", figures="") -> str:
         if not rows:
             continue
         desc = s.get("description", "")
-        old = revision_of(s) < MODEL_REVISION
+        old = not is_current(s)
         lines += [f"#### {s.get('id', '?')}: {desc}" + (f" (model revision {revision_of(s)}: stale)" if old else ""), "",
                   f"mode **{s.get('mode', '')}**, run dir `{s.get('_dir', '.')}`, wall "
                   f"{_fmt(s.get('wall_s', float('nan')))} s, model revision {revision_of(s)}", "", *_HEADER]
@@ -191,7 +191,7 @@ def rows_table(summaries, part="dissertation", figures="") -> str:
 
 def stale_note(summaries) -> str:
     """A paragraph naming the results computed on an earlier model revision ("" if none)."""
-    old = sorted((s.get("id", "?") for s in summaries if revision_of(s) < MODEL_REVISION), key=verdicts.id_order)
+    old = sorted((s.get("id", "?") for s in summaries if not is_current(s)), key=verdicts.id_order)
     if not old:
         return ""
     return (f"**{len(old)} of {len(summaries)} results were computed on an earlier model revision** "

@@ -12,8 +12,17 @@ reader sees which rows still describe the old model. Free of JAX (the report imp
    coefficient re-fitted by scripts/calibrate.py.
 """
 MODEL_REVISION = 2
+#: revision -> the experiments it does not change (7.7's aquatic robot has none of revision 2's
+#: changes: its physics, EEA and settings are as they were).
+UNAFFECTED = {2: frozenset({"7.7"})}
 
 
 def revision_of(summary: dict) -> int:
     """The model revision a run was computed on (1 for runs that did not record it)."""
     return int(summary.get("model_revision", 1))
+
+
+def is_current(summary: dict) -> bool:
+    """Was the run computed on the current model: its revision, or an earlier one whose later
+    revisions all leave its experiment unchanged?"""
+    return all(summary.get("id") in UNAFFECTED.get(r, ()) for r in range(revision_of(summary) + 1, MODEL_REVISION + 1))

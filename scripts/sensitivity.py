@@ -14,20 +14,145 @@ And the two scoring choices of the method section, re-judged on the published su
 the value rule's partly band (2 rtol, or the factor of two used before) and the gene-bound
 tolerance (0.1 % of the range, or 1 %): the dissertation's counts under each.
 
-The servo limit, the chapter-7 C_D gait, MAX_POWER's rule and the T_s floor need runs (the
-model issue) and are listed as open.
+And the model's open choices (``fishjax.readings``; chapter 6's T_s floor, a run setting):
+each other reading is a queue of the experiments it can move, run at the dissertation's
+settings with its own calibrated constants (refitted under it by scripts/calibrate.py) into
+``results/sensitivity/<tag>/`` and collected into ``docs/sensitivity/<tag>/``; the table sets
+every row of those experiments beside the primary published one.
 
-    python scripts/sensitivity.py [--docs docs]
+    python scripts/sensitivity.py                  # regenerate docs/sensitivity.md
+    python scripts/sensitivity.py --run ts-20ms    # run a queue (resumable; checkpoints as run_all's)
+    python scripts/sensitivity.py --collect        # copy finished queue runs into docs/sensitivity/
 """
 from __future__ import annotations
 
 import argparse
 import copy
 import json
+import os
+import shutil
+import subprocess
+import sys
 from pathlib import Path
 
-from fishjax import report, verdicts
+from fishjax import readings, report, verdicts
 from fishjax.verdicts import rules
+
+ROOT = Path(__file__).resolve().parents[1]
+CH3 = ("3.1", "3.2", "3.3", "3.4", "3.5", "3.6", "3.7", "3.8", "3.9", "3.10")
+CH4 = ("4.1", "4.2", "4.3")
+CH5 = ("5.1", "5.2", "5.3")
+CH6 = ("6.1", "6.2", "6.3", "6.4", "6.5", "6.6", "6.7")
+CH6_EVOLVED = ("6.2", "6.3", "6.4", "6.5", "6.7")  # the controllers whose T_s evolves, and their users
+CH7 = ("7.1", "7.2", "7.3", "7.4", "7.5", "7.6", "8.1")
+#: Each other reading: the choice, its readings (``fishjax.readings``) and settings (``--set``),
+#: and the experiments it can move (7.7's aquatic robot has none of these choices).
+QUEUES = {
+    "as-written": dict(choice="reactive forces: eqs. 3.1-3.2 as written", readings=dict(energy_consistent=0.0),
+                       ids=CH3 + CH4 + CH5 + CH6 + CH7 + ("X.1",)),
+    "servo-1.97": dict(choice="chapter-3 servo limit 1.97 rad/s (the bracket's low end)",
+                       readings=dict(servo_rate_limit=1.97), ids=CH3 + CH4),
+    "servo-2.96": dict(choice="chapter-3 servo limit 2.96 rad/s (the bracket's high end)",
+                       readings=dict(servo_rate_limit=2.96), ids=CH3 + CH4),
+    "ch7-20deg": dict(choice="chapter-7 loops at 20 deg (chapter 6's NCO)", readings=dict(chapter7_amplitude_deg=20.0),
+                      ids=CH7),
+    "ts-20ms": dict(choice="T_s >= 20 ms", settings=dict(t_s_min=0.02), ids=CH6_EVOLVED),
+    "ts-50ms": dict(choice="T_s >= 50 ms", settings=dict(t_s_min=0.05), ids=CH6_EVOLVED),
+    "ts-100ms": dict(choice="T_s >= 100 ms (section 6.2's typical period)", settings=dict(t_s_min=0.1),
+                     ids=CH6_EVOLVED),
+}
+#: The choices as the table groups them: (heading, primary reading, the queues of the others).
+CHOICES = [("Reactive forces (docs/model.md, \"Passivity\")", "energy-consistent", ("as-written",)),
+           ("The chapter-3 servo's angular-velocity limit (docs/model.md)", "2.47 rad/s (and MAX_POWER's rule at it)",
+            ("servo-1.97", "servo-2.96")),
+           ("Chapter 7's loop amplitude and the drag fitted at it (docs/chapter7.md)", "55 deg, C_D 0.171",
+            ("ch7-20deg",)),
+           ("Chapter 6's control-period floor", "T_s >= the 2 ms step", ("ts-20ms", "ts-50ms", "ts-100ms"))]
+
+
+def queue_setup(tag: str, echo=print) -> tuple[dict, dict]:
+    """(readings incl. the refitted calibrated constants, settings) of a queue."""
+    sys.path.insert(0, str(ROOT / "scripts"))
+    import calibrate
+
+    q = QUEUES[tag]
+    with readings.use(**q.get("readings", {})):
+        fits = {k: v for k, (v, _) in calibrate.fit_all(echo=echo).items()}
+    chosen = {**q.get("readings", {}), **{k: v for k, v in fits.items() if k != "max_power_mw"}}
+    settings = dict(q.get("settings", {}))
+    if any(i in CH4 for i in q["ids"]):
+        settings["max_power_mw"] = fits["max_power_mw"]
+    return chosen, settings
+
+
+def run_queue(tag: str) -> None:
+    """Run a queue's experiments at the dissertation's settings into results/sensitivity/<tag>
+    (scripts/run_all.py: resumable, ``--save-progress`` to commit its checkpoints)."""
+    chosen, settings = queue_setup(tag)
+    cmd = [sys.executable, str(ROOT / "scripts" / "run_all.py"), "--out", str(ROOT / "results" / "sensitivity" / tag),
+           "--only", *QUEUES[tag]["ids"]]
+    if settings:
+        cmd += ["--set", *(f"{k}={v}" for k, v in settings.items())]
+    print(f"[{tag}] FISHJAX_READINGS={readings.as_text(chosen)} {' '.join(cmd[2:])}", flush=True)
+    subprocess.run(cmd, env={**os.environ, "FISHJAX_READINGS": readings.as_text(chosen)}, check=True)
+
+
+def collect(docs: Path) -> None:
+    """Copy the summaries of finished queue runs into ``docs/sensitivity/<tag>/<id>/``."""
+    for tag in QUEUES:
+        for d in sorted((ROOT / "results" / "sensitivity" / tag).glob("*/summary.json")):
+            dest = docs / "sensitivity" / tag / d.parent.name
+            dest.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(d, dest / "summary.json")
+            print(f"collected {tag}/{d.parent.name}")
+
+
+def _rows(summary_path: Path) -> dict:
+    if not summary_path.exists():
+        return {}
+    s = verdicts.rejudge(json.loads(summary_path.read_text()))
+    return {r["quantity"]: r for r in s.get("rows", [])}
+
+
+def choice_rows(docs: Path, tags) -> list[str]:
+    """Every row of the experiments a choice can move: the primary reading's value and verdict
+    (docs/results) beside each other reading's (docs/sensitivity/<tag>), and how many scored
+    rows keep their verdict."""
+    ids = sorted({i for t in tags for i in QUEUES[t]["ids"]}, key=verdicts.id_order)
+    head = "| id | quantity | primary | verdict | " + " | ".join(f"{t} | verdict" for t in tags) + " |"
+    lines = [head, "|---" * (4 + 2 * len(tags)) + "|"]
+    kept = {t: [0, 0] for t in tags}
+    missing = {t: [] for t in tags}
+    for eid in ids:
+        primary = _rows(docs / "results" / eid / "summary.json")
+        others = {t: _rows(docs / "sensitivity" / t / eid / "summary.json") if eid in QUEUES[t]["ids"] else None
+                  for t in tags}
+        for t in tags:
+            if others[t] == {}:
+                missing[t].append(eid)
+        for q, r in primary.items():
+            cells = []
+            for t in tags:
+                o = others[t]
+                if o is None:
+                    cells.append("- | not moved")
+                elif not o:
+                    cells.append("- | not run yet")
+                elif q not in o:
+                    cells.append("- | row absent")
+                else:
+                    cells.append(f"{report._fmt(o[q].get('fishjax'))} | {o[q].get('verdict', '-')}")
+                    if verdicts.kind(r.get("verdict", "")) in verdicts.SCORED and not verdicts.beyond(eid, r):
+                        kept[t][1] += 1
+                        kept[t][0] += verdicts.kind(o[q].get("verdict", "")) == verdicts.kind(r.get("verdict", ""))
+            lines.append(f"| {eid} | {r.get('quantity', '')} | {report._fmt(r.get('fishjax'))} | {r.get('verdict', '-')} | "
+                         + " | ".join(cells) + " |")
+    summary = []
+    for t in tags:
+        done = f"{kept[t][0]} of {kept[t][1]} scored dissertation rows keep their verdict kind"
+        todo = f"; not run yet: {', '.join(missing[t])}" if missing[t] else ""
+        summary.append(f"- **{t}** ({QUEUES[t]['choice']}): {done}{todo}.")
+    return summary + [""] + lines
 
 
 #: Each relabel multiplies a summary's stiffness-like optima by a factor and returns them with
@@ -98,11 +223,25 @@ def scoring_rows(results: Path) -> list[str]:
     return lines
 
 
+def model_choice_sections(docs: Path) -> list[str]:
+    out = []
+    for heading, primary, tags in CHOICES:
+        out += [f"### {heading}", "", f"Primary: {primary}. Others: " +
+                "; ".join(f"`{t}` ({QUEUES[t]['choice']})" for t in tags) + ".", "", *choice_rows(docs, tags), ""]
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--docs", default="docs")
+    ap.add_argument("--run", choices=sorted(QUEUES), help="run this queue, then exit")
+    ap.add_argument("--collect", action="store_true", help="copy finished queue runs into docs/sensitivity/")
     args = ap.parse_args(argv)
     docs = Path(args.docs)
+    if args.run:
+        return run_queue(args.run)
+    if args.collect:
+        collect(docs)
     text = "\n".join([
         "# Sensitivity of the verdicts to the model's open choices",
         "",
@@ -131,13 +270,16 @@ def main(argv=None):
         "",
         *scoring_rows(docs / "results"),
         "",
-        "## Choices that need runs (the model issue)",
+        "## The model's open choices (model revision 2, `fishjax/readings.py`)",
         "",
-        "- the servo's angular-velocity limit across the text's bracket (Fig. 3.9: below 2.96 rad/s,",
-        "  above 1.97 rad/s); ours is still 2 pi rad/s (our own notes), outside it;",
-        "- the chapter-7 C_D fitted at the gait 7.1 evolves (55 degrees) vs the 20 degrees the loops run at;",
-        "- MAX_POWER's rule (chapter 4) and the T_s floor (chapter 6).",
+        "Each other reading is run at the dissertation's settings with its own calibrated constants",
+        "(scripts/calibrate.py refits every drag coefficient, the coil's rotor and MAX_POWER's rule",
+        "under it: a reading is judged as the model it would be, not with constants fitted to another),",
+        "by `python scripts/sensitivity.py --run <tag>`. Rows are matched by quantity; \"not moved\": the",
+        "choice does not enter that experiment. The primary column is the published reproduction",
+        "(docs/REPRODUCTION.md), the same runs.",
         "",
+        *model_choice_sections(docs),
     ])
     (docs / "sensitivity.md").write_text(text)
     print(text)

@@ -347,7 +347,8 @@ def test_the_report_marks_results_of_an_earlier_model_revision(tmp_path):
     from fishjax.report import stale_note
     from fishjax.revision import MODEL_REVISION
 
-    old, new = dict(id="3.2"), dict(id="3.1", model_revision=MODEL_REVISION)
-    note = stale_note([old, new])
+    old, new, aquatic = dict(id="3.2"), dict(id="3.1", model_revision=MODEL_REVISION), dict(id="7.7")
+    note = stale_note([old, new, aquatic])
     assert "3.2" in note and "3.1" not in note and f"revision {MODEL_REVISION}" in note
+    assert "7.7" not in note  # revision 2 leaves the aquatic robot unchanged
     assert stale_note([new]) == ""
