@@ -1,4 +1,4 @@
-"""Search-objective time on one host device vs all of them (``fishjax.batch.across_devices``).
+"""Search-objective time on one host device vs all of them (``fishjax.engine.across_devices``).
 
 The chapter-6 DE objective (``speed_control.tracking_problem``: population x Table 6.2's 9
 fins, closed loop on the chapter-6 reference) and a chapter-4 swim objective, each called as

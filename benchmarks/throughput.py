@@ -1,5 +1,5 @@
 """Simulation throughput: one-call ``fj.evaluate`` (JAX, 1 vs all host devices) vs a batched
-NumPy twin of the same equations (``model.dynamics(..., xp=numpy)`` in a Python RK4 loop).
+NumPy twin of the same equations (``articulated.dynamics(..., xp=numpy)`` in a Python RK4 loop).
 
 Per configuration: ``evals_per_second`` (batch members simulated per wall-second over the
 configured swim) and ``fish_seconds_per_second`` (simulated fish-seconds per wall-second),
@@ -29,7 +29,7 @@ import time
 import jax
 import numpy as np
 
-from fishjax.physics.model import dynamics
+from fishjax.physics.articulated import dynamics
 
 N_SEG = 5
 AMP, FREQ = float(np.deg2rad(30.0)), 0.9

@@ -20,7 +20,7 @@ Measured speed (``measure``): ``"surge"`` (default) is the body-frame surge spee
 Batching: any leaf of the fish, the controller params, the reference arguments and
 ``switch_time`` may carry a leading batch axis (``fishjax.batch.broadcast_batch``); the
 controller state is batched when its ``step`` leaf has a leading axis. Everything runs
-in one jitted ``lax.scan`` (fish leaves batch-last for ``model.dynamics``; the
+in one jitted ``lax.scan`` (fish leaves batch-last for ``articulated.dynamics``; the
 controller stays batch-first and its step is vmapped), one call per device on its share of
 the batch.
 
@@ -45,7 +45,7 @@ from .batch import broadcast_batch, by_step, members, seconds
 from .control.mfac import mfac_control
 from .control.pid import pid_control
 from .engine import Loop
-from .physics.model import dynamics
+from .physics.articulated import dynamics
 from .physics.simulate import DEFAULT_DT, MAX_RATE, MAX_SPEED, _steps, batch_last, clock_leaves, default_step, rk4_step
 
 DEFAULT_AMPLITUDE = math.radians(20.0)  # rad, fixed tail amplitude of the speed loop

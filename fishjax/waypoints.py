@@ -36,7 +36,7 @@ from .batch import broadcast_batch, seconds
 from .closed_loop import DEFAULT_AMPLITUDE, measured_speed
 from .control.mimo import mimo_control, wrap
 from .engine import Loop
-from .physics.model import dynamics
+from .physics.articulated import dynamics
 from .physics.simulate import MAX_RATE, MAX_SPEED, _steps, batch_last, clock_leaves, rk4_step
 
 

@@ -1,11 +1,11 @@
 """Test oracle: the fish's equations of motion as a dense (3+N) x (3+N) mass matrix and an
-unrolled Cholesky solve, O(N^3) -- the library's former ``model.dynamics``.
+unrolled Cholesky solve, O(N^3) -- the library's former ``articulated.dynamics``.
 
 ``M(q) q'' = Q(t, q, q')``: ``M`` assembled from the mass elements (body Kirchhoff mass,
 each segment's normal motion carrying ``m_w + mu`` per length integrated exactly by 2 Gauss
 points, tangential motion ``mu``), ``Q`` from the shared velocity-dependent wrenches
 (``model.velocity_terms``) mapped through the Jacobians. Same signature and outputs as
-``fishjax.physics.model.dynamics`` (the O(N) articulated-body recursion it checks).
+``fishjax.physics.articulated.dynamics`` (the O(N) articulated-body recursion it checks).
 """
 from __future__ import annotations
 
@@ -60,7 +60,7 @@ def cholesky_solve(M, rhs, xp=np):
 
 
 def dense_dynamics(fish: Fish, q, qd, command, xp=np, anchored: bool = False):
-    """``(qdd, aux)`` exactly as ``model.dynamics``, by the dense mass matrix."""
+    """``(qdd, aux)`` exactly as ``articulated.dynamics``, by the dense mass matrix."""
     T = velocity_terms(fish, q, qd, xp)
     N, L, m_w, mu = T.N, T.L, T.m_w, T.mu
     n = 3 + N

@@ -1,4 +1,4 @@
-"""The O(N) articulated-body right-hand side (``model.dynamics``) against the dense
+"""The O(N) articulated-body right-hand side (``articulated.dynamics``) against the dense
 mass-matrix oracle (tests/dense_oracle.py), its form (elementwise jaxpr, O(N) size), and
 momentum balance in a vacuum."""
 from collections import Counter
@@ -11,8 +11,9 @@ from dense_oracle import dense_dynamics
 
 from fishjax import robots
 from fishjax.batch import broadcast_batch
+from fishjax.physics.articulated import dynamics
 from fishjax.physics.fin import FIN_DENSITY, irregular_fin, rectangular_fin, segment_fin
-from fishjax.physics.model import Body, ElectromagneticActuator, Fish, Servo, dynamics
+from fishjax.physics.model import Body, ElectromagneticActuator, Fish, Servo
 from fishjax.validate import unchecked
 
 BODY_FIELDS = ("surge_mass", "sway_mass", "yaw_inertia", "wetted_area", "drag_coefficient",

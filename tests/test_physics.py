@@ -5,8 +5,9 @@ import numpy as np
 import pytest
 
 import fishjax as fj
+from fishjax.physics.articulated import dynamics
 from fishjax.physics.fin import segment_fin
-from fishjax.physics.model import NO_RATE_LIMIT, SERVO_RATE_LIMIT, Body, Fish, Servo, dynamics
+from fishjax.physics.model import NO_RATE_LIMIT, SERVO_RATE_LIMIT, Body, Fish, Servo
 from fishjax.validate import unchecked
 
 DEG = np.pi / 180

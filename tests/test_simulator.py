@@ -6,7 +6,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import fishjax as fj
-from fishjax.physics.model import dynamics
+from fishjax.physics.articulated import dynamics
 from fishjax.validate import unchecked
 
 DEG = np.pi / 180
@@ -52,7 +52,7 @@ def test_batch_equals_single_evaluation():
 
 
 def test_across_devices_keeps_member_order_pads_chunks_and_uses_every_device():
-    from fishjax.batch import across_devices
+    from fishjax.engine import across_devices
 
     calls = []
 

@@ -6,7 +6,7 @@ case). The search driver jit-compiles and
 vmaps its generation step over replicates, so the simulator is called from a
 ``jax.pure_callback`` with ``vmap_method="expand_dims"``: the whole population x replicates
 ``[R, P, D]`` is decoded and swum in ONE batched :func:`fishjax.evaluate` call, which shares
-it across the host devices (``fishjax.batch.across_devices``). NaN or infeasible swims -> NaN
+it across the host devices (``fishjax.engine.across_devices``). NaN or infeasible swims -> NaN
 -> the worst.
 """
 from __future__ import annotations

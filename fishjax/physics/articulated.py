@@ -32,8 +32,8 @@ the accelerations here are the parts linear in q'' and the recursion has no bias
   p^A_0)`` for the servo.
 
 Python lists of (*batch) arrays and loops over the static N, elementwise operations only
-(no linear algebra, no control flow on values), as in ``model.py``, which imports
-``dynamics`` from here as its public right-hand side.
+(no linear algebra, no control flow on values), as in ``model.py``; ``fishjax.physics``
+exports ``dynamics`` from here as the public right-hand side.
 """
 from __future__ import annotations
 

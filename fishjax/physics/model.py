@@ -13,7 +13,7 @@ an added mass ``m = pi/4 rho d^2`` per unit length acting normal to each segment
 (eq. 3.2), body drag, lift and drag moment, joint springs and dampers, and the actuator
 torque. The reactive force is integrated exactly along each rigid segment (it is linear in
 the arc length), so no finite differences or delays appear: one explicit ODE.
-``dynamics`` (``articulated.py``) solves it in O(N) by an articulated-body recursion
+``articulated.dynamics`` solves it in O(N) by an articulated-body recursion
 without forming ``M``; ``velocity_terms`` below holds every term of ``Q`` (and the
 segment inertias), shared with the dense mass-matrix solve kept as the test oracle
 (tests/dense_oracle.py).
@@ -493,11 +493,3 @@ def diagnostics(terms, normal_acc, alpha, torque, xp):
         torque=torque,
         actuator_power=torque * T.dphi[0],
     )
-
-
-# The right-hand side: an O(N) articulated-body recursion built on the helpers above
-# (imported last because it imports them).
-
-# The right-hand side: an O(N) articulated-body recursion built on the helpers above
-# (imported last because it imports them; the alias marks the re-export).
-from .articulated import dynamics as dynamics

@@ -3,7 +3,7 @@
 The scan carries the state and a handful of running integrals over the evaluation window
 (so memory does not grow with the horizon) and records a decimated trajectory for plots and
 turning-radius fits. Leaves may carry trailing batch axes (components first, batch last,
-as in ``model.dynamics``); ``fishjax.evaluate`` arranges that from a leading batch axis.
+as in ``articulated.dynamics``); ``fishjax.evaluate`` arranges that from a leading batch axis.
 """
 from __future__ import annotations
 
@@ -17,7 +17,8 @@ import numpy as np
 from .. import validate
 from ..engine import Loop, scan
 from ..metrics import record_times, summarize
-from .model import Fish, dynamics
+from .articulated import dynamics
+from .model import Fish
 
 DEFAULT_DT = 1e-3  # s; chosen by the convergence study in docs/model.md (N <= 9)
 #: (most segments, dt s): the default step for finer fins. Measured on the prototype fin,
@@ -163,7 +164,7 @@ def clock_leaves(clock, shape, dtype):
 
 
 def batch_last(tree):
-    """Move every leaf's leading batch axis to the end (the layout of ``model.dynamics``)."""
+    """Move every leaf's leading batch axis to the end (the layout of ``articulated.dynamics``)."""
     return jax.tree.map(lambda x: jnp.moveaxis(jnp.asarray(x), 0, -1), tree)
 
 
