@@ -1,5 +1,5 @@
 """Test oracle: the fish's equations of motion as a dense (3+N) x (3+N) mass matrix and an
-unrolled Cholesky solve, O(N^3) -- the library's former ``articulated.dynamics``.
+unrolled Cholesky solve, O(N^3) -- the library's right-hand side before the O(N) recursion.
 
 ``M(q) q'' = Q(t, q, q')``: ``M`` assembled from the mass elements (body Kirchhoff mass,
 each segment's normal motion carrying ``m_w + mu`` per length integrated exactly by 2 Gauss
