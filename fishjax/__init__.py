@@ -23,6 +23,7 @@ if _os.environ.get("FISHJAX_XLA_CACHE", "1") != "0" and not _jax.config.jax_comp
 
 from . import control, metrics, robots, search, units
 from .batch import broadcast_batch, evaluate
+from .cluster import distributed
 from .control.signals import Matsuoka, PWRSquareWave, Sinusoid
 from .physics import (
     Body,
@@ -39,5 +40,5 @@ from .physics import (
 __all__ = [
     "Body", "Fin", "Fish", "Servo", "ElectromagneticActuator", "Sinusoid", "Matsuoka", "PWRSquareWave",
     "rectangular_fin", "segment_fin", "spring_coefficient", "simulate", "evaluate",
-    "broadcast_batch", "control", "metrics", "robots", "search", "units",
+    "broadcast_batch", "control", "distributed", "metrics", "robots", "search", "units",
 ]

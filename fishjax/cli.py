@@ -58,6 +58,10 @@ def main(argv=None):
     rp.add_argument("--out", default=None, help="output directory (default results/<id>[-quick])")
     rp.add_argument("--resume", action="store_true", help="continue from checkpoints in the output directory")
     rp.add_argument("--no-progress", action="store_true")
+    rp.add_argument("--cluster", default=None, metavar="ADDRESS",
+                    help="run the simulations on a Dask scheduler (tcp://host:8786; docs/distributed.md)")
+    rp.add_argument("--workers", type=int, default=None,
+                    help="run the simulations on a LocalCluster of this many worker processes")
     rp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="override one setting, e.g. --set generations=30: parsed as JSON (a text setting "
                          "takes it as is) and checked against the kind of the setting's default")
@@ -122,8 +126,20 @@ def _main(args):
             raise UsageError(f"--set {item}: {err}") from err
     if args.replicates is not None and args.replicates < 1:
         raise UsageError(f"--replicates must be >= 1, got {args.replicates}")
-    s = experiments.run_experiment(args.id, out, quick=args.quick, seed=args.seed, resume=args.resume,
-                                   progress=not args.no_progress, **overrides)
+    if args.cluster and args.workers:
+        raise UsageError("--cluster and --workers exclude each other (an address, or a LocalCluster of N workers)")
+    import contextlib
+
+    from .cluster import ClusterError, distributed
+
+    on_cluster = distributed(args.cluster, workers=args.workers, progress=not args.no_progress) \
+        if (args.cluster or args.workers) else contextlib.nullcontext()
+    try:
+        with on_cluster:
+            s = experiments.run_experiment(args.id, out, quick=args.quick, seed=args.seed, resume=args.resume,
+                                           progress=not args.no_progress, **overrides)
+    except ClusterError as err:
+        raise UsageError(f"{err} (checkpoints in {out} are intact: rerun with --resume)") from None
     for r in s.get("rows", []):
         print(f"{r['quantity']:32s} fishjax {_fmt(r['fishjax']):>10s}   dissertation {_fmt(r['dissertation']):>10s}")
     print(f"wrote {out}/summary.json ({s['wall_s']:.1f} s)")

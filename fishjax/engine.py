@@ -135,8 +135,26 @@ def _warn_once(message):
         warnings.warn(message, RuntimeWarning, stacklevel=3)
 
 
+_cluster = None  # the active ``fishjax.distributed`` session (None: this machine runs everything)
+
+
+def use_cluster(session) -> None:
+    """Route ``run`` through a cluster session (``fishjax.distributed`` sets and clears it)."""
+    global _cluster
+    _cluster = session
+
+
 def run(loop: Loop, params, batch: int, backend=None, devices=None):
-    """Outputs of ``loop.finish`` for ``batch`` members (params leaves batch-first)."""
+    """Outputs of ``loop.finish`` for ``batch`` members (params leaves batch-first). Inside
+    ``fishjax.distributed`` a large batch runs as member chunks on the cluster's workers
+    (``run_here`` on each), gathered in member order."""
+    if _cluster is not None and _cluster.chunks(batch) > 1:
+        return _cluster.map_members(functools.partial(run_here, loop, backend=backend), params, batch)
+    return run_here(loop, params, batch, backend, devices)
+
+
+def run_here(loop: Loop, params, batch: int, backend=None, devices=None):
+    """``run`` on this machine: the C kernel or JAX (``resolve_backend``)."""
     asked = backend or os.environ.get("FISHJAX_BACKEND") or "auto"
     if resolve_backend(backend) == "cpu-kernel":
         try:

@@ -13,17 +13,25 @@ Every metric is NaN where the simulation diverged; ``feasible`` says which membe
 """
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
+
+
+def _sum0(f):
+    """Sum along axis 0 in a fixed order (one row after another): XLA's reductions group the
+    terms by the batch shape, so a batch cut into chunks would round differently."""
+    return jax.lax.scan(lambda total, row: (total + row, None), jnp.zeros_like(f[0]), f)[0]
 
 
 def _circle_radius(x, y, weight):
     """Kasa algebraic circle fit: radius of the circle best through the weighted points.
 
-    Points along axis 0 (any trailing batch axes)."""
-    sw = weight.sum(0)
-    mx, my = (weight * x).sum(0) / sw, (weight * y).sum(0) / sw
+    Points along axis 0 (any trailing batch axes); every sum in a fixed order (``_sum0``), so
+    a member's radius does not depend on the batch it ran in."""
+    sw = _sum0(weight)
+    mx, my = _sum0(weight * x) / sw, _sum0(weight * y) / sw
     u, v = x - mx, y - my
-    S = lambda f: (weight * f).sum(0)
+    S = lambda f: _sum0(weight * f)
     suu, svv, suv = S(u * u), S(v * v), S(u * v)
     b1, b2 = 0.5 * (S(u**3) + S(u * v * v)), 0.5 * (S(v**3) + S(v * u * u))
     det = suu * svv - suv * suv

@@ -135,6 +135,9 @@ def main(argv=None):
     ap.add_argument("--list", action="store_true", help="print the queue and exit")
     ap.add_argument("--set", nargs="*", metavar="NAME=VALUE",
                     help="setting overrides for the experiments that have the setting (a sensitivity run)")
+    ap.add_argument("--cluster", default=None, metavar="ADDRESS",
+                    help="run the experiments as tasks on a Dask scheduler (docs/distributed.md)")
+    ap.add_argument("--workers", type=int, default=None, help="... or on a LocalCluster of N worker processes")
     ap.add_argument("--save-progress", action="store_true",
                     help=f"copy the checkpoints of unfinished runs to {SAVED.name}/ (commit them) and exit")
     args = ap.parse_args(argv)
@@ -144,6 +147,7 @@ def main(argv=None):
     queue = [e for e in ORDER if (args.chapter is None or e.split(".")[0] == str(args.chapter))
              and (not args.only or e in args.only)]
     settings = setting_overrides(args.set)
+    todo = []  # (eid, out, mode, overrides) to run, in queue order
     for eid in queue:
         over = REDUCED.get(eid, {}) if args.reduced else {}
         exp = experiments.get(eid)
@@ -170,9 +174,12 @@ def main(argv=None):
             print(f"[{eid}] moved the {old} run to {aside}", flush=True)
         if n := restore_progress(eid, out, mode):
             print(f"[{eid}] resuming from {n} saved checkpoint(s) in {saved_dir(eid, mode, root)}", flush=True)
-        t0 = time.time()
-        s = experiments.run_experiment(eid, out, quick=args.quick, seed=args.seed, resume=True, **over)
-        print(f"[{eid}] {mode} run finished in {time.time() - t0:.0f} s -> {out}", flush=True)
+        todo.append((eid, out, mode, over))
+    if args.list or args.save_progress:
+        return
+
+    def finished(eid, out, mode, s, seconds):
+        print(f"[{eid}] {mode} run finished in {seconds:.0f} s -> {out}", flush=True)
         for r in s.get("rows", []):
             print(f"   {r['quantity']}: fishjax {r['fishjax']} | dissertation {r['dissertation']} | "
                   f"{r.get('verdict', '-')}", flush=True)
@@ -181,6 +188,47 @@ def main(argv=None):
 
             publish_results.main(["--results", str(root)])
             shutil.rmtree(saved_dir(eid, mode, root), ignore_errors=True)
+
+    if args.cluster or args.workers:
+        return run_on_cluster(todo, args, finished)
+    for eid, out, mode, over in todo:
+        t0 = time.time()
+        s = experiments.run_experiment(eid, out, quick=args.quick, seed=args.seed, resume=True, **over)
+        finished(eid, out, mode, s, time.time() - t0)
+
+
+def _task(eid, out, quick, seed, over, *_after):
+    """One experiment as a cluster task (``_after``: the tasks it must follow)."""
+    import time as _time
+
+    t0 = _time.time()
+    s = experiments.run_experiment(eid, out, quick=quick, seed=seed, resume=True, progress=False, **over)
+    return s, _time.time() - t0
+
+
+def run_on_cluster(todo, args, finished):
+    """The queue's experiments as Dask tasks, each after the ones it reads (``requires``);
+    results are published here as they finish. Runs write to ``--out`` on the workers, so a
+    multi-machine cluster needs it on a shared file system (docs/distributed.md)."""
+    from dask.distributed import as_completed
+
+    from fishjax.cluster import connect
+
+    client, owned = connect(args.cluster, args.workers)
+    try:
+        futures, by_id = {}, {}
+        for eid, out, mode, over in todo:
+            after = [by_id[r] for r in experiments.get(eid).requires if r in by_id]
+            f = client.submit(_task, eid, str(Path(out).resolve()), args.quick, args.seed, over, *after,
+                              key=f"fishjax-{eid}-{mode}", pure=False)
+            futures[f], by_id[eid] = (eid, out, mode), f
+        for f in as_completed(list(futures)):
+            eid, out, mode = futures[f]
+            s, seconds = f.result()
+            finished(eid, out, mode, s, seconds)
+    finally:
+        for obj in owned:
+            obj.close()
 
 
 if __name__ == "__main__":

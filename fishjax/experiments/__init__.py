@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-from .. import readings
+from .. import engine, readings
 from ..revision import MODEL_REVISION
 from ..verdicts import id_order
 
@@ -196,6 +196,7 @@ def run_experiment(eid: str, out_dir, *, quick: bool = False, seed: int = 0, res
                            and not k.startswith("from_") and k not in unused},
                    commit=commit, model_revision=MODEL_REVISION,
                    **({"readings": readings.differing()} if readings.differing() else {}),
+                   **({"cluster": engine._cluster.describe()} if engine._cluster is not None else {}),
                    **({"requires": list(exp.requires)} if exp.requires else {}),
                    **({"sources": sources} if sources else {}))
     summary = json.loads(json.dumps(summary, default=float))  # the numbers as summary.json holds them
