@@ -77,6 +77,7 @@ class Session:
 
     def __init__(self, client, min_chunk: int = MIN_CHUNK, progress: bool = False):
         self.client, self.min_chunk, self.progress = client, int(min_chunk), progress
+        self._sent = {}  # id(loop) -> (loop, its future on every worker)
         info = client.scheduler_info()["workers"]
         self.workers = len(info)
         self.threads = int(sum(w.get("nthreads", 1) for w in info.values()))
@@ -89,17 +90,29 @@ class Session:
         """How many member chunks a batch of ``batch`` is cut into (1: run it here)."""
         return max(1, min(batch // self.min_chunk, CHUNKS_PER_THREAD * self.threads))
 
-    def map_members(self, fn, params, batch: int, desc: str = "cluster"):
-        """``fn(chunk_params, size)`` over member chunks of ``params`` (batch-first leaves) on
-        the workers, outputs concatenated in member order (NumPy)."""
+    def _on_workers(self, loop):
+        """The loop as a future held by every worker: sent once per session, so each worker
+        keeps one object and its compiled program (cached by the loop's identity) serves
+        every later chunk; sending it with each task would recompile per task."""
+        sent = self._sent.get(id(loop))
+        if sent is None or sent[0] is not loop:
+            sent = self._sent[id(loop)] = (loop, self.client.scatter(loop, broadcast=True, hash=False))
+        return sent[1]
+
+    def map_members(self, loop, params, batch: int, backend=None, desc: str = "cluster"):
+        """``engine.run_here(loop, chunk, size, backend)`` over member chunks of ``params``
+        (batch-first leaves) on the workers, outputs concatenated in member order (NumPy)."""
         import jax
 
         n = self.chunks(batch)
-        edges = np.linspace(0, batch, n + 1).astype(int)
+        size = -(-batch // n)  # every chunk the same size (the last padded by repeating the last
+        # member), so each worker compiles one shape
+        index = np.minimum(np.arange(n * size), batch - 1).reshape(n, size)
         host = jax.tree.map(np.asarray, params)
         try:
-            futures = [self.client.submit(fn, jax.tree.map(lambda x, a=a, b=b: x[a:b], host), int(b - a), pure=False)
-                       for a, b in zip(edges[:-1], edges[1:])]
+            remote = self._on_workers(loop)
+            futures = [self.client.submit(engine.run_here, remote, jax.tree.map(lambda x, i=i: x[i], host), size,
+                                          backend, pure=False) for i in index]
             if self.progress:
                 from dask.distributed import as_completed
                 from tqdm.auto import tqdm
@@ -109,7 +122,7 @@ class Session:
             outs = self.client.gather(futures)
         except (OSError, TimeoutError) as exc:
             raise ClusterError(f"lost the Dask scheduler at {self.describe()['scheduler']}: {exc}") from exc
-        return jax.tree.map(lambda *xs: np.concatenate(xs), *outs)
+        return jax.tree.map(lambda *xs: np.concatenate(xs)[:batch], *outs)
 
 
 def active() -> Session | None:

@@ -149,7 +149,7 @@ def run(loop: Loop, params, batch: int, backend=None, devices=None):
     ``fishjax.distributed`` a large batch runs as member chunks on the cluster's workers
     (``run_here`` on each), gathered in member order."""
     if _cluster is not None and _cluster.chunks(batch) > 1:
-        return _cluster.map_members(functools.partial(run_here, loop, backend=backend), params, batch)
+        return _cluster.map_members(loop, params, batch, backend)
     return run_here(loop, params, batch, backend, devices)
 
 
