@@ -16,13 +16,13 @@ import numpy as np
 import pytest
 
 pytest.importorskip("dask.distributed")
-from dask.distributed import Client, LocalCluster  # noqa: E402
+from dask.distributed import Client, LocalCluster
 
-import fishjax  # noqa: E402
-from fishjax import cluster, robots  # noqa: E402
-from fishjax.closed_loop import track  # noqa: E402
-from fishjax.control.mfac import MFACParams, mfac_init  # noqa: E402
-from fishjax.control.signals import Sinusoid  # noqa: E402
+import fishjax
+from fishjax import cluster, robots
+from fishjax.closed_loop import track
+from fishjax.control.mfac import MFACParams, mfac_init
+from fishjax.control.signals import Sinusoid
 
 
 @pytest.fixture(scope="module")
