@@ -25,6 +25,7 @@ import jax
 
 from fishjax.experiments.chapter7 import e7_7
 from fishjax.modes import selfmodel
+from fishjax.modes.aquatic import AQUATIC
 from fishjax.search import eea
 from fishjax.units import CM, GPA
 
@@ -50,7 +51,7 @@ def time_rounds(ee, target, rounds_per_run):
 def main():
     res = dict(when=datetime.datetime.now().isoformat(timespec="seconds"), cores=os.cpu_count(),
                load_average_at_start=os.getloadavg()[0], dissertation_per_run_h=48.0)
-    res["aquatic_7_7_known"] = time_rounds(eea.EEA(positions="known", max_experiments=25), e7_7.TARGET, 25)
+    res["aquatic_7_7_known"] = time_rounds(eea.EEA(plant=AQUATIC, positions="known", max_experiments=25), e7_7.TARGET, 25)
     print("aquatic", res["aquatic_7_7_known"], flush=True)
     res["fin_8_1"] = time_rounds(selfmodel.fin_eea(max_experiments=8), selfmodel.FinModel(8 * CM, 2.6 * CM, 1.5 * GPA), 8)
     print("fin", res["fin_8_1"], flush=True)

@@ -7,6 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from fishjax.modes.aquatic import AQUATIC, decode_model, encode_model
 from fishjax.physics import aquatic as aq
 from fishjax.search import eea
 
@@ -143,10 +144,10 @@ def test_robots_by_actions_broadcast_equals_the_flat_batch(runs):
     (lambda: aq.simulate(FULL, aq.Action(), [0.0, 0.0], duration=0.0), "duration"),
     (lambda: aq.simulate(FULL, aq.Action(), [0.0, 0.0], n_samples=0), "n_samples"),
     (lambda: aq.simulate(FULL, aq.Action(), [0.0, 0.0], duration=1.0, dt=0.3), "duration"),
-    (lambda: eea.EEA(model_population=1), "model_population"),
-    (lambda: eea.EEA(model_generations=0), "model_generations"),
-    (lambda: eea.EEA(positions="guess"), "positions"),
-    (lambda: eea.EEA().run(jax.random.key(0), HALF, 0), "rounds"),
+    (lambda: eea.EEA(plant=AQUATIC, model_population=1), "model_population"),
+    (lambda: eea.EEA(plant=AQUATIC, model_generations=0), "model_generations"),
+    (lambda: eea.EEA(plant=AQUATIC, positions="guess"), "positions"),
+    (lambda: eea.EEA(plant=AQUATIC).run(jax.random.key(0), HALF, 0), "rounds"),
 ])
 def test_bad_input_names_the_parameter(build, name):
     with pytest.raises(ValueError, match=name):
@@ -155,7 +156,7 @@ def test_bad_input_names_the_parameter(build, name):
 
 # ------------------------------------------------------------------------------ EEA
 
-QUICK = eea.EEA(action_population=6, action_generations=3, model_population=10, model_generations=15,
+QUICK = eea.EEA(plant=AQUATIC, action_population=6, action_generations=3, model_population=10, model_generations=15,
                 max_experiments=3, inference_population=4, inference_generations=4, duration=2.0, dt=0.025,
                 n_samples=4)
 
@@ -169,12 +170,12 @@ def test_eea_models_the_damaged_flipper_better_than_random_models(known_run):
     st = known_run
     best = QUICK.best(st)
     rnd = jax.random.uniform(jax.random.key(7), (200, 6))
-    err_best = float(QUICK.model_errors(eea.encode_model(best)[None], st)[0])
+    err_best = float(QUICK.model_errors(encode_model(best)[None], st)[0])
     err_rnd = np.asarray(QUICK.model_errors(rnd, st))
     err_rnd = np.where(np.isnan(err_rnd), np.inf, err_rnd)  # a diverged model is the worst
     assert err_best < np.quantile(err_rnd, 0.05)
     length_err = abs(float(best.left_flipper_length) - 0.04)
-    rnd_length_err = np.abs(np.asarray(eea.decode_model(rnd).left_flipper_length) - 0.04)
+    rnd_length_err = np.abs(np.asarray(decode_model(rnd).left_flipper_length) - 0.04)
     assert length_err < np.median(rnd_length_err)
     assert float(best.left_flipper_length) < float(best.right_flipper_length)  # the damaged side found
     # the best error on the recorded experiments is recorded for every round
@@ -199,7 +200,7 @@ def test_position_inference_improves_the_fit_of_the_true_model():
     morphology must fit its experiments better than the assumed zeros."""
     cfg = dataclasses.replace(QUICK, positions="unknown", model_generations=2)
     st = cfg.round(cfg.round(cfg.init(jax.random.key(3), HALF)))  # two experiments, models assume angles 0
-    true_model = eea.encode_model(HALF)
+    true_model = encode_model(HALF)
     before = float(cfg.model_errors(true_model[None], st)[0])
     after_st = cfg.infer_positions(jax.random.key(4), st, model=true_model)
     after = float(cfg.model_errors(true_model[None], after_st)[0])

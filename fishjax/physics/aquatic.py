@@ -276,7 +276,8 @@ def kinetic_energy(u, v, r):
 # ------------------------------------------------------------------------- simulation
 
 
-def _check_clock(duration, dt, n_samples):
+def check_clock(duration, dt, n_samples):
+    """(samples, steps per sample) of a clock, or a ``ParameterError`` naming what is wrong."""
     for name, value in (("duration", duration), ("dt", dt)):
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
             raise validate.ParameterError(f"{name} (s) must be a positive finite number, got {value!r}")
@@ -320,7 +321,7 @@ def simulate(morph: Morphology, action: Action, flipper_angles, *, heading=0.0, 
     [..., n_samples, 2] (rad, the servos' unobserved angles), ``energy`` [..., n_samples]
     (J), ``time`` [n_samples] (s) and ``diverged`` [...] (bool: non-finite, too fast, or a
     traced parameter out of range)."""
-    n_samples, per = _check_clock(duration, dt, n_samples)
+    n_samples, per = check_clock(duration, dt, n_samples)
     angles = validate.check("flipper_angles", flipper_angles, real("rad"))
     if angles is not None and (angles.ndim == 0 or angles.shape[-1] != 2):
         raise validate.ParameterError(f"flipper_angles (rad) must have a last axis of 2 (left, right), "

@@ -58,30 +58,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import struct
-from ..physics import aquatic
 from .base import SOState
 from .ga import GA
 from .operators import check_float, check_int
 
-#: (low, high) in m of each ``aquatic.Morphology`` field, the models' search space
-MODEL_BOUNDS = dict(
-    left_flipper_length=(0.02, 0.12), left_flipper_width=(0.01, 0.04),
-    right_flipper_length=(0.02, 0.12), right_flipper_width=(0.01, 0.04),
-    caudal_length=(0.02, 0.08), caudal_depth=(0.01, 0.06),
-)
-#: (low, high) of each ``aquatic.Action`` field (rad/s, rad/s, rad, Hz): its full range
-ACTION_BOUNDS = dict(
-    left_speed=(-aquatic.MAX_FLIPPER_SPEED, aquatic.MAX_FLIPPER_SPEED),
-    right_speed=(-aquatic.MAX_FLIPPER_SPEED, aquatic.MAX_FLIPPER_SPEED),
-    caudal_amplitude=(0.0, aquatic.MAX_CAUDAL_AMPLITUDE),
-    caudal_frequency=(0.0, aquatic.MAX_CAUDAL_FREQUENCY),
-)
 POSITIONS = ("known", "unknown", "inference")
-
-
-def _decode(cls, bounds, genes):
-    genes = jnp.asarray(genes)
-    return cls(*(lo + (hi - lo) * genes[..., j] for j, (lo, hi) in enumerate(bounds.values())))
 
 
 class Plant(abc.ABC):
@@ -119,61 +100,14 @@ class Plant(abc.ABC):
         """Raise a ``ParameterError`` for a clock the plant cannot simulate."""
 
 
-@dataclass(frozen=True)
-class AquaticPlant(Plant):
-    """The pectoral-flipper robot (``fishjax.physics.aquatic``): models are ``Morphology``
-    (``MODEL_BOUNDS``), actions ``Action`` (``ACTION_BOUNDS``), observations the IMU's 6
-    channels; the two initial flipper angles are the hidden values."""
-
-    model_bounds = MODEL_BOUNDS
-    action_bounds = ACTION_BOUNDS
-    observation_scale = aquatic.OBSERVATION_SCALE
-    n_hidden = 2
-
-    def decode_model(self, genes) -> aquatic.Morphology:
-        return _decode(aquatic.Morphology, MODEL_BOUNDS, genes)
-
-    def encode_model(self, morph: aquatic.Morphology):
-        return jnp.stack([(jnp.asarray(getattr(morph, k)) - lo) / (hi - lo) for k, (lo, hi) in MODEL_BOUNDS.items()],
-                         -1)
-
-    def decode_action(self, genes) -> aquatic.Action:
-        return _decode(aquatic.Action, ACTION_BOUNDS, genes)
-
-    def simulate(self, model_genes, action_genes, hidden, headings, *, duration, dt, n_samples):
-        return aquatic.simulate(self.decode_model(model_genes), self.decode_action(action_genes), hidden,
-                                heading=headings, duration=duration, dt=dt, n_samples=n_samples)["observation"]
-
-    def check_clock(self, duration, dt, n_samples):
-        aquatic._check_clock(duration, dt, n_samples)
-
-
-AQUATIC = AquaticPlant()
-
-
-def decode_model(genes) -> aquatic.Morphology:
-    """Model genes [..., 6] in [0, 1] -> ``Morphology`` (m) via ``MODEL_BOUNDS``."""
-    return AQUATIC.decode_model(genes)
-
-
-def encode_model(morph: aquatic.Morphology):
-    """``Morphology`` -> genes [..., 6] (inverse of :func:`decode_model`; may leave [0, 1])."""
-    return AQUATIC.encode_model(morph)
-
-
-def decode_action(genes) -> aquatic.Action:
-    """Action genes [..., 4] in [0, 1] -> ``Action`` via ``ACTION_BOUNDS``."""
-    return AQUATIC.decode_action(genes)
-
-
-def observation_error(predicted, observed, scale=aquatic.OBSERVATION_SCALE):
+def observation_error(predicted, observed, scale):
     """Mean squared difference of observations [..., S, C] in units of ``scale`` (one entry
-    per channel; default the aquatic IMU's) (dimensionless; NaN where either diverged)."""
+    per channel: a plant's ``observation_scale``) (dimensionless; NaN where either diverged)."""
     d = (predicted - observed) / jnp.asarray(scale)
     return jnp.mean(d * d, axis=(-2, -1))
 
 
-def disagreement(predicted, scale=aquatic.OBSERVATION_SCALE):
+def disagreement(predicted, scale):
     """Variance over the models (axis -3) of scaled observations [..., H, S, C], averaged
     over samples and channels (dimensionless)."""
     x = predicted / jnp.asarray(scale)
@@ -187,7 +121,7 @@ class EEAState:
     key: jax.Array
     round: jax.Array  # [] int32, rounds done = experiments recorded
     models: SOState  # the model GA's population [P, Dm] and its fitness on the experiments
-    target: object  # the (damaged) robot being modelled (the plant's model, e.g. aquatic.Morphology)
+    target: object  # the (damaged) robot being modelled (the plant's model, e.g. a physics.aquatic.Morphology)
     actions: jax.Array  # [E, Da] action genes of each experiment
     headings: jax.Array  # [E] rad, the target's initial yaw
     true_angles: jax.Array  # [E, H] rad, the target's hidden initial values (hidden unless "known")
@@ -214,9 +148,9 @@ class EEA:
     crossover_rate: float = 0.75
     tournament_size: int = 2
     duration: float = 4.0  # s, one action
-    dt: float = aquatic.DEFAULT_DT  # s
+    dt: float = 0.02  # s (the aquatic robot's default step, physics.aquatic.DEFAULT_DT)
     n_samples: int = 8  # observations per action
-    plant: Plant = AQUATIC
+    plant: Plant | None = None  # required: e.g. fishjax.modes.aquatic.AQUATIC or modes.selfmodel.FIN
 
     def __post_init__(self):
         for name in ("action_population", "model_population", "inference_population"):
@@ -230,7 +164,8 @@ class EEA:
             check_int("n_hypotheses", self.n_hypotheses, 2, self.model_population)
         check_float("crossover_rate", self.crossover_rate, 0.0, 1.0)
         if not isinstance(self.plant, Plant):
-            raise TypeError(f"plant must be a fishjax.search.eea.Plant, got {type(self.plant).__name__}")
+            raise TypeError("plant must be a fishjax.search.eea.Plant (the aquatic robot: fishjax.modes.aquatic.AQUATIC; "
+                            f"the fish's fin: fishjax.modes.selfmodel.FIN), got {type(self.plant).__name__}")
         if self.plant.n_hidden == 0 and self.positions != "known":
             raise ValueError(f"positions={self.positions!r} needs a plant with hidden initial values; "
                              f"{type(self.plant).__name__} has none (use 'known')")

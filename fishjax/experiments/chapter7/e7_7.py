@@ -33,6 +33,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ...modes.aquatic import AQUATIC, decode_model, encode_model
 from ...physics import aquatic
 from ...search import eea
 from .. import register
@@ -57,7 +58,7 @@ def eea_settings(cfg, positions: str) -> eea.EEA:
     """The EEA of one treatment with ``cfg``'s sizes (``max_experiments`` = rounds)."""
     kw = {k: cfg[k] for k in GA_KEYS}
     kw.update({k: int(kw[k]) for k in GA_KEYS if k not in ("duration", "dt")})
-    return eea.EEA(positions=positions, max_experiments=int(cfg["rounds"]), **kw)
+    return eea.EEA(plant=AQUATIC, positions=positions, max_experiments=int(cfg["rounds"]), **kw)
 
 
 def battery(key, n: int):
@@ -71,10 +72,10 @@ def battery_errors(cfg_eea: eea.EEA, models, test):
     """Mean observation error [M] of model genes [M, 6] against the target on ``test``."""
     actions, angles, headings = test
     n, m = actions.shape[0], models.shape[0]
-    target = cfg_eea.predict(eea.encode_model(TARGET)[None].repeat(n, 0), actions, angles, headings)
+    target = cfg_eea.predict(encode_model(TARGET)[None].repeat(n, 0), actions, angles, headings)
     pred = cfg_eea.predict(jnp.repeat(models, n, 0), jnp.tile(actions, (m, 1)), jnp.tile(angles, (m, 1)),
                            jnp.tile(headings, m))
-    err = eea.observation_error(pred.reshape(m, n, *pred.shape[1:]), target[None])
+    err = eea.observation_error(pred.reshape(m, n, *pred.shape[1:]), target[None], AQUATIC.observation_scale)
     return np.asarray(jnp.mean(err, axis=1), float)
 
 
@@ -141,12 +142,12 @@ def self_modelling(cfg, out_dir: Path, key):
         genes[t], inrun[t] = np.stack(g), np.stack(e)
     ee = eea_settings(cfg, "known")
     test = battery(jax.random.fold_in(key, BATTERY_TAG), int(cfg["test_actions"]))
-    e_intact = float(battery_errors(ee, eea.encode_model(INTACT)[None], test)[0])
+    e_intact = float(battery_errors(ee, encode_model(INTACT)[None], test)[0])
     err = {t: battery_errors(ee, jnp.asarray(genes[t]), test) for t in TREATMENTS}
     scores = {t: 100 * (1 - err[t] / e_intact) for t in TREATMENTS}
     median_run = {t: int(np.argsort(scores[t])[(runs - 1) // 2]) for t in TREATMENTS}
     show = min(3, int(cfg["test_actions"]))
-    models = jnp.stack([eea.encode_model(TARGET)] + [jnp.asarray(genes[t][median_run[t]]) for t in TREATMENTS])
+    models = jnp.stack([encode_model(TARGET)] + [jnp.asarray(genes[t][median_run[t]]) for t in TREATMENTS])
     labels = ["damaged target"] + [f"{t} ({scores[t][median_run[t]]:.0f} %)" for t in TREATMENTS]
     traj = paths(models, test, cfg, show)
     np.savez(out_dir / "data.npz", **{f"score_{t}": scores[t] for t in TREATMENTS},
@@ -155,7 +156,7 @@ def self_modelling(cfg, out_dir: Path, key):
              test_actions=np.asarray(test[0]), test_angles=np.asarray(test[1]), test_headings=np.asarray(test[2]),
              paths=traj, path_labels=np.asarray(labels))
     plot(out_dir, scores, traj, labels, show)
-    left = {t: (100 * np.asarray(eea.decode_model(genes[t]).left_flipper_length)).tolist() for t in TREATMENTS}
+    left = {t: (100 * np.asarray(decode_model(genes[t]).left_flipper_length)).tolist() for t in TREATMENTS}
     return dict(score_pct={t: scores[t].tolist() for t in TREATMENTS},
                 battery_error={t: err[t].tolist() for t in TREATMENTS}, intact_error=e_intact,
                 in_run_error={t: inrun[t][:, rounds - 1].tolist() for t in TREATMENTS},
