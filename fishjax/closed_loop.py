@@ -40,7 +40,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import engine, validate
+from . import engine, struct, validate
 from .batch import broadcast_batch, by_step, members, seconds
 from .control.mfac import mfac_control
 from .control.pid import pid_control
@@ -65,60 +65,73 @@ def measured_speed(q, qd, measure: str = "surge"):
     raise ValueError(f"measure must be 'surge' or 'speed', got {measure!r}")
 
 
-def _fish_last(params):
-    """Closed-loop params (batch-first) with the fish leaves moved batch-last for ``dynamics``."""
-    fish, fish_after, *rest = params
-    return (batch_last(fish), batch_last(fish_after), *rest)
+@struct.dataclass
+class TrackingInputs:
+    """The speed loop's parameters, batch-first: the fish before / after ``switch_time`` (s),
+    the controller's parameters before / after and its state, the reference's arguments, the
+    NCO ``amplitude`` (rad) and the ``clock`` (``dt``, ``start_step``, ``per_record``,
+    ``window``)."""
+
+    fish: object
+    fish_after: object
+    params: object
+    params_after: object
+    state: object
+    reference_args: object
+    switch_time: jax.Array
+    amplitude: jax.Array
+    clock: dict
+
+
+def _fish_last(p: TrackingInputs) -> TrackingInputs:
+    """The inputs with the fish leaves moved batch-last for ``dynamics``."""
+    return p.replace(fish=batch_last(p.fish), fish_after=batch_last(p.fish_after))
 
 
 @functools.lru_cache(maxsize=32)
 def _tracking_loop(kind, reference_fn, measure, anchored, n_records, per_record):
-    """The closed speed loop as an ``engine.Loop`` over params ``(fish, fish_after, params,
-    params_after, cstate, ref_args, switch_time, amplitude, clock)``: fish leaves batch-last,
-    the rest batch-first (the controller's step is vmapped over members)."""
+    """The closed speed loop as an ``engine.Loop`` over ``TrackingInputs``: fish leaves
+    batch-last, the rest batch-first (the controller's step is vmapped over members)."""
     control = jax.vmap(_CONTROL[kind], in_axes=(0, 0, 0, 0))
 
     def reference(p, t):  # one member per call: a reference may be any scalar function of (t, its args)
-        return jax.vmap(lambda ti, args: jnp.asarray(reference_fn(ti, args), t.dtype).reshape(()))(t, p[5])
+        return jax.vmap(lambda ti, args: jnp.asarray(reference_fn(ti, args), t.dtype).reshape(()))(t, p.reference_args)
 
     def controller(p, carry, k):
         """(state, u, e, y, r, damaged) at step k from the carry (no side effects)."""
-        fish, fish_after, params, params_after, _, _, switch_time, _, clock = p
         y_, cs, _, _ = carry
         q, qd, _ = y_
-        t = k * clock["dt"]
+        t = k * p.clock["dt"]
         speed = measured_speed(q, qd, measure)
         r = reference(p, t)
         e = r - speed
-        damaged = t >= switch_time
+        damaged = t >= p.switch_time
         pick = lambda after, before: jax.tree.map(
             lambda x, z: jnp.where(damaged.reshape(damaged.shape + (1,) * (x.ndim - 1)), x, z), after, before)
-        cs, u = control(pick(params_after, params), cs, e, clock["dt"])
+        cs, u = control(pick(p.params_after, p.params), cs, e, p.clock["dt"])
         return cs, u.astype(speed.dtype), e, speed, r, t, damaged
 
     def init(p):
-        fish, _, _, _, cstate, _, switch_time, _, _ = p
-        N, B = fish.n_segments, switch_time.shape[0]
-        dtype = jnp.result_type(fish.fin.segment_length)
+        N, B = p.fish.n_segments, p.switch_time.shape[0]
+        dtype = jnp.result_type(p.fish.fin.segment_length)
         zero = jnp.zeros((B,), dtype)
         q0 = jnp.zeros((3 + N, B), dtype)
-        return (q0, q0, zero), cstate, zero, dict(abs_error=zero, max_speed=zero, max_rate=zero)
+        return (q0, q0, zero), p.state, zero, dict(abs_error=zero, max_speed=zero, max_rate=zero)
 
     def step(p, carry, k):
-        fish, fish_after, _, _, _, _, _, amplitude, clock = p
         y, _, _, sums = carry
         cs, u, e, _, _, _, damaged = controller(p, carry, k)
-        f = jax.tree.map(lambda a, b: jnp.where(damaged, a, b), fish_after, fish)
-        dt = clock["dt"]
+        f = jax.tree.map(lambda a, b: jnp.where(damaged, a, b), p.fish_after, p.fish)
+        dt = p.clock["dt"]
 
         def rhs(t, z):
             q, qd, phase = z
-            qdd, aux = dynamics(f, q, qd, amplitude * jnp.sin(phase), jnp, anchored)
+            qdd, aux = dynamics(f, q, qd, p.amplitude * jnp.sin(phase), jnp, anchored)
             return (qd, qdd, 2 * jnp.pi * u), aux
 
         y_next = rk4_step(rhs, 0.0, y, dt)[0]
         q, qd, _ = y
-        w = (k >= clock["start_step"]).astype(dt.dtype) * dt
+        w = (k >= p.clock["start_step"]).astype(dt.dtype) * dt
         speed = jnp.sqrt(qd[0] ** 2 + qd[1] ** 2)
         sums = dict(
             abs_error=sums["abs_error"] + w * jnp.abs(e),
@@ -129,7 +142,7 @@ def _tracking_loop(kind, reference_fn, measure, anchored, n_records, per_record)
 
     def sample(p, carry, j):
         """The loop's signals at t = j record_dt: u is what the step starting at t applies."""
-        _, u, _, y, r, t, _ = controller(p, carry, j * p[8]["per_record"])
+        _, u, _, y, r, t, _ = controller(p, carry, j * p.clock["per_record"])
         return dict(t=t, r=r, y=y, u=u)
 
     def finish(p, carry, rec):
@@ -140,10 +153,10 @@ def _tracking_loop(kind, reference_fn, measure, anchored, n_records, per_record)
         for v in sums.values():
             finite &= jnp.isfinite(v)
         feasible = finite & (sums["max_speed"] < MAX_SPEED) & (sums["max_rate"] < MAX_RATE)
-        feasible &= validate.within((p[0], p[1]))  # a traced fish parameter out of range: infeasible
+        feasible &= validate.within((p.fish, p.fish_after))  # a traced fish parameter out of range: infeasible
         record = {k: v.T for k, v in rec.items()}
         nan_if_bad = lambda x: jnp.where(feasible, x, jnp.nan)  # a diverged loop is reported, not returned
-        return dict(mae=nan_if_bad(sums["abs_error"] / p[8]["window"]), feasible=feasible,
+        return dict(mae=nan_if_bad(sums["abs_error"] / p.clock["window"]), feasible=feasible,
                     max_speed=nan_if_bad(sums["max_speed"]), record=record)
 
     return Loop(init=init, step=step, sample=sample, finish=finish, n_records=n_records,
@@ -243,7 +256,7 @@ def track(
         size = batch if index is None else len(index)
         clock = clock_leaves(dict(dt=step, start_step=start_step, per_record=per_record,
                                   window=duration - start_step * step), (size,), dtype)
-        return engine.run(loop, (*members(inputs, index), clock), size, backend, devices)
+        return engine.run(loop, TrackingInputs(*members(inputs, index), clock), size, backend, devices)
 
     if dt is not None:
         out = run(seconds("dt", dt), None)

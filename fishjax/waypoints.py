@@ -31,7 +31,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import engine, validate
+from . import engine, struct, validate
 from .batch import broadcast_batch, seconds
 from .closed_loop import DEFAULT_AMPLITUDE, measured_speed
 from .control.mimo import mimo_control, wrap
@@ -58,9 +58,29 @@ def los_heading(x, y, x0, y0, x1, y1, lookahead):
     return a + jnp.arctan2(-e, lookahead), e
 
 
-def _fish_last(params):
-    fish, fish_after, *rest = params
-    return (batch_last(fish), batch_last(fish_after), *rest)
+@struct.dataclass
+class CourseInputs:
+    """The waypoint loop's parameters, batch-first: the fish before / after ``switch_time``
+    (s), the MIMO controller's parameters and state, the waypoints ``wx``, ``wy`` [B, W] (m),
+    ``speed_ref`` (m/s), the NCO ``amplitude`` (rad), the line-of-sight ``lookahead`` and the
+    arrival ``radius`` (m) and the ``clock`` (``dt``, ``per_record``, ``duration``)."""
+
+    fish: object
+    fish_after: object
+    params: object
+    state: object
+    wx: jax.Array
+    wy: jax.Array
+    speed_ref: jax.Array
+    switch_time: jax.Array
+    amplitude: jax.Array
+    lookahead: jax.Array
+    radius: jax.Array
+    clock: dict
+
+
+def _fish_last(p: CourseInputs) -> CourseInputs:
+    return p.replace(fish=batch_last(p.fish), fish_after=batch_last(p.fish_after))
 
 
 @functools.lru_cache(maxsize=16)
@@ -69,53 +89,50 @@ def _follow_loop(kind, n_wp, anchored, n_records, per_record):
 
     def guidance(p, q, idx):
         """(psi_d, e, target x, target y) for the current target index (one-hot sums)."""
-        wx, wy = p[4], p[5]  # [B, W]
+        wx, wy = p.wx, p.wy  # [B, W]
         x, y = q[0], q[1]
         j = jnp.minimum(idx, n_wp - 1)
         pick = lambda w, k: sum(jnp.where(k == i, w[:, i], 0.0) for i in range(n_wp))
         x1, y1 = pick(wx, j), pick(wy, j)
         x0 = jnp.where(j == 0, 0.0, pick(wx, j - 1))
         y0 = jnp.where(j == 0, 0.0, pick(wy, j - 1))
-        psi_d, e = los_heading(x, y, x0, y0, x1, y1, p[9])
+        psi_d, e = los_heading(x, y, x0, y0, x1, y1, p.lookahead)
         return psi_d, e, x1, y1
 
     def signals(p, carry, k):
-        fish, fish_after, params, _, _, _, speed_ref, switch_time, _, _, _, clock = p
         y_, cs, idx, _, _ = carry
         q, qd, _ = y_
-        t = k * clock["dt"]
+        t = k * p.clock["dt"]
         psi_d, e, x1, y1 = guidance(p, q, idx)
         out = jnp.stack([measured_speed(q, qd), q[2]], -1)  # [B, 2]
-        ref = jnp.stack([speed_ref, q[2] + wrap(psi_d - q[2])], -1)
-        cs, u = control(params, cs, out, ref, clock["dt"])
-        return cs, u, e, psi_d, t, x1, y1, t >= switch_time
+        ref = jnp.stack([p.speed_ref, q[2] + wrap(psi_d - q[2])], -1)
+        cs, u = control(p.params, cs, out, ref, p.clock["dt"])
+        return cs, u, e, psi_d, t, x1, y1, t >= p.switch_time
 
     def init(p):
-        fish, _, _, cstate, wx, *_ = p
-        N, B = fish.n_segments, wx.shape[0]
-        dtype = jnp.result_type(fish.fin.segment_length)
+        N, B = p.fish.n_segments, p.wx.shape[0]
+        dtype = jnp.result_type(p.fish.fin.segment_length)
         zero = jnp.zeros((B,), dtype)
         q0 = jnp.zeros((3 + N, B), dtype)
         arrival = jnp.full((B, n_wp), jnp.inf, dtype)
         sums = dict(cross=zero, energy=zero, max_speed=zero, max_rate=zero)
-        return (q0, q0, zero), cstate, jnp.zeros((B,), jnp.int32), arrival, sums
+        return (q0, q0, zero), p.state, jnp.zeros((B,), jnp.int32), arrival, sums
 
     def step(p, carry, k):
-        fish, fish_after, _, _, _, _, _, _, amplitude, _, radius, clock = p
         y, _, idx, arrival, sums = carry
         cs, u, e, _, t, x1, y1, damaged = signals(p, carry, k)
-        f = jax.tree.map(lambda a, b: jnp.where(damaged, a, b), fish_after, fish)
-        dt = clock["dt"]
+        f = jax.tree.map(lambda a, b: jnp.where(damaged, a, b), p.fish_after, p.fish)
+        dt = p.clock["dt"]
         freq, turn = u[:, 0].astype(dt.dtype), u[:, 1].astype(dt.dtype)
 
         def rhs(tt, z):
             q, qd, phase = z
-            qdd, aux = dynamics(f, q, qd, amplitude * jnp.sin(phase) - turn, jnp, anchored)
+            qdd, aux = dynamics(f, q, qd, p.amplitude * jnp.sin(phase) - turn, jnp, anchored)
             return (qd, qdd, 2 * jnp.pi * freq), aux
 
         y_next, aux = rk4_step(rhs, 0.0, y, dt)
         q, qd, _ = y
-        near = (jnp.hypot(q[0] - x1, q[1] - y1) < radius) & (idx < n_wp)
+        near = (jnp.hypot(q[0] - x1, q[1] - y1) < p.radius) & (idx < n_wp)
         arrival = jnp.stack([jnp.where(near & (idx == i), t, arrival[:, i]) for i in range(n_wp)], -1)
         speed = jnp.sqrt(qd[0] ** 2 + qd[1] ** 2)
         sums = dict(cross=sums["cross"] + dt * jnp.abs(e),
@@ -125,7 +142,7 @@ def _follow_loop(kind, n_wp, anchored, n_records, per_record):
         return y_next, cs, idx + near.astype(jnp.int32), arrival, sums
 
     def sample(p, carry, j):
-        _, u, e, psi_d, t, _, _, _ = signals(p, carry, j * p[11]["per_record"])
+        _, u, e, psi_d, t, _, _, _ = signals(p, carry, j * p.clock["per_record"])
         q, qd, _ = carry[0]
         return dict(t=t, x=q[0], y=q[1], psi=q[2], psi_d=psi_d, speed=measured_speed(q, qd), frequency=u[:, 0],
                     turn=u[:, 1], cross_track=e, target=carry[2])
@@ -137,9 +154,9 @@ def _follow_loop(kind, n_wp, anchored, n_records, per_record):
         for v in sums.values():
             finite &= jnp.isfinite(v)
         feasible = finite & (sums["max_speed"] < MAX_SPEED) & (sums["max_rate"] < MAX_RATE)
-        feasible &= validate.within((p[0], p[1]))
+        feasible &= validate.within((p.fish, p.fish_after))
         bad = lambda x: jnp.where(feasible.reshape(feasible.shape + (1,) * (x.ndim - 1)), x, jnp.nan)
-        duration = p[11]["duration"]
+        duration = p.clock["duration"]
         return dict(arrival=bad(arrival), reached=feasible & (idx >= n_wp), cross_track=bad(sums["cross"] / duration),
                     energy=bad(sums["energy"]), feasible=feasible, record={k: v.T for k, v in rec.items()})
 
@@ -175,6 +192,6 @@ def follow(fish, controller_params, controller_state, waypoints, duration: float
     n_records, per_record = _steps(duration, dt, record_dt)
     loop = _follow_loop(kind, n_wp, bool(anchored), n_records, per_record)
     clock = clock_leaves(dict(dt=dt, per_record=per_record, duration=duration), (batch,), dtype)
-    p = (fish, fish_after, params, cstate, wx, wy, speed_ref, switch_time, amplitude, lookahead, radius, clock)
+    p = CourseInputs(fish, fish_after, params, cstate, wx, wy, speed_ref, switch_time, amplitude, lookahead, radius, clock)
     out = engine.run(loop, p, batch, backend, None)
     return jax.tree.map(lambda x: x[0], out) if unbatched else out
