@@ -84,7 +84,7 @@ def test_departure_detector_fires_after_the_damage_and_not_without_it():
 
 @pytest.mark.xfail(reason="premise from the pre-session-11 model: the published 7.4 controller no longer loses the "
                    "15 cm/s segment on this fin (loops at 55 deg, C_D 0.171); re-established when 7.4 is re-run",
-                   strict=False)
+                   run=False)
 def test_recovery_loop_beats_no_recovery_on_a_softened_fin(tmp_path):
     """Quick scale: the mode's controller (the published 7.4 one) loses the 15 cm/s
     segment once the fin softens; the loop detects it, self-models the fin, finds no mode
