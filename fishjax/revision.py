@@ -13,7 +13,8 @@ reader sees which rows still describe the old model. Free of JAX (the report imp
 """
 MODEL_REVISION = 2
 #: revision -> the experiments it does not change (7.7's aquatic robot has none of revision 2's
-#: changes: its physics, EEA and settings are as they were).
+#: changes: its physics, EEA and settings are as they were; its simulation became an
+#: ``engine.Loop`` then, which agrees with the old ``lax.scan`` to float32 rounding, 3e-6 m).
 UNAFFECTED = {2: frozenset({"7.7"})}
 
 

@@ -281,3 +281,31 @@ def test_two_processes_building_one_kernel_at_once_both_get_a_working_library(tm
         assert p.returncode == 0 and out.strip() == "ok", err
     assert len(list(tmp_path.glob("*.so"))) == 1
     assert not [d for d in tmp_path.iterdir() if d.is_dir()]  # no temporary build left behind
+
+
+# ------------------------------------------------------------------ every library loop, both backends
+def test_the_waypoint_and_aquatic_loops_run_the_jax_definition_on_the_kernel():
+    """The two loops the open-loop and speed-loop cases above leave out: a waypoint course
+    (MIMO MFAC, turning) and the aquatic robot (7.7), float64, kernel vs lax.scan."""
+    from fishjax import waypoints as wp
+    from fishjax.control import mimo
+    from fishjax.modes.aquatic import AQUATIC
+    from fishjax.physics import aquatic
+
+    with jax.enable_x64(True):
+        fish = jax.tree.map(lambda x: jnp.asarray(x, jnp.float64), fj.robots.chapter7_fish(0.08, 0.026, 3e9, 3))
+        p = mimo.MIMOMFACParams.create()
+        runs = {b: wp.follow(fish, p, mimo.mimo_init("mfac", p), [[0.5, 0.2], [1.0, 0.0]], 4.0, kind="mfac",
+                             backend=b) for b in ("jax", "cpu-kernel")}
+        for k in ("cross_track", "energy"):
+            assert _scaled_error(runs["cpu-kernel"][k], runs["jax"][k]) < 1e-9, k
+        for k in ("x", "y", "psi", "frequency", "turn"):
+            assert _scaled_error(runs["cpu-kernel"]["record"][k], runs["jax"]["record"][k]) < 1e-9, k
+        g = jax.random.uniform(jax.random.key(0), (16, 10), jnp.float64)
+        m, a = AQUATIC.decode_model(g[:, :6]), AQUATIC.decode_action(g[:, 6:])
+        angles = 6.0 * g[:, :2]
+        sims = {b: aquatic.simulate(m, a, angles, duration=2.0, dt=0.02, n_samples=4, backend=b)
+                for b in ("jax", "cpu-kernel")}
+        np.testing.assert_array_equal(sims["jax"]["diverged"], sims["cpu-kernel"]["diverged"])
+        for k in ("observation", "flipper", "energy"):
+            assert _scaled_error(sims["cpu-kernel"][k], sims["jax"][k]) < 1e-9, k

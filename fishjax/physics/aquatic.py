@@ -71,7 +71,8 @@ import math
 import jax
 import jax.numpy as jnp
 
-from .. import struct, validate
+from .. import engine, struct, validate
+from ..engine import Loop
 from ..validate import positive, real
 from .simulate import rk4_step
 
@@ -290,27 +291,53 @@ def check_clock(duration, dt, n_samples):
     return n_samples, per
 
 
-def _one(morph, action, y0, dt, n_samples, per_sample):
-    """One robot: (samples [n_samples, 8] of the state, largest speed, largest |r|)."""
-    dt = jnp.asarray(dt, y0.dtype)
+@functools.lru_cache(maxsize=32)
+def robot_loop(n_samples: int, per_sample: int) -> Loop:
+    """The robot's simulation as an ``engine.Loop`` over ``RobotInputs`` (batch-first): RK4
+    steps of ``_rhs`` per member; the IMU sampled after every ``per_sample`` steps (the
+    engine samples at the start of each interval, so ``finish`` drops the t = 0 record and
+    appends the final state). ``finish`` returns ``simulate``'s outputs but ``time``."""
 
-    def step(carry, k):
-        y, vmax, rmax = carry
-        y, _ = rk4_step(lambda t, yy: _rhs(morph, action, t, yy), k * dt, y, dt)
+    def init(p):
+        zero = jnp.zeros(p.y0.shape[:1], p.y0.dtype)
+        return p.y0, zero, zero
+
+    def one_step(m, a, y, vmax, rmax, dt, k):
+        y, _ = rk4_step(lambda t, yy: _rhs(m, a, t, yy), k * dt, y, dt)
         vmax = jnp.maximum(vmax, jnp.sqrt(y[3] ** 2 + y[4] ** 2))
-        return (y, vmax, jnp.maximum(rmax, jnp.abs(y[5]))), None
+        return y, vmax, jnp.maximum(rmax, jnp.abs(y[5]))
 
-    def sample(carry, j):
-        carry, _ = jax.lax.scan(step, carry, j * per_sample + jnp.arange(per_sample))
-        return carry, carry[0]
+    def step(p, carry, k):
+        return jax.vmap(one_step, in_axes=(0, 0, 0, 0, 0, 0, None))(p.morph, p.action, *carry, p.dt, k)
 
-    zero = jnp.zeros((), y0.dtype)
-    (_, vmax, rmax), states = jax.lax.scan(sample, (y0, zero, zero), jnp.arange(n_samples))
-    return states, vmax, rmax
+    def sample(p, carry, j):
+        return carry[0]
+
+    def finish(p, carry, records):
+        y_end, vmax, rmax = carry
+        states = jnp.concatenate([jnp.moveaxis(records, 0, 1)[:, 1:], y_end[:, None]], axis=1)  # [B, n, 8]
+        ok = jnp.all(jnp.isfinite(states), axis=(1, 2)) & (vmax <= MAX_BODY_SPEED) & (rmax <= MAX_YAW_RATE)
+        ok = ok & validate.within((p.morph, p.action), batch_last=False)
+        obs = jnp.where(ok[:, None, None], states[..., :6], jnp.nan)
+        return dict(observation=obs, flipper=states[..., 6:],
+                    energy=kinetic_energy(obs[..., 3], obs[..., 4], obs[..., 5]), diverged=~ok)
+
+    return Loop(init=init, step=step, sample=sample, finish=finish, n_records=n_samples, per_record=per_sample)
+
+
+@struct.dataclass
+class RobotInputs:
+    """``robot_loop``'s parameters, batch-first: ``morph``, ``action``, the initial state
+    ``y0`` [B, 8] (x, y, psi, u, v, r, theta_l, theta_r) and the step ``dt`` [B] (s)."""
+
+    morph: Morphology
+    action: Action
+    y0: jax.Array
+    dt: jax.Array
 
 
 def simulate(morph: Morphology, action: Action, flipper_angles, *, heading=0.0, velocity=(0.0, 0.0, 0.0),
-             duration: float = 4.0, dt: float = DEFAULT_DT, n_samples: int = 8):
+             duration: float = 4.0, dt: float = DEFAULT_DT, n_samples: int = 8, backend: str | None = "jax"):
     """Simulate robots from the origin for ``duration`` s, batched over the leading axes of
     every input (broadcast together; e.g. robots x actions as ``[R, 1]`` and ``[1, A]``).
 
@@ -320,7 +347,9 @@ def simulate(morph: Morphology, action: Action, flipper_angles, *, heading=0.0, 
     r rad/s at ``t = k duration / n_samples``, k = 1..n; NaN where diverged), ``flipper``
     [..., n_samples, 2] (rad, the servos' unobserved angles), ``energy`` [..., n_samples]
     (J), ``time`` [n_samples] (s) and ``diverged`` [...] (bool: non-finite, too fast, or a
-    traced parameter out of range)."""
+    traced parameter out of range). ``backend``: "jax" (default: ``lax.scan``, traceable, so
+    the EEA may jit it whole), "cpu-kernel" or "auto" (``fishjax.engine``: the C kernel on a
+    CPU; the inputs must be concrete)."""
     n_samples, per = check_clock(duration, dt, n_samples)
     angles = validate.check("flipper_angles", flipper_angles, real("rad"))
     if angles is not None and (angles.ndim == 0 or angles.shape[-1] != 2):
@@ -336,29 +365,30 @@ def simulate(morph: Morphology, action: Action, flipper_angles, *, heading=0.0, 
     vel = jnp.asarray(velocity, dtype)
     heading = jnp.asarray(heading, dtype)
     shape = jnp.broadcast_shapes(*(x.shape for x in fields), angles.shape[:-1], vel.shape[:-1], heading.shape)
-    out = _batched(tuple(fields), angles, vel, heading, shape, float(dt), n_samples, per)
+    inputs = _inputs(tuple(fields), angles, vel, heading, shape, float(dt))
+    batch = math.prod(shape)
+    if backend == "jax":
+        out = _run_jax(inputs, n_samples, per)
+    else:
+        out = engine.run(robot_loop(n_samples, per), jax.tree.map(jnp.asarray, inputs), batch, backend)
+    out = {k: jnp.asarray(x).reshape(shape + x.shape[1:]) for k, x in out.items()}
     out["time"] = jnp.arange(1, n_samples + 1) * (per * dt)
     return out
 
 
-@functools.partial(jax.jit, static_argnums=(4, 5, 6, 7))
-def _batched(fields, angles, vel, heading, shape, dt, n_samples, per):
-    """``simulate`` on broadcast inputs: flatten the batch, vmap one robot, reshape."""
+@functools.partial(jax.jit, static_argnums=(4, 5))
+def _inputs(fields, angles, vel, heading, shape, dt) -> RobotInputs:
+    """Broadcast inputs flattened to one batch axis, as ``RobotInputs``."""
     flat = lambda x, core=(): jnp.broadcast_to(x, shape + core).reshape((-1,) + core)
     fields = [flat(x) for x in fields]
     n_m = len(Morphology._limits)
-    m = Morphology(*fields[:n_m])
-    a = Action(*fields[n_m:])
     z = jnp.zeros_like(fields[0])
     y0 = jnp.concatenate([jnp.stack([z, z, flat(heading)], -1), flat(vel, (3,)), flat(angles, (2,))], -1)
-    states, vmax, rmax = jax.vmap(lambda mm, aa, yy: _one(mm, aa, yy, dt, n_samples, per))(m, a, y0)
-    ok = jnp.all(jnp.isfinite(states), axis=(1, 2)) & (vmax <= MAX_BODY_SPEED) & (rmax <= MAX_YAW_RATE)
-    ok = ok & validate.within((m, a), batch_last=False)
-    obs = jnp.where(ok[:, None, None], states[..., :6], jnp.nan)
-    out = dict(
-        observation=obs,
-        flipper=states[..., 6:],
-        energy=kinetic_energy(obs[..., 3], obs[..., 4], obs[..., 5]),
-        diverged=~ok,
-    )
-    return {k: x.reshape(shape + x.shape[1:]) for k, x in out.items()}
+    return RobotInputs(Morphology(*fields[:n_m]), Action(*fields[n_m:]), y0, jnp.full(z.shape, dt, z.dtype))
+
+
+@functools.partial(jax.jit, static_argnums=(1, 2))
+def _run_jax(inputs: RobotInputs, n_samples, per):
+    loop = robot_loop(n_samples, per)
+    carry, records = engine.scan(loop, inputs)
+    return loop.finish(inputs, carry, records)
