@@ -197,35 +197,13 @@ def main(argv=None):
         finished(eid, out, mode, s, time.time() - t0)
 
 
-def _task(eid, out, quick, seed, over, *_after):
-    """One experiment as a cluster task (``_after``: the tasks it must follow)."""
-    import time as _time
-
-    t0 = _time.time()
-    s = experiments.run_experiment(eid, out, quick=quick, seed=seed, resume=True, progress=False, **over)
-    return s, _time.time() - t0
-
-
 def run_on_cluster(todo, args, finished):
-    """The queue's experiments as Dask tasks, each after the ones it reads (``requires``);
-    results are published here as they finish. Runs write to ``--out`` on the workers, so a
-    multi-machine cluster needs it on a shared file system (docs/distributed.md)."""
-    from dask.distributed import as_completed
-
-    from fishjax.cluster import connect
+    """The queue's experiments as Dask tasks (``fishjax.cluster.run_experiments``)."""
+    from fishjax.cluster import connect, run_experiments
 
     client, owned = connect(args.cluster, args.workers)
     try:
-        futures, by_id = {}, {}
-        for eid, out, mode, over in todo:
-            after = [by_id[r] for r in experiments.get(eid).requires if r in by_id]
-            f = client.submit(_task, eid, str(Path(out).resolve()), args.quick, args.seed, over, *after,
-                              key=f"fishjax-{eid}-{mode}", pure=False)
-            futures[f], by_id[eid] = (eid, out, mode), f
-        for f in as_completed(list(futures)):
-            eid, out, mode = futures[f]
-            s, seconds = f.result()
-            finished(eid, out, mode, s, seconds)
+        run_experiments(client, todo, quick=args.quick, seed=args.seed, finished=finished)
     finally:
         for obj in owned:
             obj.close()

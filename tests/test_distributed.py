@@ -130,3 +130,17 @@ def test_progress_counts_the_tasks(client, capfd):
     with fishjax.distributed(client, min_chunk=4, progress=True):
         fishjax.evaluate(fish, ctrl, 0.5, dt=1e-3)
     assert "4/4" in capfd.readouterr().err
+
+
+def test_experiments_submitted_as_tasks_are_bit_identical(client, tmp_path):
+    """The run queue on the cluster (``run_all.py --cluster``: ``cluster.run_experiments``):
+    3.3 quick as a task after 3.1 quick, each summary's numbers those of the same run here."""
+    from fishjax.experiments import run_experiment
+
+    todo = [(e, tmp_path / "there" / f"{e}-quick", "quick", {}) for e in ("3.1", "3.3")]
+    seen = []
+    done = cluster.run_experiments(client, todo, quick=True, finished=lambda eid, *_: seen.append(eid))
+    assert sorted(seen) == ["3.1", "3.3"]
+    for eid, there in done.items():
+        here = run_experiment(eid, tmp_path / "here" / eid, quick=True, progress=False)
+        assert [r["fishjax"] for r in here["rows"]] == [r["fishjax"] for r in there["rows"]], eid
