@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ...units import CM
-from .. import register
+from .. import note_source, register
 from ..common import pyplot
 from .speed_control import (
     DE_FULL,
@@ -68,8 +68,10 @@ def nine_evaluations(cfg, out_dir: Path, key):
     b = ev["best"]
     single = {}
     mode = "-quick" if cfg.get("quick_mode") else ""
-    found = load_controller(Path(out_dir).parent / f"6.2{mode}" / "controller.json")
+    source = Path(out_dir).parent / f"6.2{mode}"
+    found = load_controller(source / "controller.json")
     if found is not None:  # the chapter's contrast: the single-evaluation best on the same battery
+        note_source("6.2", source)
         genes, kd = found
         p62 = decode(jnp.asarray(genes)[None], cfg)
         s62 = initial_state(jax.random.wrap_key_data(jnp.asarray(kd)), p62)
