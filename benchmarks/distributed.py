@@ -7,11 +7,12 @@
     scale) submitted as independent tasks (different seeds);
 (c) one batch of ``--swims`` open-loop swims (default 1e5, 2 s each).
 
-For each: the wall time on this process alone (no cluster), on 1 worker and on 2 (the median of
-``--repeats`` after a warm-up call that compiles on every worker), the speed-up 2 vs 1, and the
-per-task overhead: (1-worker time - local time) / tasks, also as a share of a task. From the
-measured per-task cost and overhead, a projection (labelled so) for 16, 64 and 256 workers:
-T(w) = fixed + work / w + overhead x tasks / w, tasks = 2 w. Writes
+For each: the wall time on this process alone (no cluster; it uses both cores), on 1 worker and
+on 2 (one thread each; the median of ``--repeats`` after a warm-up call that compiles on every
+worker), the speed-up 2 vs 1, and the per-task overhead on 1 worker: (wall - the tasks'
+compute time on the worker, from Dask's task stream) / tasks, also as a share of a task's
+compute. From the measured per-task compute and overhead, a projection (labelled so) for 16,
+64 and 256 workers: T(w) = work / w + overhead x tasks / w, tasks = 2 w. Writes
 benchmarks/results/distributed.json.
 """
 import sys
@@ -40,14 +41,26 @@ from fishjax.control.signals import Sinusoid
 OUT = Path(__file__).parent / "results" / "distributed.json"
 
 
-def timed(fn, repeats):
+def timed(fn, repeats, client=None):
+    """Median wall (s) of ``repeats`` calls after a warm-up, and (with ``client``) the median
+    total compute time (s) of the tasks the calls ran on the workers."""
     fn()  # warm-up: compiles on every worker
-    out = []
+    walls, computes = [], []
     for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        out.append(time.perf_counter() - t)
-    return statistics.median(out)
+        if client is not None:
+            from dask.distributed import get_task_stream
+
+            with get_task_stream(client) as ts:
+                t = time.perf_counter()
+                fn()
+                walls.append(time.perf_counter() - t)
+            computes.append(sum(s["stop"] - s["start"] for task in ts.data for s in task["startstops"]
+                                if s["action"] == "compute"))
+        else:
+            t = time.perf_counter()
+            fn()
+            walls.append(time.perf_counter() - t)
+    return (statistics.median(walls), statistics.median(computes)) if client is not None else statistics.median(walls)
 
 
 def case_generation():
@@ -111,23 +124,24 @@ def main():
     for w in (1, 2):
         with LocalCluster(n_workers=w, threads_per_worker=1, processes=True, dashboard_address=None) as lc, \
                 Client(lc) as client, fishjax.distributed(client) as session:
-            times = {name: timed(fn, args.repeats) for name, (fn, _) in cases.items()}
+            times = {name: timed(fn, args.repeats, client) for name, (fn, _) in cases.items()}
             tasks = {name: session.chunks(size) for name, (_, size) in cases.items()}
         with LocalCluster(n_workers=w, threads_per_worker=1, processes=True, dashboard_address=None) as lc, \
                 Client(lc) as client:
-            times["replicates"] = timed(case_replicates(client, args.replicates, root), 1)
+            times["replicates"] = timed(case_replicates(client, args.replicates, root), 1, client)
             tasks["replicates"] = args.replicates
         per_workers[w] = (times, tasks)
     for name in ("generation", "replicates", "swims"):
-        t1, n1 = per_workers[1][0][name], per_workers[1][1][name]
-        t2, n2 = per_workers[2][0][name], per_workers[2][1][name]
-        overhead = max(t1 - local[name], 0.0) / n1
-        task = t1 / n1
+        (t1, c1), n1 = per_workers[1][0][name], per_workers[1][1][name]
+        (t2, _), n2 = per_workers[2][0][name], per_workers[2][1][name]
+        overhead = max(t1 - c1, 0.0) / n1
+        task = c1 / n1
         result["cases"][name] = dict(
-            local_s=local[name], one_worker_s=t1, two_workers_s=t2, tasks_one_worker=n1, tasks_two_workers=n2,
+            local_s=local[name], one_worker_s=t1, one_worker_compute_s=c1, two_workers_s=t2, tasks_one_worker=n1,
+            tasks_two_workers=n2,
             speedup_two_vs_one=t1 / t2, overhead_per_task_s=overhead, overhead_share_of_task=overhead / task,
             projection_label="PROJECTION from the 1-worker task time and overhead (not measured)",
-            projection=projection(task - overhead, overhead, 0.0, n1))
+            projection=projection(task, overhead, 0.0, n1))
         print(f"{name:11s} local {local[name]:7.2f} s | 1 worker {t1:7.2f} s ({n1} tasks) | 2 workers {t2:7.2f} s | "
               f"speed-up {t1 / t2:4.2f} | overhead {overhead * 1e3:6.1f} ms/task ({100 * overhead / task:4.1f} %)")
     OUT.parent.mkdir(parents=True, exist_ok=True)
