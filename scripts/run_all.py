@@ -79,11 +79,12 @@ def status(eid: str, root: Path, mode: str, overrides: dict) -> str:
 
 def saved_dir(eid: str, mode: str, root: Path | None = None) -> Path:
     """Where the checkpoints of an unfinished run are committed: ``checkpoints/<id>-<mode>``
-    for the primary queue (``--out results``), ``checkpoints/<out name>/<id>-<mode>`` for
-    another (a sensitivity queue, say)."""
-    if root is None or Path(root).resolve() == Path("results").resolve():
-        return SAVED / f"{eid}-{mode}"
-    return SAVED / Path(root).name / f"{eid}-{mode}"
+    (wherever ``--out`` is: a fresh clone's results dir starts from them), or
+    ``checkpoints/sensitivity/<tag>/<id>-<mode>`` for a sensitivity queue
+    (``--out results/sensitivity/<tag>``)."""
+    if root is not None and Path(root).resolve().parent.name == "sensitivity":
+        return SAVED / "sensitivity" / Path(root).name / f"{eid}-{mode}"
+    return SAVED / f"{eid}-{mode}"
 
 
 def _copy_checkpoints(src: Path, dest: Path) -> int:
