@@ -117,8 +117,9 @@ class Session:
                 from dask.distributed import as_completed
                 from tqdm.auto import tqdm
 
-                for _ in tqdm(as_completed(futures), total=len(futures), desc=desc, unit="task"):
-                    pass
+                with tqdm(total=len(futures), desc=desc, unit="task") as bar:
+                    for _ in as_completed(futures):
+                        bar.update()
             outs = self.client.gather(futures)
         except (OSError, TimeoutError) as exc:
             raise ClusterError(f"lost the Dask scheduler at {self.describe()['scheduler']}: {exc}") from exc
@@ -127,7 +128,7 @@ class Session:
 
 def active() -> Session | None:
     """The active cluster session (None: everything runs on this machine)."""
-    return engine._cluster
+    return engine.active_cluster()
 
 
 def connect(cluster=None, workers: int | None = None, timeout: float = 10.0):
@@ -187,7 +188,7 @@ def distributed(cluster=None, *, workers: int | None = None, min_chunk: int = MI
         check_workers(client)
         with _lock:  # a global, not a context variable: the searches reach the simulator from
             # XLA's callback threads
-            if engine._cluster is not None:
+            if engine.active_cluster() is not None:
                 raise RuntimeError("fishjax.distributed is already active")
             session = Session(client, min_chunk, progress)
             engine.use_cluster(session)

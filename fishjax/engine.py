@@ -144,6 +144,11 @@ def use_cluster(session) -> None:
     _cluster = session
 
 
+def active_cluster():
+    """The cluster session ``run`` goes through (None: this machine)."""
+    return _cluster
+
+
 def run(loop: Loop, params, batch: int, backend=None, devices=None):
     """Outputs of ``loop.finish`` for ``batch`` members (params leaves batch-first). Inside
     ``fishjax.distributed`` a large batch runs as member chunks on the cluster's workers

@@ -76,22 +76,22 @@ def mfac_fish(n_segments: int = 5, length: float = 7.6 * CM, depth: float = 2.5 
     return Fish(body=mfac_fish_body(), fin=fin, servo=Servo(rate_limit=NO_RATE_LIMIT))  # Simulink base (ch. 6)
 
 
-#: Chapter-7 drag coefficient: calibrated (scripts/calibrate.py) so the best gait of the 8.0 x
-#: 2.6 cm, 3.0 GPa base fin (3 segments, amplitude <= 55 deg, 1-3 Hz grid, 15 s swims) reaches
-#: the ~22 cm/s of section 7.1 (docs/chapter7.md). The chapter-6 value is calibrated to that
-#: chapter's 15 cm/s top speed at its NCO's 20 deg; the two chapters' speeds disagree, so each
-#: chapter gets its own fitted constant and 7.1's speed counts as "calibrated".
-CHAPTER7_DRAG_COEFFICIENT = readings.CALIBRATED["chapter7_drag"]  # the primary reading's
+# The chapter-7 drag coefficient (readings.CALIBRATED["chapter7_drag"]) is calibrated by
+# scripts/calibrate.py so the best gait of the 8.0 x 2.6 cm, 3.0 GPa base fin (3 segments,
+# amplitude <= 55 deg, 1-3 Hz grid, 15 s swims) reaches the ~22 cm/s of section 7.1
+# (docs/chapter7.md). The chapter-6 value is calibrated to that chapter's 15 cm/s top speed at
+# its NCO's 20 deg; the two chapters' speeds disagree, so each chapter gets its own fitted
+# constant and 7.1's speed counts as "calibrated".
 
 
 def chapter7_fish_body() -> Body:
-    """The chapter-6 body with ``CHAPTER7_DRAG_COEFFICIENT``: the Simulink fish of sections 3.4
+    """The chapter-6 body with the chapter-7 drag coefficient: the Simulink fish of sections 3.4
     and 7 (the 3.10 baseline and the 7.1 base system both swim ~22 cm/s with a ~8 cm, 3 GPa fin)."""
     return mfac_fish_body().replace(drag_coefficient=readings.get("chapter7_drag"))
 
 
 def chapter7_fish(length=8.0 * CM, depth=2.6 * CM, modulus=3.0 * GPA, n_segments: int = 3) -> Fish:
-    """Chapter-7 fish: the chapter-6 body with ``CHAPTER7_DRAG_COEFFICIENT`` and a rectangular
+    """Chapter-7 fish: the chapter-6 body with the chapter-7 drag coefficient and a rectangular
     fin ``length`` x ``depth`` m at ``modulus`` Pa (base 8.0 x 2.6 cm, 3.0 GPa, Table 7.2).
     Leaves may be arrays (a batch of fins). The length >= 3 x depth limit of the fin model is
     not enforced here: the chapter-7 feasibility test (``fishjax.modes``) reports it."""

@@ -60,7 +60,7 @@ def fit(measure, target, low, high, points=7, rounds=3):
         x0, x1, v0, v1 = np.log(grid[i]), np.log(grid[i + 1]), values[i], values[i + 1]
         best = float(np.exp(x0 + (target - v0) * (x1 - x0) / (v1 - v0)))
         low, high = grid[i], grid[i + 1]
-    return best, float(measure(best))
+    return best
 
 
 def prototype_speed(c_d):
@@ -135,7 +135,7 @@ def fit_all(only=None, echo=print) -> dict:
     for name in only or FITS:
         measure, target, box = FITS[name]
         with readings.use(**{k: v for k, (v, _) in out.items()}):
-            value = measure() if target is None else float(f"{fit(measure, target, *box)[0]:.3g}")
+            value = measure() if target is None else float(f"{fit(measure, target, *box):.3g}")
             achieved = value if target is None else measure(value)
         out[name] = (value, achieved)
         echo(f"{name:22s} {value:.4g}   (gives {abs(achieved):.4g}; default {readings.CALIBRATED[name]:.4g})")

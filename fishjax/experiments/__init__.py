@@ -196,7 +196,7 @@ def run_experiment(eid: str, out_dir, *, quick: bool = False, seed: int = 0, res
                            and not k.startswith("from_") and k not in unused},
                    commit=commit, model_revision=MODEL_REVISION,
                    **({"readings": readings.differing()} if readings.differing() else {}),
-                   **({"cluster": engine._cluster.describe()} if engine._cluster is not None else {}),
+                   **({"cluster": engine.active_cluster().describe()} if engine.active_cluster() else {}),
                    **({"requires": list(exp.requires)} if exp.requires else {}),
                    **({"sources": sources} if sources else {}))
     summary = json.loads(json.dumps(summary, default=float))  # the numbers as summary.json holds them

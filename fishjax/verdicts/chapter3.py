@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 
+from ..readings import PRIMARY
 from .rules import (
     ALPHA,
     CALIBRATED,
@@ -36,7 +37,7 @@ SPRING_N_M = (0.0, 1.8e-2)
 SPRING_MAX_3_7 = SPRING_N_M[1]
 
 #: The servo's stroke (deg) and angular-velocity limit (rad/s) of our model (physics.model.Servo).
-SERVO_STROKE_DEG, SERVO_RATE_RAD_S = 55.0, 2.47  # the chapter-3 servo (physics.model.SERVO_RATE_LIMIT)
+SERVO_STROKE_DEG, SERVO_RATE_RAD_S = 55.0, PRIMARY["servo_rate_limit"]  # the chapter-3 servo (rad/s)
 
 #: Table 3.1's speed that the prototype's C_D was fitted on (docs/model.md); the others are held out.
 CALIBRATION_3_1_HZ = 0.9
