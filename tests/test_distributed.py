@@ -81,28 +81,31 @@ def test_an_experiment_whose_searches_run_on_the_cluster_is_bit_identical(client
     assert here["best_modulus_gpa"] == there["best_modulus_gpa"]
 
 
-def test_a_killed_worker_loses_no_result(client):
+def test_a_killed_worker_loses_no_result():
     """SIGKILL one worker process while its chunks run: the nanny restarts it, the scheduler
     recomputes the lost chunks, and the result is bit-identical."""
     fish, ctrl = _swims(64)
     here = fishjax.evaluate(fish, ctrl, 4.0, dt=1e-3)
-    victim = next(iter(client.run(os.getpid).values()))
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as lc, \
+            Client(lc) as c:
+        pids = c.run(os.getpid)
+        victim = next(iter(pids.values()))
 
-    def kill_when_busy():
-        for _ in range(600):
-            if any(client.processing().values()):
-                time.sleep(0.3)
-                os.kill(victim, signal.SIGKILL)
-                return
-            time.sleep(0.05)
+        def kill_when_busy():
+            for _ in range(600):
+                if any(c.processing().values()):
+                    time.sleep(0.3)
+                    os.kill(victim, signal.SIGKILL)
+                    return
+                time.sleep(0.05)
 
-    killer = threading.Thread(target=kill_when_busy)
-    with fishjax.distributed(client, min_chunk=4):
-        killer.start()
-        there = fishjax.evaluate(fish, ctrl, 4.0, dt=1e-3)
-    killer.join()
-    client.wait_for_workers(2, timeout=60)
-    assert victim not in client.run(os.getpid).values()  # the worker really died (its nanny started a new one)
+        killer = threading.Thread(target=kill_when_busy)
+        with fishjax.distributed(c, min_chunk=4):
+            killer.start()
+            there = fishjax.evaluate(fish, ctrl, 4.0, dt=1e-3)
+        killer.join()
+        c.wait_for_workers(2, timeout=60)
+        assert victim not in c.run(os.getpid).values()  # the worker really died (a new one replaced it)
     _same(here, there)
 
 
