@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import engine
-from .physics.simulate import clock_leaves, default_dt, default_step, swim_loop
+from .physics.simulate import clock_leaves, default_dt, default_step, swim_loop, warn_if_unstable
 
 
 def _leaf_ranks(tree):
@@ -107,6 +107,7 @@ def evaluate(
     *,
     initial_speed=0.0,
     dt: float | None = None,
+    max_dt: float | None = None,
     window_start: float | None = None,
     record_dt: float = 0.05,
     anchored: bool = False,
@@ -121,7 +122,12 @@ def evaluate(
     ``record``, the trajectory every ``record_dt`` s, shape (batch, samples). ``dt`` (s):
     without it each member gets ``physics.simulate.default_step``: the segment-count
     default ``default_dt(N)`` (1 ms up to 9 segments, less for finer fins), halved for a fin
-    too stiff for it (members grouped by step; a fin fine at the default keeps it exactly).
+    too stiff for it (members grouped by step; a fin fine at the default keeps it exactly);
+    ``max_dt`` (s) replaces that default as the base (a search's step setting: a fin fine at
+    ``max_dt`` swims at exactly ``max_dt``, a stiffer one at ``max_dt / 2**k``). An explicit
+    ``dt`` is used as given, with a warning (once) when a member's fastest joint rate x
+    ``dt`` exceeds ``physics.simulate.STABLE_RATE_DT``: such a swim can be spurious and
+    bounded, which no divergence test catches (docs/model.md).
     ``backend``: "auto" (default, or ``$FISHJAX_BACKEND``), "cpu-kernel" or "jax" (see
     ``fishjax.engine``); on the JAX path ``devices`` (default all of ``jax.devices()``)
     share the batch.
@@ -132,7 +138,11 @@ def evaluate(
     duration, record_dt = seconds("duration", duration), seconds("record_dt", record_dt)
     window_start = None if window_start is None else seconds("window_start", window_start)
     # leaves are batch-first here, so N is the last axis (Fish.n_segments reads axis 0)
-    steps = default_step(fish.fin, default_dt(fish.fin.segment_length.shape[-1])) if dt is None else dt
+    if dt is None:
+        base = default_dt(fish.fin.segment_length.shape[-1]) if max_dt is None else seconds("max_dt", max_dt)
+        steps = default_step(fish.fin, base)
+    else:
+        warn_if_unstable(fish.fin, seconds("dt", dt))
 
     def run(step, index):
         loop, clock = swim_loop(duration, seconds("dt", step), window_start, record_dt, bool(anchored), integrator)

@@ -87,6 +87,29 @@ def test_track_default_step_swims_a_stiff_fin_and_keeps_1_ms_for_the_others():
     assert soft["mae"] == fixed["mae"]
 
 
+def test_a_search_step_is_a_maximum_so_a_stiff_fin_cannot_swim_a_spurious_speed():
+    """The 3.10 case (session 12): a 5-segment fin of 0.68 cm x 1.04 cm segments at 2.5 GPa
+    (fastest joint rate x 1 ms = 0.81) swims a bounded, spurious ~45 cm/s at a fixed 1 ms that
+    no divergence test catches, and ~1-2 cm/s at every step that resolves it; the 3.10 DE found
+    it in 2 of 40 runs. ``max_dt`` (what the searches pass) swims it at the finer step and a
+    softer fin at exactly ``max_dt``."""
+    from fishjax.physics import irregular_fin
+
+    n = 5
+    fin = irregular_fin(jnp.full((2, n), 0.006841820199042559), jnp.full((2, n), 0.010419336147606373),
+                        moduli=jnp.asarray([[2510224384.0] * (n - 1), [0.3e9] * (n - 1)]), min_aspect=0.0)
+    fish = Fish(robots.chapter7_fish_body(), fin, robots.chapter3_servo())
+    ctrl = fj.Sinusoid(0.31327545642852783, 2.145016670227051)  # the 3.10 baseline's run-best genes
+    swim = dict(duration=10.0, window_start=5.0)  # 3.10's
+    with pytest.warns(RuntimeWarning, match="max_dt"):
+        fixed = fj.evaluate(fish, ctrl, dt=1e-3, **swim)
+    searched = fj.evaluate(fish, ctrl, max_dt=1e-3, **swim)
+    fine = fj.evaluate(fish, ctrl, dt=1.25e-4, **swim)
+    assert fixed["speed"][0] > 5 * fine["speed"][0]  # the spurious swim the fixed step returns
+    assert abs(searched["speed"][0] - fine["speed"][0]) < 0.05 * fine["speed"][0]
+    assert searched["speed"][1] == fixed["speed"][1]  # the soft fin: exactly 1 ms
+
+
 def test_a_fin_too_stiff_for_any_default_step_names_the_step_to_pass():
     fin = rectangular_fin(0.01, 0.003, 15, modulus=STIFFEST)  # needs 1/2048 of the default
     fish = Fish(robots.servo_prototype_body(), fin, Servo())

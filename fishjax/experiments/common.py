@@ -52,6 +52,9 @@ def evaluate_designs(space: GeneSpace, design, genomes, *, duration, window_star
     :func:`fishjax.evaluate` (with ``record``), or ``{swim_name: metrics}``. ``pad_to``
     runs the batch in chunks of exactly that many members (the last padded by repeating
     its final genome) so a re-swim of a few designs reuses the search's compiled shape.
+    ``dt`` (s) is the largest step (``evaluate``'s ``max_dt``): a design whose fin is too
+    stiff for it swims at ``dt / 2**k`` (``physics.simulate.default_step``), every other at
+    exactly ``dt``.
     """
     genomes = np.asarray(genomes, np.float32).reshape(-1, space.size)
     n = genomes.shape[0]
@@ -64,7 +67,7 @@ def evaluate_designs(space: GeneSpace, design, genomes, *, duration, window_star
         index = np.minimum(np.arange(size), len(part) - 1)
         swims = design(space.decode(jnp.asarray(part[index])))
         many = isinstance(swims, dict)
-        out = {k: evaluate(f, c, duration, window_start=window_start, dt=dt, record_dt=record_dt)
+        out = {k: evaluate(f, c, duration, window_start=window_start, max_dt=dt, record_dt=record_dt)
                for k, (f, c) in (swims.items() if many else [("", swims)])}
         n_part = len(part)
         out = jax.tree.map(lambda x, n=n_part: np.asarray(x)[:n], out)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import functools
 import math
+import warnings
 
 import jax
 import jax.numpy as jnp
@@ -85,6 +86,17 @@ def default_step(fin, base: float):
             f"1/{base / steps[i]:.0f} of the default {base:g} s; pass dt={float(steps[i])!r} explicitly "
             "(or a softer fin)")
     return steps
+
+
+def warn_if_unstable(fin, dt: float) -> None:
+    """Warn (once per message) when a member of ``fin`` (leaves batch-first) has fastest
+    joint rate x ``dt`` above ``STABLE_RATE_DT`` (an explicit step the fin is too stiff for)."""
+    product = _fastest_rate(fin) * dt
+    bad = int(np.sum(np.asarray(validate.within(fin, batch_last=False)) & (product > STABLE_RATE_DT)))
+    if bad:
+        warnings.warn(f"dt={dt:g} s is too coarse for {bad} member(s) (fastest joint rate x dt up to "
+                   f"{float(np.max(product)):.2f} > {STABLE_RATE_DT}): their swims can be spurious; pass "
+                   "max_dt instead of dt for a step chosen per member", RuntimeWarning, stacklevel=3)
 
 
 MAX_SPEED = 5.0  # m/s; a body speed above this is divergence, not swimming
