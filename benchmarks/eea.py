@@ -2,7 +2,10 @@
 estimation 25 x 100), on both plants:
 
 - the aquatic robot of 7.7 (25 experiments per run, positions known; inference adds its GA
-  every 35 generations);
+  every 35 generations), on both of its backends side by side: the host path that 7.7 uses
+  (``AQUATIC``, backend "auto": every batch through ``fishjax.engine.run``, the C kernel here)
+  and the pure-JAX plant the EEA jits whole (``AquaticPlant(backend="jax")``, 7.7 before
+  session 12);
 - the chapter-7 fin of 8.1 (8 experiments per run).
 
 Every round simulates the same fixed batch (experiments live in [max_experiments] arrays,
@@ -25,7 +28,7 @@ import jax
 
 from fishjax.experiments.chapter7 import e7_7
 from fishjax.modes import selfmodel
-from fishjax.modes.aquatic import AQUATIC
+from fishjax.modes.aquatic import AQUATIC, AquaticPlant
 from fishjax.search import eea
 from fishjax.units import CM, GPA
 
@@ -51,8 +54,11 @@ def time_rounds(ee, target, rounds_per_run):
 def main():
     res = dict(when=datetime.datetime.now().isoformat(timespec="seconds"), cores=os.cpu_count(),
                load_average_at_start=os.getloadavg()[0], dissertation_per_run_h=48.0)
-    res["aquatic_7_7_known"] = time_rounds(eea.EEA(plant=AQUATIC, positions="known", max_experiments=25), e7_7.TARGET, 25)
-    print("aquatic", res["aquatic_7_7_known"], flush=True)
+    for name, plant in (("aquatic_7_7_known", AQUATIC), ("aquatic_7_7_known_jax", AquaticPlant(backend="jax"))):
+        res[name] = time_rounds(eea.EEA(plant=plant, positions="known", max_experiments=25), e7_7.TARGET, 25)
+        print(name, res[name], flush=True)
+    res["aquatic_jax_over_host_per_round"] = (res["aquatic_7_7_known_jax"]["per_round_s"]
+                                              / res["aquatic_7_7_known"]["per_round_s"])
     res["fin_8_1"] = time_rounds(selfmodel.fin_eea(max_experiments=8), selfmodel.FinModel(8 * CM, 2.6 * CM, 1.5 * GPA), 8)
     print("fin", res["fin_8_1"], flush=True)
     res["load_average_at_end"] = os.getloadavg()[0]

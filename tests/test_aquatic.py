@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from fishjax.modes.aquatic import AQUATIC, decode_model, encode_model
+from fishjax.modes.aquatic import AQUATIC, AquaticPlant, decode_model, encode_model
 from fishjax.physics import aquatic as aq
 from fishjax.search import eea
 
@@ -148,6 +148,7 @@ def test_robots_by_actions_broadcast_equals_the_flat_batch(runs):
     (lambda: eea.EEA(plant=AQUATIC, model_generations=0), "model_generations"),
     (lambda: eea.EEA(plant=AQUATIC, positions="guess"), "positions"),
     (lambda: eea.EEA(plant=AQUATIC).run(jax.random.key(0), HALF, 0), "rounds"),
+    (lambda: AquaticPlant(backend="gpu"), "backend"),
 ])
 def test_bad_input_names_the_parameter(build, name):
     with pytest.raises(ValueError, match=name):
@@ -180,6 +181,19 @@ def test_eea_models_the_damaged_flipper_better_than_random_models(known_run):
     assert float(best.left_flipper_length) < float(best.right_flipper_length)  # the damaged side found
     # the best error on the recorded experiments is recorded for every round
     assert np.isfinite(np.asarray(st.best_error)).all()
+
+
+def test_both_plant_backends_predict_the_same_observations():
+    """7.7's plant on the host path (the C kernel here) and the pure-JAX plant the EEA jits
+    whole: the same observations of 12 random models doing 12 random actions to float32
+    rounding (the kernel is the same loop lowered to C, tests/test_kernel.py)."""
+    g = jax.random.uniform(jax.random.key(5), (12, 10))
+    angles, headings = 6.0 * g[:, :2], g[:, 2] - 0.5
+    obs = {b: np.asarray(AquaticPlant(backend=b).simulate(g[:, :6], g[:, 6:], angles, headings, duration=2.0,
+                                                           dt=0.025, n_samples=4)) for b in ("jax", "auto")}
+    assert np.isfinite(obs["jax"]).all()
+    scale = np.abs(obs["jax"]).max(axis=(0, 1)) + 1e-6
+    assert np.abs((obs["auto"] - obs["jax"]) / scale).max() < 1e-4
 
 
 def test_eea_is_reproducible_and_resumes_bit_identically(known_run, tmp_path):

@@ -68,6 +68,25 @@ def test_a_batch_of_speed_loops_is_bit_identical_on_the_cluster(client):
     _same(here, there)
 
 
+def test_an_eea_round_on_the_aquatic_robot_runs_on_the_cluster_bit_identically(client):
+    """7.7's plant on its host path: every exploration and estimation generation's batch of
+    aquatic-robot simulations goes to the workers; the round's state is the same bit for bit."""
+    from fishjax.experiments.chapter7 import e7_7
+    from fishjax.modes.aquatic import AQUATIC
+    from fishjax.search import eea
+
+    assert not AQUATIC.jittable
+    ee = eea.EEA(plant=AQUATIC, action_population=4, action_generations=2, model_population=6,
+                 model_generations=3, max_experiments=2)
+    run = lambda: ee.round(ee.init(jax.random.key(3), e7_7.TARGET))
+    here = run()
+    with fishjax.distributed(client, min_chunk=6) as s:
+        assert s.chunks(ee.batch) > 1
+        there = run()
+    _same(here.replace(key=0), there.replace(key=0))
+    assert np.array_equal(jax.random.key_data(here.key), jax.random.key_data(there.key))
+
+
 def test_an_experiment_whose_searches_run_on_the_cluster_is_bit_identical(client, tmp_path):
     """3.3 quick: a GA whose generations' swims (2 runs x 16) go to the workers from the
     search's host callback; the summary is the same number for number."""

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 import jax.numpy as jnp
 
+from .. import engine
 from ..physics import aquatic
 from ..search.eea import Plant
 
@@ -36,12 +37,28 @@ def _decode(cls, bounds, genes):
 class AquaticPlant(Plant):
     """The pectoral-flipper robot (``fishjax.physics.aquatic``): models are ``Morphology``
     (``MODEL_BOUNDS``), actions ``Action`` (``ACTION_BOUNDS``), observations the IMU's 6
-    channels; the two initial flipper angles are the hidden values."""
+    channels; the two initial flipper angles are the hidden values.
+
+    ``backend`` (``aquatic.simulate``'s): "auto" (default) runs every batch through
+    ``fishjax.engine.run`` -- the C kernel on a CPU, or the workers of
+    ``fishjax.distributed`` -- so the EEA loops on the host; "jax" keeps the plant pure JAX
+    and lets the EEA jit each simulation whole (``jittable``)."""
+
+    backend: str | None = "auto"
 
     model_bounds = MODEL_BOUNDS
     action_bounds = ACTION_BOUNDS
     observation_scale = aquatic.OBSERVATION_SCALE
     n_hidden = 2
+
+    def __post_init__(self):
+        if self.backend is not None and self.backend not in engine.BACKENDS:
+            raise ValueError(f"backend must be one of {engine.BACKENDS} (or None: $FISHJAX_BACKEND), "
+                             f"got {self.backend!r}")
+
+    @property
+    def jittable(self) -> bool:
+        return self.backend == "jax"
 
     def decode_model(self, genes) -> aquatic.Morphology:
         return _decode(aquatic.Morphology, MODEL_BOUNDS, genes)
@@ -55,7 +72,8 @@ class AquaticPlant(Plant):
 
     def simulate(self, model_genes, action_genes, hidden, headings, *, duration, dt, n_samples):
         return aquatic.simulate(self.decode_model(model_genes), self.decode_action(action_genes), hidden,
-                                heading=headings, duration=duration, dt=dt, n_samples=n_samples)["observation"]
+                                heading=headings, duration=duration, dt=dt, n_samples=n_samples,
+                                backend=self.backend)["observation"]
 
     def check_clock(self, duration, dt, n_samples):
         aquatic.check_clock(duration, dt, n_samples)

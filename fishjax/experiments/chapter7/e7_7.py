@@ -33,7 +33,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ...modes.aquatic import AQUATIC, decode_model, encode_model
+from ...modes.aquatic import AQUATIC, AquaticPlant, decode_model, encode_model
 from ...physics import aquatic
 from ...search import eea
 from .. import register
@@ -48,17 +48,20 @@ GA_KEYS = ("action_population", "action_generations", "model_population", "model
 
 FULL = dict(runs=25, rounds=25, action_population=25, action_generations=25, model_population=25,
             model_generations=100, inference_every=35, inference_population=10, inference_generations=10,
-            duration=4.0, dt=0.02, n_samples=8, test_actions=50, path_samples=50)
+            duration=4.0, dt=0.02, n_samples=8, test_actions=50, path_samples=50, backend="auto")
 QUICK = dict(runs=2, rounds=2, action_population=4, action_generations=2, model_population=6, model_generations=6,
              inference_every=3, inference_population=3, inference_generations=2, duration=2.0, dt=0.05,
-             n_samples=4, test_actions=6, path_samples=4)
+             n_samples=4, test_actions=6, path_samples=4, backend="auto")
 
 
 def eea_settings(cfg, positions: str) -> eea.EEA:
-    """The EEA of one treatment with ``cfg``'s sizes (``max_experiments`` = rounds)."""
+    """The EEA of one treatment with ``cfg``'s sizes (``max_experiments`` = rounds) on the
+    aquatic robot simulated by ``cfg["backend"]`` ("auto": the host path, the C kernel on a
+    CPU; "jax": the pure-JAX plant jitted whole, as 7.7 ran before session 12)."""
     kw = {k: cfg[k] for k in GA_KEYS}
     kw.update({k: int(kw[k]) for k in GA_KEYS if k not in ("duration", "dt")})
-    return eea.EEA(plant=AQUATIC, positions=positions, max_experiments=int(cfg["rounds"]), **kw)
+    plant = AquaticPlant(backend=str(cfg.get("backend", AQUATIC.backend)))
+    return eea.EEA(plant=plant, positions=positions, max_experiments=int(cfg["rounds"]), **kw)
 
 
 def battery(key, n: int):
