@@ -51,6 +51,13 @@ def chapter3_servo() -> Servo:
     return Servo(rate_limit=readings.get("servo_rate_limit"))
 
 
+def simulink_servo() -> Servo:
+    """The servo of the text's Simulink model (sections 3.4, 4, 5-7): +-55 deg and no rate
+    limit, since "the dynamic model itself does not limit power supplied at the base of the
+    caudal fin" (section 4.2; ``NO_RATE_LIMIT``)."""
+    return Servo(rate_limit=NO_RATE_LIMIT)
+
+
 def mfac_fish_body() -> Body:
     """The chapter-6/7 fish: 20 cm overall with a 7.6 cm fin, so a 12.4 cm body."""
     # ellipsoid 12.4 x 4.5 x 5 cm: volume 146 cm^3 -> 0.15 kg
@@ -73,7 +80,7 @@ def mfac_fish(n_segments: int = 5, length: float = 7.6 * CM, depth: float = 2.5 
     The fin depth is not given for chapter 6: 2.5 cm (the chapter-3 fin's), the deepest that
     keeps 7.6 cm >= 3 x depth (the chapter-7 base fin is 8.0 x 2.6 cm)."""
     fin = rectangular_fin(length, depth, n_segments, modulus=modulus, **fin_kwargs)
-    return Fish(body=mfac_fish_body(), fin=fin, servo=Servo(rate_limit=NO_RATE_LIMIT))  # Simulink base (ch. 6)
+    return Fish(body=mfac_fish_body(), fin=fin, servo=simulink_servo())
 
 
 # The chapter-7 drag coefficient (readings.CALIBRATED["chapter7_drag"]) is calibrated by
@@ -96,7 +103,7 @@ def chapter7_fish(length=8.0 * CM, depth=2.6 * CM, modulus=3.0 * GPA, n_segments
     Leaves may be arrays (a batch of fins). The length >= 3 x depth limit of the fin model is
     not enforced here: the chapter-7 feasibility test (``fishjax.modes``) reports it."""
     fin = rectangular_fin(length, depth, n_segments, modulus=modulus, min_aspect=0.0)
-    return Fish(body=chapter7_fish_body(), fin=fin, servo=Servo(rate_limit=NO_RATE_LIMIT))  # Simulink base (ch. 7)
+    return Fish(body=chapter7_fish_body(), fin=fin, servo=simulink_servo())
 
 
 def electromagnetic_fish_body() -> Body:

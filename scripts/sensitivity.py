@@ -40,6 +40,7 @@ from fishjax.verdicts import rules
 
 ROOT = Path(__file__).resolve().parents[1]
 CH3 = ("3.1", "3.2", "3.3", "3.4", "3.5", "3.6", "3.7", "3.8", "3.9", "3.10")
+CH3_PROTOTYPE = CH3[:-1]  # 3.10 runs the Simulink model: no servo limit (its own queue below)
 CH4 = ("4.1", "4.2", "4.3")
 CH5 = ("5.1", "5.2", "5.3")
 CH6 = ("6.1", "6.2", "6.3", "6.4", "6.5", "6.6", "6.7")
@@ -51,9 +52,11 @@ QUEUES = {
     "as-written": dict(choice="reactive forces: eqs. 3.1-3.2 as written", readings=dict(energy_consistent=0.0),
                        ids=CH3 + CH4 + CH5 + CH6 + CH7 + ("X.1",)),
     "servo-1.97": dict(choice="chapter-3 servo limit 1.97 rad/s (the bracket's low end)",
-                       readings=dict(servo_rate_limit=1.97), ids=CH3 + CH4),
+                       readings=dict(servo_rate_limit=1.97), ids=CH3_PROTOTYPE + CH4),
     "servo-2.96": dict(choice="chapter-3 servo limit 2.96 rad/s (the bracket's high end)",
-                       readings=dict(servo_rate_limit=2.96), ids=CH3 + CH4),
+                       readings=dict(servo_rate_limit=2.96), ids=CH3_PROTOTYPE + CH4),
+    "3.10-servo-2.47": dict(choice="3.10 on the prototype's servo limit, 2.47 rad/s", settings=dict(rate_limit=2.47),
+                            ids=("3.10",)),
     "ch7-20deg": dict(choice="chapter-7 loops at 20 deg (chapter 6's NCO)", readings=dict(chapter7_amplitude_deg=20.0),
                       ids=CH7),
     "ts-20ms": dict(choice="T_s >= 20 ms", settings=dict(t_s_min=0.02), ids=CH6_EVOLVED),
@@ -67,7 +70,8 @@ CHOICES = [("Reactive forces (docs/model.md, \"Passivity\")", "energy-consistent
             ("servo-1.97", "servo-2.96")),
            ("Chapter 7's loop amplitude and the drag fitted at it (docs/chapter7.md)", "55 deg, C_D 0.171",
             ("ch7-20deg",)),
-           ("Chapter 6's control-period floor", "T_s >= the 2 ms step", ("ts-20ms", "ts-50ms", "ts-100ms"))]
+           ("Chapter 6's control-period floor", "T_s >= the 2 ms step", ("ts-20ms", "ts-50ms", "ts-100ms")),
+           ("3.10's servo (docs/irregular_fins.md)", "the Simulink model's: no rate limit", ("3.10-servo-2.47",))]
 
 
 def queue_setup(tag: str, echo=print) -> tuple[dict, dict]:

@@ -30,7 +30,8 @@ import numpy as np
 from ...control.signals import Sinusoid
 from ...genes import GeneSpace
 from ...physics import DEFAULT_DT, Fish, aspect_margin, irregular_fin
-from ...robots import chapter3_servo, chapter7_fish_body
+from ...physics.model import NO_RATE_LIMIT, Servo
+from ...robots import chapter7_fish_body
 from ...search import DE, Problem, run
 from ...units import CM, GPA, to_deg
 from ...verdicts import TABLE_3_2  # cm/s
@@ -84,11 +85,12 @@ def morphology(params: dict):
     return tuple(out)
 
 
-def design(params: dict):
-    """Decoded genes ``{name: [N]}`` -> (Fish batch, Sinusoid batch) of N chapter-7-body fish."""
+def design(params: dict, rate_limit: float = NO_RATE_LIMIT):
+    """Decoded genes ``{name: [N]}`` -> (Fish batch, Sinusoid batch) of N chapter-7-body fish
+    on a servo of ``rate_limit`` rad/s (default: the Simulink model's, none)."""
     lengths, depths, moduli = morphology(params)
     fin = irregular_fin(lengths, depths, moduli=moduli, min_aspect=0.0)  # elongation: a constraint
-    return Fish(chapter7_fish_body(), fin, chapter3_servo()), Sinusoid(params["amplitude"], params["frequency"])
+    return Fish(chapter7_fish_body(), fin, Servo(rate_limit=rate_limit)), Sinusoid(params["amplitude"], params["frequency"])
 
 
 def elongation_constraint(space: GeneSpace):
@@ -104,7 +106,10 @@ def elongation_constraint(space: GeneSpace):
 def problem(name: str, cfg) -> Problem:
     """Maximise mean speed of treatment ``name`` subject to the elongation constraint."""
     space = GENES[name]
-    swim = swim_problem(f"3.10-{name}", space, design, speed, duration=float(cfg["duration"]),
+    rate_limit = float(cfg.get("rate_limit", NO_RATE_LIMIT))
+    if not 0.0 < rate_limit <= NO_RATE_LIMIT:
+        raise ValueError(f"rate_limit must lie in (0, {NO_RATE_LIMIT:g}] rad/s, got {rate_limit!r}")
+    swim = swim_problem(f"3.10-{name}", space, lambda p: design(p, rate_limit), speed, duration=float(cfg["duration"]),
                         window_start=float(cfg["window_start"]), dt=float(cfg.get("dt", DEFAULT_DT)))
     g = elongation_constraint(space)
     return Problem(swim.name, swim.num_dims, lambda x: (swim.fn(x), g(x)), num_constraints=1,
@@ -113,8 +118,12 @@ def problem(name: str, cfg) -> Problem:
 
 # dt: 1 ms (the simulator default); 2 ms lets ~1 % of feasible length-treatment fins (short,
 # thin, stiff segments: chain modes near 3000 rad/s) diverge, 1 ms ~0.1 % (docs/irregular_fins.md)
+# rate_limit (rad/s): the servo. Section 3.4 runs "a numerical simulation, in Simulink, based
+# on the dynamics described in Section 3.1", the model of which chapter 4 says "the dynamic
+# model itself does not limit power supplied at the base of the caudal fin": no rate limit,
+# as on chapters 4, 6 and 7 (docs/irregular_fins.md; the prototype's 2.47 is a sensitivity queue)
 IRREGULAR_FULL = dict(runs=40, population=100, generations=100, duration=10.0, window_start=5.0, dt=1e-3,
-                      treatments=list(TREATMENTS))
+                      treatments=list(TREATMENTS), rate_limit=NO_RATE_LIMIT)
 IRREGULAR_QUICK = dict(IRREGULAR_FULL, runs=2, population=6, generations=2, duration=2.0, window_start=1.0, dt=2e-3)
 
 

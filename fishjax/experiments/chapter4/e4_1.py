@@ -29,9 +29,8 @@ from ... import readings
 from ...batch import evaluate
 from ...control.signals import Sinusoid
 from ...genes import GeneSpace
-from ...physics import Fish, Servo, rectangular_fin
-from ...physics.model import NO_RATE_LIMIT
-from ...robots import servo_prototype_body
+from ...physics import Fish, rectangular_fin
+from ...robots import servo_prototype_body, simulink_servo
 from ...search import NSGA2, Problem, run
 from ...units import CM, GPA, MW
 from .. import note_source, register
@@ -71,7 +70,7 @@ def make_fish(params: dict, segments: int) -> Fish:
     violate it are swum and reported infeasible rather than rejected."""
     fin = rectangular_fin(params["length"], params["height"], segments, modulus=params["modulus"],
                           damping=jnp.asarray(params["damping"])[..., None], min_aspect=0)
-    return Fish(body=servo_prototype_body(), fin=fin, servo=Servo(rate_limit=NO_RATE_LIMIT))
+    return Fish(body=servo_prototype_body(), fin=fin, servo=simulink_servo())
 
 
 def swim(params: dict, cfg: dict) -> dict:
@@ -130,7 +129,7 @@ def reference_power(cfg: dict = NSGA_FULL) -> float:
     peak rate reaches the chapter-3 servo's limit (the ``servo_rate_limit`` reading)."""
     d = dict(REFERENCE_DESIGN, frequency=readings.get("servo_rate_limit") / (2 * np.pi * REFERENCE_DESIGN["amplitude"]))
     fin = rectangular_fin(d["length"], d["height"], int(cfg["segments"]), modulus=d["modulus"])
-    m = evaluate(Fish(servo_prototype_body(), fin, Servo(rate_limit=NO_RATE_LIMIT)),
+    m = evaluate(Fish(servo_prototype_body(), fin, simulink_servo()),
                  Sinusoid(amplitude=d["amplitude"], frequency=d["frequency"]), float(cfg["duration"]),
                  window_start=float(cfg["window_start"]), dt=float(cfg["dt"]))
     return float(m["actuator_power"])
