@@ -94,9 +94,9 @@ def build_flags_entry(results):
     """The kernel built with session 5's flags vs the current ``build.FLAGS``: evaluate
     (B = 1024, 5 s) and track (B = 450, 5 s), the two builds alternating in this process."""
     from fishjax import engine
-    from fishjax.closed_loop import track
+    from fishjax.engine import build
     from fishjax.experiments.chapter6.speed_control import REFERENCES
-    from fishjax.kernel import build
+    from fishjax.loops.speed import track
 
     f, (tf, tp, ts) = fish(1024), tracking_inputs(450)
     runs = {"evaluate": (1024, lambda: fj.evaluate(f, CTRL, 5.0, dt=DT, backend="cpu-kernel")),
@@ -163,7 +163,7 @@ def dense_entry(results):
     spec = importlib.util.spec_from_file_location("dense_oracle", path)
     dense = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(dense)
-    simulate_module = _sys.modules["fishjax.physics.simulate"]
+    simulate_module = _sys.modules["fishjax.loops.swim"]
     articulated, simulate_module.dynamics = simulate_module.dynamics, dense.dense_dynamics
     try:
         f = fish(1024)
@@ -220,8 +220,8 @@ def tracking_inputs(B):
 
 
 def track_entries(results):
-    from fishjax.closed_loop import track
     from fishjax.experiments.chapter6.speed_control import REFERENCES
+    from fishjax.loops.speed import track
 
     B, duration = 450, 5.0
     f, params, state = tracking_inputs(B)
@@ -252,8 +252,8 @@ def search_entry(results):
     """A real search: chapter-6 DE (pop 50) on the 9 Table 6.2 fins (the 6.3 objective), 5 s
     loops, through ``fishjax.search.run`` (driver, pure_callback, DE; one generation in
     steady state), vs ``track`` on the same 450 members; rates in member-steps per second."""
-    from fishjax.closed_loop import track
     from fishjax.experiments.chapter6.speed_control import REFERENCES, TABLE_6_2, tracking_problem
+    from fishjax.loops.speed import track
     from fishjax.search import DE, run
 
     pop, duration, gens = 50, 5.0, 6

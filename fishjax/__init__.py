@@ -21,10 +21,10 @@ if _os.environ.get("FISHJAX_XLA_CACHE", "1") != "0" and not _jax.config.jax_comp
     _jax.config.update("jax_compilation_cache_dir", _os.path.join(_os.path.expanduser("~"), ".cache", "fishjax", "xla"))
     _jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 
-from . import control, metrics, robots, search, units
-from .batch import broadcast_batch, evaluate
+from . import control, loops, metrics, robots, search, units
 from .cluster import distributed
 from .control.signals import Matsuoka, PWRSquareWave, Sinusoid
+from .loops import broadcast_batch, evaluate, follow, simulate, track
 from .physics import (
     Body,
     ElectromagneticActuator,
@@ -33,12 +33,11 @@ from .physics import (
     Servo,
     rectangular_fin,
     segment_fin,
-    simulate,
     spring_coefficient,
 )
 
 __all__ = [
     "Body", "Fin", "Fish", "Servo", "ElectromagneticActuator", "Sinusoid", "Matsuoka", "PWRSquareWave",
-    "rectangular_fin", "segment_fin", "spring_coefficient", "simulate", "evaluate",
-    "broadcast_batch", "control", "distributed", "metrics", "robots", "search", "units",
+    "rectangular_fin", "segment_fin", "spring_coefficient", "simulate", "evaluate", "track", "follow",
+    "broadcast_batch", "control", "distributed", "loops", "metrics", "robots", "search", "units",
 ]

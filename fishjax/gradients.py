@@ -1,6 +1,6 @@
 """Gradients of swim metrics through the JAX simulator, memory bounded over long swims.
 
-The JAX path of the open-loop swim (``physics.simulate.swim_loop`` run by ``engine.scan``,
+The JAX path of the open-loop swim (``loops.swim.swim_loop`` run by ``engine.scan``,
 metrics from ``metrics.summarize``) is differentiable end to end; the C kernel
 (``backend="cpu-kernel"``) is not, so everything here runs ``lax.scan``. Functional style
 (as optax / evosax): builders return pure functions you can ``jax.jit`` and ``jax.vmap``.
@@ -41,8 +41,10 @@ import numpy as np
 
 from . import validate
 from .engine import scan
+from .loops.clock import clock_leaves
+from .loops.swim import raw_result, swim_loop
 from .metrics import summarize
-from .physics.simulate import _raw, clock_leaves, default_dt, swim_loop
+from .physics.integrator import default_dt
 
 #: The scalar metrics of ``metrics.summarize`` (SI units; see fishjax/metrics.py).
 METRICS = ("speed", "path_speed", "heading", "angular_velocity", "turning_radius", "water_power",
@@ -107,7 +109,7 @@ def metric_fn(metric="speed", duration: float = 2.0, dt: float | None = None, *,
         clock = clock_leaves(clock, (), dtype)
         p = (fish, controller, jnp.asarray(initial_speed, dtype), clock)
         carry, record = scan(loop, p, remat=bool(remat))
-        raw = _raw(carry, record, clock["window"])
+        raw = raw_result(carry, record, clock["window"])
         feasible = ~raw["diverged"] & validate.within((fish, controller))
         raw["diverged"] = jnp.zeros_like(raw["diverged"])  # unmasked metrics: mask by poisoning below
         metrics = summarize(raw)
@@ -125,10 +127,10 @@ def metric_fn(metric="speed", duration: float = 2.0, dt: float | None = None, *,
 
 def _one_member(fish, controller):
     """Raise naming the first leaf that carries a batch axis (rank above its core rank)."""
-    from .batch import _leaf_ranks
+    from .loops.batch import leaf_ranks
 
     tree = dict(fish=fish, controller=controller)
-    ranks = dict(fish=_leaf_ranks(fish), controller=_leaf_ranks(controller))
+    ranks = dict(fish=leaf_ranks(fish), controller=leaf_ranks(controller))
     for (path, leaf), rank in zip(jax.tree_util.tree_flatten_with_path(tree)[0], jax.tree.leaves(ranks)):
         if jnp.ndim(leaf) != rank:
             raise ValueError(f"{_name(path)} has shape {jnp.shape(leaf)} (rank {rank} per member): metric_fn takes "

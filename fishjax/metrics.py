@@ -47,7 +47,7 @@ def record_times(record):
 
 
 def summarize(result):
-    """Metrics dict from the output of ``physics.simulate`` (components first, batch last)."""
+    """Metrics dict from the output of ``loops.swim.simulate`` (components first, batch last)."""
     sums, T = result["sums"], result["window"]
     start, end = result["pose_start"], result["pose_end"]
     disp = end[:2] - start[:2]

@@ -18,7 +18,7 @@ Left alone, because they are not user input:
   simulator can flag such members infeasible;
 - instances that JAX or flax *rebuild* (``tree_unflatten`` behind ``jax.tree.map``, ``jit``
   outputs, ``grad`` cotangents, ``eval_shape`` and ``ShapeDtypeStruct`` leaves, placeholder
-  ``object()`` leaves, rank trees of ``fishjax.batch``), so a gradient or a tree of shapes
+  ``object()`` leaves, rank trees of ``fishjax.loops.batch``), so a gradient or a tree of shapes
   with "bad" numbers is still a valid pytree: ``fishjax.struct`` rebuilds pytrees without
   calling the constructor (the same on a jit's first and its cached calls: a fin built with
   a NaN modulus inside a user's ``jit`` is flagged infeasible by the simulator on every
@@ -116,9 +116,9 @@ def unchecked():
 # __init__/__post_init__.
 _THROUGH_MODULES = {__name__, "dataclasses", "flax.struct", "fishjax.struct"}
 _THROUGH_FUNCTIONS = {"__init__", "__post_init__", "replace"}
-# Callers that rebuild pytrees rather than take user input. ``fishjax.batch`` builds trees
-# of core ranks (ints, e.g. 0 for a mass) with ``.replace`` in ``_leaf_ranks``.
-_REBUILDERS = ("jax", "jaxlib", "flax", "fishjax.batch")
+# Callers that rebuild pytrees rather than take user input. ``fishjax.loops.batch`` builds trees
+# of core ranks (ints, e.g. 0 for a mass) with ``.replace`` in ``leaf_ranks``.
+_REBUILDERS = ("jax", "jaxlib", "flax", "fishjax.loops.batch")
 
 
 def rebuilt() -> bool:

@@ -24,8 +24,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from fishjax import readings, robots
-from fishjax.batch import evaluate
 from fishjax.control.signals import PWRSquareWave, Sinusoid
+from fishjax.loops.swim import evaluate
 from fishjax.physics.model import ElectromagneticActuator
 from fishjax.units import CM, DEG
 

@@ -199,8 +199,9 @@ def main(argv=None):
 
 
 def run_on_cluster(todo, args, finished):
-    """The queue's experiments as Dask tasks (``fishjax.cluster.run_experiments``)."""
-    from fishjax.cluster import connect, run_experiments
+    """The queue's experiments as Dask tasks (``fishjax.experiments.cluster_queue.run_experiments``)."""
+    from fishjax.cluster import connect
+    from fishjax.experiments.cluster_queue import run_experiments
 
     client, owned = connect(args.cluster, args.workers)
     try:

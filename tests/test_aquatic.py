@@ -7,6 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from fishjax.loops import aquatic as aquatic_loop
 from fishjax.modes.aquatic import AQUATIC, AquaticPlant, decode_model, encode_model
 from fishjax.physics import aquatic as aq
 from fishjax.search import eea
@@ -45,7 +46,7 @@ def runs():
     actions = aq.Action(*(jnp.asarray(v, jnp.float32) for v in zip(*(c[1] for c in CASES.values()))))
     angles = jnp.asarray([c[2] for c in CASES.values()], jnp.float32)
     vel = jnp.asarray([c[3] for c in CASES.values()], jnp.float32)
-    out = aq.simulate(morphs, actions, angles, velocity=vel, **CLOCK)
+    out = aquatic_loop.simulate(morphs, actions, angles, velocity=vel, **CLOCK)
     return {k: np.asarray(v) for k, v in out.items()}
 
 
@@ -102,7 +103,7 @@ def test_inertial_terms_do_no_work_and_still_fins_only_dissipate():
     idle = aq.Action()
 
     def rates(y):
-        dy, _ = aq._rhs(HALF, idle, 0.0, y)
+        dy, _ = aq.rhs(HALF, idle, 0.0, y)
         X, Y, N = aq.wrench(HALF, idle, 0.0, y)
         m = aq.BODY
         e_dot = m["m11"] * y[3] * dy[3] + m["m22"] * y[4] * dy[4] + m["m33"] * y[5] * dy[5]
@@ -125,7 +126,7 @@ def test_robots_by_actions_broadcast_equals_the_flat_batch(runs):
     morphs = _stack(GRID_MORPHS, aq.Morphology)
     morphs = jax.tree.map(lambda x: x[:, None], morphs)  # [2, 1]
     actions = aq.Action(*(jnp.asarray(v, jnp.float32)[None, :] for v in zip(*GRID_ACTIONS)))  # [1, 3]
-    out = aq.simulate(morphs, actions, jnp.asarray([1.0, 2.0]), **CLOCK)
+    out = aquatic_loop.simulate(morphs, actions, jnp.asarray([1.0, 2.0]), **CLOCK)
     assert out["observation"].shape == (2, 3, 6, 6)
     for i in range(2):
         for j in range(3):
@@ -138,12 +139,12 @@ def test_robots_by_actions_broadcast_equals_the_flat_batch(runs):
     (lambda: aq.Action(right_speed=float("nan")), "Action.right_speed"),
     (lambda: aq.Action(left_speed=100.0), "Action.left_speed"),
     (lambda: aq.Action(caudal_frequency=-1.0), "Action.caudal_frequency"),
-    (lambda: aq.simulate(FULL, aq.Action(), [0.0]), "flipper_angles"),
-    (lambda: aq.simulate(FULL, aq.Action(), [0.0, float("inf")]), "flipper_angles"),
-    (lambda: aq.simulate(FULL, aq.Action(), [0.0, 0.0], heading=float("nan")), "heading"),
-    (lambda: aq.simulate(FULL, aq.Action(), [0.0, 0.0], duration=0.0), "duration"),
-    (lambda: aq.simulate(FULL, aq.Action(), [0.0, 0.0], n_samples=0), "n_samples"),
-    (lambda: aq.simulate(FULL, aq.Action(), [0.0, 0.0], duration=1.0, dt=0.3), "duration"),
+    (lambda: aquatic_loop.simulate(FULL, aq.Action(), [0.0]), "flipper_angles"),
+    (lambda: aquatic_loop.simulate(FULL, aq.Action(), [0.0, float("inf")]), "flipper_angles"),
+    (lambda: aquatic_loop.simulate(FULL, aq.Action(), [0.0, 0.0], heading=float("nan")), "heading"),
+    (lambda: aquatic_loop.simulate(FULL, aq.Action(), [0.0, 0.0], duration=0.0), "duration"),
+    (lambda: aquatic_loop.simulate(FULL, aq.Action(), [0.0, 0.0], n_samples=0), "n_samples"),
+    (lambda: aquatic_loop.simulate(FULL, aq.Action(), [0.0, 0.0], duration=1.0, dt=0.3), "duration"),
     (lambda: eea.EEA(plant=AQUATIC, model_population=1), "model_population"),
     (lambda: eea.EEA(plant=AQUATIC, model_generations=0), "model_generations"),
     (lambda: eea.EEA(plant=AQUATIC, positions="guess"), "positions"),

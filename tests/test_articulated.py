@@ -10,7 +10,7 @@ import pytest
 from dense_oracle import dense_dynamics
 
 from fishjax import robots
-from fishjax.batch import broadcast_batch
+from fishjax.loops.batch import broadcast_batch
 from fishjax.physics.articulated import dynamics
 from fishjax.physics.fin import FIN_DENSITY, irregular_fin, rectangular_fin, segment_fin
 from fishjax.physics.model import Body, ElectromagneticActuator, Fish, Servo

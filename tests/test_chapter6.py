@@ -11,10 +11,10 @@ import pytest
 from quick_runs import check_quick_outputs, run_quick
 
 from fishjax import units
-from fishjax.closed_loop import track
 from fishjax.control.mfac import MFACParams, decode_ch6, mfac_init
-from fishjax.control.response import classify_response, speed_frequency_curve
+from fishjax.experiments.chapter6.response import classify_response, speed_frequency_curve
 from fishjax.experiments.chapter6.speed_control import run_controllers, scenario_fish
+from fishjax.loops.speed import track
 
 CM = units.CM
 DT, SEGS = 5e-3, 3

@@ -8,8 +8,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from fishjax.closed_loop import track
 from fishjax.control.pid import PIDParams, pid_init
+from fishjax.loops.speed import track
 from fishjax.robots import mfac_fish
 from fishjax.units import CM, GPA
 

@@ -20,9 +20,9 @@ from dask.distributed import Client, LocalCluster
 
 import fishjax
 from fishjax import cluster, robots
-from fishjax.closed_loop import track
 from fishjax.control.mfac import MFACParams, mfac_init
 from fishjax.control.signals import Sinusoid
+from fishjax.loops.speed import track
 
 
 @pytest.fixture(scope="module")
@@ -155,13 +155,14 @@ def test_progress_counts_the_tasks(client, capfd):
 
 
 def test_experiments_submitted_as_tasks_are_bit_identical(client, tmp_path):
-    """The run queue on the cluster (``run_all.py --cluster``: ``cluster.run_experiments``):
+    """The run queue on the cluster (``run_all.py --cluster``: ``experiments.cluster_queue.run_experiments``):
     3.3 quick as a task after 3.1 quick, each summary's numbers those of the same run here."""
     from fishjax.experiments import run_experiment
+    from fishjax.experiments.cluster_queue import run_experiments
 
     todo = [(e, tmp_path / "there" / f"{e}-quick", "quick", {}) for e in ("3.1", "3.3")]
     seen = []
-    done = cluster.run_experiments(client, todo, quick=True, finished=lambda eid, *_: seen.append(eid))
+    done = run_experiments(client, todo, quick=True, finished=lambda eid, *_: seen.append(eid))
     assert sorted(seen) == ["3.1", "3.3"]
     for eid, there in done.items():
         here = run_experiment(eid, tmp_path / "here" / eid, quick=True, progress=False)

@@ -19,11 +19,11 @@ import pytest
 
 import fishjax as fj
 from fishjax import cli, experiments, gradients, robots, validate
-from fishjax.closed_loop import track
 from fishjax.control.pid import PIDParams, pid_init
+from fishjax.loops.speed import track
 from fishjax.physics.fin import rectangular_fin
+from fishjax.physics.integrator import DEFAULT_DT, MAX_HALVINGS, default_dt, default_step
 from fishjax.physics.model import Body, Fish, Servo
-from fishjax.physics.simulate import DEFAULT_DT, MAX_HALVINGS, default_dt, default_step
 
 SLOW = fj.Sinusoid(math.radians(30.0), 0.9)  # the chapter-3 gait
 FASTEST = (math.radians(720.0), 20.0)  # chapter 3's gene box corner: 720 deg at 20 Hz (section 3.1.3)

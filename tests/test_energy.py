@@ -20,13 +20,12 @@ import numpy as np
 import pytest
 
 from fishjax import robots
-from fishjax.batch import broadcast_batch
 from fishjax.control.signals import Sinusoid
 from fishjax.experiments.chapter4.e4_1 import TABLE_4_1, make_fish
 from fishjax.experiments.chapter5.e5_1 import TABLE_5_1, design
+from fishjax.loops.batch import batch_last, broadcast_batch
 from fishjax.physics.articulated import dynamics
 from fishjax.physics.model import ElectromagneticActuator, Fish, velocity_terms
-from fishjax.physics.simulate import batch_last
 from fishjax.units import CM, DEG, GPA
 
 DESIGNS = 64  # per chapter: 4 x 64 = 256

@@ -1,4 +1,4 @@
-"""The C kernel (fishjax.kernel, reached through fishjax.engine) against the JAX definition.
+"""The C kernel (fishjax.engine.lower and .build, reached through fishjax.engine) against the JAX definition.
 
 The kernel is generated from the loop's jaxpr, so in float64 it must reproduce the JAX path
 to rounding (any mistranslated primitive shows up far above 1e-9); in float32 the two
@@ -17,11 +17,11 @@ import pytest
 
 import fishjax as fj
 from fishjax import engine
-from fishjax.closed_loop import track
 from fishjax.control.mfac import decode_ch6, mfac_init
 from fishjax.control.pid import PIDParams, pid_init
 from fishjax.control.references import ch6_reference
-from fishjax.kernel import build
+from fishjax.engine import build
+from fishjax.loops.speed import track
 from fishjax.physics.fin import irregular_fin
 
 METRICS = ("speed", "path_speed", "heading", "angular_velocity", "turning_radius", "water_power",
@@ -266,7 +266,7 @@ def test_two_processes_building_one_kernel_at_once_both_get_a_working_library(tm
         import ctypes, sys
         import numpy as np
         sys.path.insert(0, {os.path.dirname(os.path.dirname(os.path.abspath(__file__)))!r})
-        from fishjax.kernel import build
+        from fishjax.engine import build
         fn, _ = build.load({_SOURCE.format(factor="5.0")!r})
         p, g, d = np.full(4, 2.0, np.float32), np.zeros(4, np.float32), np.zeros(1, np.int64)
         fn(4, p.ctypes.data, d.ctypes.data, g.ctypes.data, d.ctypes.data, g.ctypes.data, d.ctypes.data, 0, 0)
@@ -287,10 +287,10 @@ def test_two_processes_building_one_kernel_at_once_both_get_a_working_library(tm
 def test_the_waypoint_and_aquatic_loops_run_the_jax_definition_on_the_kernel():
     """The two loops the open-loop and speed-loop cases above leave out: a waypoint course
     (MIMO MFAC, turning) and the aquatic robot (7.7), float64, kernel vs lax.scan."""
-    from fishjax import waypoints as wp
     from fishjax.control import mimo
+    from fishjax.loops import aquatic as aquatic_loop
+    from fishjax.loops import waypoints as wp
     from fishjax.modes.aquatic import AQUATIC
-    from fishjax.physics import aquatic
 
     with jax.enable_x64(True):
         fish = jax.tree.map(lambda x: jnp.asarray(x, jnp.float64), fj.robots.chapter7_fish(0.08, 0.026, 3e9, 3))
@@ -304,7 +304,7 @@ def test_the_waypoint_and_aquatic_loops_run_the_jax_definition_on_the_kernel():
         g = jax.random.uniform(jax.random.key(0), (16, 10), jnp.float64)
         m, a = AQUATIC.decode_model(g[:, :6]), AQUATIC.decode_action(g[:, 6:])
         angles = 6.0 * g[:, :2]
-        sims = {b: aquatic.simulate(m, a, angles, duration=2.0, dt=0.02, n_samples=4, backend=b)
+        sims = {b: aquatic_loop.simulate(m, a, angles, duration=2.0, dt=0.02, n_samples=4, backend=b)
                 for b in ("jax", "cpu-kernel")}
         np.testing.assert_array_equal(sims["jax"]["diverged"], sims["cpu-kernel"]["diverged"])
         for k in ("observation", "flipper", "energy"):

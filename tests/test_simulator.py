@@ -173,7 +173,7 @@ def test_numpy_and_python_time_arguments_are_one_compile_key_and_bad_ones_are_na
 
 
 def test_default_dt_follows_the_segment_count_so_fine_fins_swim():
-    from fishjax.physics.simulate import DEFAULT_DT, default_dt
+    from fishjax.physics.integrator import DEFAULT_DT, default_dt
 
     assert default_dt(3) == default_dt(9) == DEFAULT_DT
     assert default_dt(15) < default_dt(12) < DEFAULT_DT

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 import fishjax as fj
-from fishjax import waypoints as wp
-from fishjax.closed_loop import DEFAULT_AMPLITUDE
 from fishjax.control import mimo
+from fishjax.loops import waypoints as wp
+from fishjax.loops.speed import DEFAULT_AMPLITUDE
 
 FISH = fj.robots.chapter7_fish(0.08, 0.026, 3e9, 3)
 

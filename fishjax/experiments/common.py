@@ -18,9 +18,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import units, validate, verdicts
-from ..batch import evaluate
 from ..control.signals import Sinusoid
 from ..genes import GeneSpace
+from ..loops.swim import evaluate
 from ..physics import DEFAULT_DT
 from ..search import Problem
 
@@ -53,7 +53,7 @@ def evaluate_designs(space: GeneSpace, design, genomes, *, duration, window_star
     runs the batch in chunks of exactly that many members (the last padded by repeating
     its final genome) so a re-swim of a few designs reuses the search's compiled shape.
     ``dt`` (s) is the largest step (``evaluate``'s ``max_dt``): a design whose fin is too
-    stiff for it swims at ``dt / 2**k`` (``physics.simulate.default_step``), every other at
+    stiff for it swims at ``dt / 2**k`` (``physics.integrator.default_step``), every other at
     exactly ``dt``.
     """
     genomes = np.asarray(genomes, np.float32).reshape(-1, space.size)

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import jax.numpy as jnp
 
 from .. import engine
+from ..loops import aquatic as aquatic_loop
 from ..physics import aquatic
 from ..search.eea import Plant
 
@@ -39,7 +40,7 @@ class AquaticPlant(Plant):
     (``MODEL_BOUNDS``), actions ``Action`` (``ACTION_BOUNDS``), observations the IMU's 6
     channels; the two initial flipper angles are the hidden values.
 
-    ``backend`` (``aquatic.simulate``'s): "auto" (default) runs every batch through
+    ``backend`` (``loops.aquatic.simulate``'s): "auto" (default) runs every batch through
     ``fishjax.engine.run`` -- the C kernel on a CPU, or the workers of
     ``fishjax.distributed`` -- so the EEA loops on the host; "jax" keeps the plant pure JAX
     and lets the EEA jit each simulation whole (``jittable``)."""
@@ -71,12 +72,12 @@ class AquaticPlant(Plant):
         return _decode(aquatic.Action, ACTION_BOUNDS, genes)
 
     def simulate(self, model_genes, action_genes, hidden, headings, *, duration, dt, n_samples):
-        return aquatic.simulate(self.decode_model(model_genes), self.decode_action(action_genes), hidden,
+        return aquatic_loop.simulate(self.decode_model(model_genes), self.decode_action(action_genes), hidden,
                                 heading=headings, duration=duration, dt=dt, n_samples=n_samples,
                                 backend=self.backend)["observation"]
 
     def check_clock(self, duration, dt, n_samples):
-        aquatic.check_clock(duration, dt, n_samples)
+        aquatic_loop.check_clock(duration, dt, n_samples)
 
 
 AQUATIC = AquaticPlant()

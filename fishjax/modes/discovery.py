@@ -31,9 +31,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..closed_loop import track
 from ..control.mfac import decode_ch7, mfac_init
 from ..control.references import FourSegment, four_segment_reference
+from ..loops.speed import track
 from ..search import DE
 from ..units import CM
 from .feasibility import SEGMENTS, loop_amplitude, scenario_feasibility

@@ -9,7 +9,7 @@ the mean over the last ``window`` = 5 s. The fin is **feasible** iff
 - the fastest of the three speeds reaches ``min_speed`` = 15 cm/s;
 - length >= 3 x depth (the slender-body fin model's limit; such fins are not simulated).
 
-Each fin swims at the step ``physics.simulate.stable_dt`` gives it (``dt`` = 2 ms for most,
+Each fin swims at the step ``physics.integrator.stable_dt`` gives it (``dt`` = 2 ms for most,
 a power-of-two fraction for short stiff fins, whose fastest joint mode would otherwise make a
 bounded, spurious swim); a swim that diverges is re-run at half and a quarter of its step; one
 still diverged is reported in ``diverged`` (and infeasible), never scored as a speed. Any number of fins is one call: the
@@ -23,8 +23,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import readings, robots
-from ..batch import evaluate
 from ..control.signals import Sinusoid
+from ..loops.swim import evaluate
 from ..units import CM
 
 FREQUENCIES = (0.5, 1.5, 2.5)  # Hz, section 7.2.2
@@ -47,10 +47,10 @@ def open_loop_swim(length, depth, modulus, amplitude, frequency, *, duration=DUR
     """Open-loop swims of ``robots.chapter7_fish`` fins driven by sinusoids (``amplitude`` rad,
     ``frequency`` Hz), all broadcast to [n]: ``speed`` [n] m/s, the mean over the last
     ``window`` s, and ``record`` (``evaluate``'s trajectory every ``record_dt`` s, default one
-    record per swim; leaves [n, samples]). Each fin runs at ``physics.simulate.stable_dt``
+    record per swim; leaves [n, samples]). Each fin runs at ``physics.integrator.stable_dt``
     (``dt`` or a power-of-two fraction, from its fastest joint); a swim that still diverges is
     re-run at half and a quarter of its step; NaN (speed and record) if it never swims."""
-    from ..physics.simulate import stable_dt
+    from ..physics.integrator import stable_dt
 
     record_dt = duration if record_dt is None else record_dt
     cols = [np.asarray(x, float).ravel() for x in np.broadcast_arrays(length, depth, modulus, amplitude, frequency)]

@@ -112,11 +112,11 @@ class FinPlant(Plant):
         return jnp.asarray(observe(swim["record"], n_samples), jnp.float32)  # NaN where a swim never ran
 
     def check_clock(self, duration, dt, n_samples):
-        from ..physics.simulate import _steps
+        from ..loops.clock import record_steps
 
         if not (isinstance(n_samples, (int, np.integer)) and n_samples >= 1):
             raise ValueError(f"n_samples must be an integer >= 1, got {n_samples!r}")
-        R, _ = _steps(duration, dt, RECORD_DT)
+        R, _ = record_steps(duration, dt, RECORD_DT)
         if R % n_samples or R // n_samples < 2:
             raise ValueError(f"duration={duration} s ({R} records of {RECORD_DT} s) must split into "
                              f"n_samples={n_samples} windows of at least 2 records")
@@ -139,9 +139,9 @@ def predict_jax(genes, actions, *, duration=6.0, dt=2e-3, n_samples=6, n_segment
     [n, 2] (genes), on the pure-JAX path at a fixed ``dt`` (differentiable; the EEA's plant
     runs each fin at its ``stable_dt`` on the C kernel instead)."""
     from .. import robots
-    from ..batch import broadcast_batch
     from ..control.signals import Sinusoid
-    from ..physics.simulate import batch_last, simulate
+    from ..loops.batch import batch_last, broadcast_batch
+    from ..loops.swim import simulate
 
     fin = FIN.decode_model(jnp.clip(genes, 0.0, 1.0))
     g = jnp.clip(actions, 0.0, 1.0)

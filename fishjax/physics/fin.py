@@ -166,7 +166,7 @@ def joint_rates(fin, water_density=WATER_DENSITY):
     """Local natural frequency sqrt(K / I) (rad/s) of each passive joint, shape (..., N-1):
     I is the inertia (fin material + Lighthill added mass) of the segment beyond the joint
     about it, as for the damping. The fastest of them bounds a stable explicit step
-    (``physics.simulate.stable_dt``)."""
+    (``physics.integrator.stable_dt``)."""
     seg_l, seg_d = jnp.asarray(fin.segment_length), jnp.asarray(fin.segment_depth)
     per_member = lambda x: jnp.asarray(x)[..., None]  # a scalar per member (batch-first: (..., 1))
     line_mass = 0.25 * jnp.pi * water_density * seg_d**2 + per_member(fin.density) * seg_d * per_member(fin.thickness)

@@ -330,7 +330,7 @@ def _barrier(xp, tree):
 @jax.jit
 def fishjax_barrier(tree):
     """``_barrier``'s division, as a jit named ``fishjax_barrier``: the C lowering
-    (``fishjax.kernel.lower``) knows the name and treats it as the identity it is meant to be."""
+    (``fishjax.engine.lower``) knows the name and treats it as the identity it is meant to be."""
     return jax.tree.map(lambda v: v / (1.0 + 0.0 * v), tree)
 
 

@@ -1,7 +1,7 @@
 """Experiment X.1 (beyond the dissertation): speed and heading control toward waypoints.
 
 The chapter-7 fish (3-segment fin, 20 deg NCO) follows waypoint courses by line-of-sight
-guidance (``fishjax.waypoints``) over a two-input two-output loop (surge speed and heading;
+guidance (``fishjax.loops.waypoints``) over a two-input two-output loop (surge speed and heading;
 tail frequency and turn command). Two controllers:
 
 - **MIMO MFAC** (``control.mimo``, compact form after Hou & Jin): its 8 genes
@@ -26,10 +26,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ... import robots, waypoints
-from ...batch import broadcast_batch
-from ...closed_loop import DEFAULT_AMPLITUDE as AMPLITUDE
+from ... import robots
 from ...control import mimo
+from ...loops import waypoints
+from ...loops.batch import broadcast_batch
+from ...loops.speed import DEFAULT_AMPLITUDE as AMPLITUDE
 from ...units import CM, GPA
 from .. import register
 from ..common import checkpoint, pyplot

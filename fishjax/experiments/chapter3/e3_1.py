@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 
 from ... import robots, validate
-from ...batch import evaluate
+from ...loops.swim import evaluate
 from ...units import GPA
 from .. import register
 from ..common import plot_speed_vs_modulus, setting

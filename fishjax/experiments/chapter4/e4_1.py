@@ -26,9 +26,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from ... import readings
-from ...batch import evaluate
 from ...control.signals import Sinusoid
 from ...genes import GeneSpace
+from ...loops.swim import evaluate
 from ...physics import Fish, Servo, rectangular_fin
 from ...physics.model import NO_RATE_LIMIT
 from ...robots import servo_prototype_body

@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 
 from ... import units
-from ...control.response import classify_response, speed_frequency_curve
 from .. import register
 from ..common import pyplot
+from .response import classify_response, speed_frequency_curve
 from .speed_control import SIM, scenario_fish
 
 FULL = dict(flexibilities=[50, 100, 150, 200, 400], f_min=0.25, f_max=3.5, points=27, duration=15.0,

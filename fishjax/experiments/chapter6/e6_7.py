@@ -9,9 +9,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from ... import robots
-from ...closed_loop import track
 from ...control.mfac import MFACParams
 from ...control.pid import pid_init
+from ...loops.speed import track
 from ...units import CM, GPA
 from .. import register
 from ..common import pyplot

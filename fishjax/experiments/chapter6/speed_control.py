@@ -8,7 +8,7 @@ so 200 % is 1.5 GPa. (The damage event of section 6.2.1, 3.0 -> 2.1 GPa, is then
 
 The DE objective (:func:`tracking_problem`) decodes genes with ``control.mfac.decode_ch6``
 (Table 6.1), builds every (individual, scenario) pair and runs them in ONE
-:func:`fishjax.closed_loop.track` call from a ``jax.pure_callback`` (all replicates x
+:func:`fishjax.track` call from a ``jax.pure_callback`` (all replicates x
 population x scenarios). Fitness = sum over scenarios of the MAE [cm/s]; a diverged
 swim is NaN -> the worst fitness. Every individual starts from the same initial weights
 (``mfac_init`` with the experiment's weight key), so fitness is a function of the genes.
@@ -23,10 +23,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from ... import robots
-from ...closed_loop import track
 from ...control.mfac import MFACParams, decode_ch6, mfac_init
 from ...control.pid import PIDParams, pid_init
 from ...control.references import alternating_reference, ch6_reference, ch6_reference_repeated
+from ...loops.speed import track
 from ...search import Problem
 from ...units import CM, GPA
 

@@ -1,7 +1,7 @@
 """Waypoint following: line-of-sight guidance over a speed and heading loop (beyond the
 dissertation; its section 8.5 names waypoint following and heading control as next steps).
 
-One physics step of ``dt`` (batched like ``closed_loop.track``):
+One physics step of ``dt`` (batched like ``fishjax.track``):
 
     target    w_i (the first waypoint not yet reached), segment from w_(i-1) (w_0 = start)
     guidance  psi_d = a + atan2(-e, lookahead),   a = the segment's direction,
@@ -31,13 +31,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import engine, struct, validate
-from .batch import broadcast_batch, seconds
-from .closed_loop import DEFAULT_AMPLITUDE, measured_speed
-from .control.mimo import mimo_control, wrap
-from .engine import Loop
-from .physics.articulated import dynamics
-from .physics.simulate import MAX_RATE, MAX_SPEED, _steps, batch_last, clock_leaves, rk4_step
+from .. import engine, struct, validate
+from ..control.mimo import mimo_control, wrap
+from ..engine import Loop
+from ..physics.articulated import dynamics
+from ..physics.integrator import rk4_step
+from .batch import batch_last, broadcast_batch
+from .clock import MAX_RATE, MAX_SPEED, clock_leaves, record_steps, seconds
+from .speed import DEFAULT_AMPLITUDE, measured_speed
 
 
 def check_course(waypoints) -> np.ndarray:
@@ -189,7 +190,7 @@ def follow(fish, controller_params, controller_state, waypoints, duration: float
                         jnp.asarray(lookahead, dtype), jnp.asarray(radius, dtype), per_member_course)
     wx, wy = (jnp.broadcast_to(jnp.asarray(w[..., c], dtype), (batch, n_wp)) for c in (0, 1))
     duration, dt, record_dt = seconds("duration", duration), seconds("dt", dt), seconds("record_dt", record_dt)
-    n_records, per_record = _steps(duration, dt, record_dt)
+    n_records, per_record = record_steps(duration, dt, record_dt)
     loop = _follow_loop(kind, n_wp, bool(anchored), n_records, per_record)
     clock = clock_leaves(dict(dt=dt, per_record=per_record, duration=duration), (batch,), dtype)
     p = CourseInputs(fish, fish_after, params, cstate, wx, wy, speed_ref, switch_time, amplitude, lookahead, radius, clock)

@@ -9,7 +9,7 @@ broadcast_in_dim, concatenate, transpose...) only rearrange names and emit nothi
 elementwise primitives emit one C statement per element, reductions and dot_general emit
 sums, and nested jaxprs (jit, custom_jvp/vjp calls, cond, fixed-length scan) are inlined
 or unrolled. The result is SSA C code that the C compiler vectorises across fish (one fish
-per SIMD lane, ``fishjax.kernel.build``).
+per SIMD lane, ``fishjax.engine.build``).
 
 Semantics follow XLA: NaN-propagating max/min, C truncation for float -> int conversion,
 ``rem`` as C ``fmod`` / ``%`` (sign of the dividend), ``select_n`` by index. A primitive

@@ -18,7 +18,7 @@ Measured speed (``measure``): ``"surge"`` (default) is the body-frame surge spee
 ``sqrt(x'^2 + y'^2)``.
 
 Batching: any leaf of the fish, the controller params, the reference arguments and
-``switch_time`` may carry a leading batch axis (``fishjax.batch.broadcast_batch``); the
+``switch_time`` may carry a leading batch axis (``fishjax.broadcast_batch``); the
 controller state is batched when its ``step`` leaf has a leading axis. Everything runs
 in one jitted ``lax.scan`` (fish leaves batch-last for ``articulated.dynamics``; the
 controller stays batch-first and its step is vmapped), one call per device on its share of
@@ -40,13 +40,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import engine, struct, validate
-from .batch import broadcast_batch, by_step, members, seconds
-from .control.mfac import mfac_control
-from .control.pid import pid_control
-from .engine import Loop
-from .physics.articulated import dynamics
-from .physics.simulate import DEFAULT_DT, MAX_RATE, MAX_SPEED, _steps, batch_last, clock_leaves, default_step, rk4_step
+from .. import engine, struct, validate
+from ..control.mfac import mfac_control
+from ..control.pid import pid_control
+from ..engine import Loop
+from ..physics.articulated import dynamics
+from ..physics.integrator import DEFAULT_DT, default_step, rk4_step
+from .batch import batch_last, broadcast_batch, by_step, members
+from .clock import MAX_RATE, MAX_SPEED, clock_leaves, record_steps, seconds
 
 DEFAULT_AMPLITUDE = math.radians(20.0)  # rad, fixed tail amplitude of the speed loop
 _CONTROL = {"mfac": mfac_control, "pid": pid_control}
@@ -198,7 +199,7 @@ def track(
     module-level function): one compilation per distinct function and configuration.
     amplitude: NCO amplitude [rad] (default 20 degrees); switch_time [s] with fish_after
     and / or controller_params_after: see the module docstring. dt [s]: without it each
-    member gets ``physics.simulate.default_step`` of ``DEFAULT_DT`` (1 ms) for the stiffer of
+    member gets ``physics.integrator.default_step`` of ``DEFAULT_DT`` (1 ms) for the stiffer of
     its two fins: 1 ms, halved for a fin too stiff for it (members grouped by step; a fin
     fine at 1 ms keeps it exactly).
 
@@ -250,7 +251,7 @@ def track(
               switch_time, amplitude)
 
     def run(step, index):
-        n_records, per_record = _steps(duration, step, record_dt)
+        n_records, per_record = record_steps(duration, step, record_dt)
         start_step = round(window_start / step)
         loop = _tracking_loop(kind, reference_fn, measure, bool(anchored), n_records, per_record)
         size = batch if index is None else len(index)

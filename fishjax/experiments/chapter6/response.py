@@ -76,8 +76,8 @@ def speed_frequency_curve(fish, frequencies, amplitude, duration: float = 12.0, 
     ``evaluate`` call. Infeasible (diverged) swims raise."""
     import jax.numpy as jnp
 
-    from ..batch import evaluate
-    from .signals import Sinusoid
+    from ...control.signals import Sinusoid
+    from ...loops.swim import evaluate
 
     fr = jnp.asarray(np.asarray(frequencies, float))
     ctrl = Sinusoid(amplitude=jnp.full(fr.shape, float(amplitude)), frequency=fr)

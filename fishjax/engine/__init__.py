@@ -8,7 +8,7 @@ executes it for a batch:
 - ``backend="jax"``: ``lax.scan`` over records and steps inside one ``jax.jit``, the batch
   split over ``jax.devices()`` (``across_devices``);
 - ``backend="cpu-kernel"``: the jaxprs of one member's ``step`` and ``sample`` are lowered
-  to C (``fishjax.kernel``), so the C kernel runs exactly the JAX definition: members in
+  to C (``fishjax.engine.lower``, built by ``fishjax.engine.build``), so the C kernel runs exactly the JAX definition: members in
   SIMD lanes, the whole swim per block in one call, OpenMP over the cores; ``init`` and
   ``finish`` stay in JAX;
 - ``backend="auto"`` (default, or ``$FISHJAX_BACKEND``): the kernel when the default device
@@ -118,7 +118,7 @@ def resolve_backend(backend=None) -> str:
         return backend
     if jax.default_backend() != "cpu":
         return "jax"
-    from .kernel.build import compiler
+    from .build import compiler
 
     if compiler() is None:
         _warn_once("no C compiler found: fishjax runs the pure-JAX simulator (slower on CPU); install gcc or set CC")
@@ -229,7 +229,7 @@ class _Kernel:
     """The compiled C loop of one ``Loop`` at one parameter structure."""
 
     def __init__(self, loop: Loop, params):
-        from .kernel.build import LANES, Slots, load, loop_source
+        from .build import LANES, Slots, load, loop_source
 
         member = jax.tree.map(lambda x: jax.ShapeDtypeStruct((1,) + x.shape[1:], x.dtype), params)
         init = lambda p: loop.init(loop.layout(p))

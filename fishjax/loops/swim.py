@@ -1,0 +1,235 @@
+"""The open-loop swim: a fish driven by an open-loop controller, as an ``engine.Loop``;
+``evaluate`` (the one-call batch entry) and ``simulate`` (one robot or a batch-last batch,
+``lax.scan``).
+
+The scan carries the state and a handful of running integrals over the evaluation window
+(so memory does not grow with the horizon) and records a decimated trajectory for plots and
+turning-radius fits. ``evaluate`` broadcasts any leaf of the fish or controller to a common
+leading batch axis; on the JAX path the batch is split into equal parts, one per device
+(``engine.across_devices``), on the C-kernel path it runs in one call threaded over the
+cores; very large batches run in equal chunks so memory stays bounded.
+"""
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+
+from .. import engine, validate
+from ..engine import Loop, scan
+from ..metrics import record_times, summarize
+from ..physics.articulated import dynamics
+from ..physics.integrator import default_dt, default_step, rk4_step, warn_if_unstable
+from ..physics.model import Fish
+from .batch import batch_last, broadcast_batch, by_step, members
+from .clock import MAX_RATE, MAX_SPEED, clock_leaves, record_steps, seconds, window_start_step
+
+
+def swim_loop(duration: float, dt: float, window_start, record_dt: float, anchored: bool, integrator: str):
+    """The open-loop swim as an ``engine.Loop`` and its clock: returns ``(loop, clock)``.
+
+    The loop runs over params ``(fish, controller, initial_speed, clock)`` (batch-first;
+    the functions see them batch-last); ``clock`` holds the time step ``dt`` (s), the
+    window's first step and the window length (s), so swims of any duration share one
+    compiled step. ``finish`` gives ``metrics.summarize`` of the raw result plus ``record``
+    (batch, samples)."""
+    n_records, per_record = record_steps(duration, dt, record_dt)
+    start_step = window_start_step(duration, dt, window_start)
+    clock = dict(dt=dt, start_step=start_step, per_record=per_record, window=duration - start_step * dt)
+    return _swim_loop(n_records, per_record, anchored, integrator), clock
+
+
+@functools.lru_cache(maxsize=64)
+def _swim_loop(n_records, per_record, anchored, integrator):
+    if integrator not in ("rk4", "euler"):
+        raise ValueError(f"integrator must be 'rk4' or 'euler', got {integrator!r}")
+    return Loop(init=_init, step=_stepper(anchored, integrator), sample=_sample, finish=_finish,
+                n_records=n_records, per_record=per_record, layout=batch_last)
+
+
+def _init(params):
+    fish, controller, initial_speed, _ = params
+    N = fish.n_segments
+    batch = fish.fin.segment_length.shape[1:]
+    dtype = jnp.result_type(fish.fin.segment_length)
+    q0 = jnp.zeros((3 + N,) + batch, dtype)
+    qd0 = q0.at[0].set(jnp.broadcast_to(jnp.asarray(initial_speed, dtype), batch))
+    c0 = controller.init_state().astype(dtype)
+    c0 = jnp.broadcast_to(c0.reshape(c0.shape + (1,) * len(batch)), c0.shape + batch)
+    zero = jnp.zeros(batch, dtype)
+    sums0 = dict(
+        path_length=zero,
+        water_work=zero,
+        actuator_work=zero,
+        actuator_abs_work=zero,
+        force_velocity=jnp.zeros((2, 2) + batch, dtype),  # integral of F_fin V^T, N m
+        fin_impulse=jnp.zeros((2,) + batch, dtype),  # integral of the fin force, N s
+        max_speed=zero,
+        max_rate=zero,
+    )
+    return (q0, qd0, c0), sums0, jnp.zeros((3,) + batch, dtype)
+
+
+@functools.lru_cache(maxsize=None)
+def _stepper(anchored, integrator):
+    return functools.partial(_step, anchored=anchored, integrator=integrator)
+
+
+def _step(params, carry, k, *, anchored, integrator):
+    fish, controller, _, clock = params
+    y, sums, pose_start = carry
+    dtype = y[0].dtype
+    dt, start_step = clock["dt"], clock["start_step"]
+    t = k * dt
+
+    def rhs(t, y):
+        q, qd, c = y
+        qdd, aux = dynamics(fish, q, qd, controller.command(t, c), jnp, anchored)
+        return (qd, qdd, controller.state_derivative(t, c)), aux
+
+    if integrator == "rk4":
+        y_next, aux = rk4_step(rhs, t, y, dt)
+    else:  # semi-implicit Euler: velocities first, then positions
+        k1, aux = rhs(t, y)
+        qd = y[1] + dt * k1[1]
+        y_next = (y[0] + dt * qd, qd, y[2] + dt * k1[2])
+    q, qd, c = y
+    w = (k >= start_step).astype(dtype) * dt
+    speed = jnp.sqrt(qd[0] ** 2 + qd[1] ** 2)
+    F = aux["fin_force"]
+    sums = dict(
+        path_length=sums["path_length"] + w * speed,
+        water_work=sums["water_work"] + w * aux["water_power"],
+        actuator_work=sums["actuator_work"] + w * aux["actuator_power"],
+        actuator_abs_work=sums["actuator_abs_work"] + w * jnp.abs(aux["actuator_power"]),
+        force_velocity=sums["force_velocity"] + w * F[:, None] * qd[None, :2],
+        fin_impulse=sums["fin_impulse"] + w * F,
+        max_speed=jnp.maximum(sums["max_speed"], speed),
+        max_rate=jnp.maximum(sums["max_rate"], jnp.max(jnp.abs(qd[3:]), axis=0)),
+    )
+    pose_start = jnp.where(k == start_step, q[:3], pose_start)
+    return y_next, sums, pose_start
+
+
+def _sample(params, carry, j):
+    _, controller, _, clock = params
+    q, qd, c = carry[0]
+    t = j * clock["per_record"] * clock["dt"]
+    return dict(t=t, x=q[0], y=q[1], psi=q[2], hinge=q[3], command=controller.command(t, c), tip=q[3:].sum(0))
+
+
+def raw_result(carry, record, window):
+    """The raw result of a swim (see ``simulate``) from the final carry and the records."""
+    y_end, sums, pose_start = carry
+    q_end = y_end[0]
+    batch = q_end.shape[1:]
+    finite = jnp.all(jnp.isfinite(q_end), axis=0) & jnp.all(jnp.isfinite(y_end[1]), axis=0)
+    for value in sums.values():
+        finite &= jnp.all(jnp.isfinite(value).reshape((-1,) + batch), axis=0)
+    diverged = ~finite | (sums["max_speed"] > MAX_SPEED) | (sums["max_rate"] > MAX_RATE)
+    return dict(
+        sums=sums,
+        pose_start=pose_start,
+        pose_end=q_end[:3],
+        window=jnp.broadcast_to(jnp.asarray(window, q_end.dtype), batch),
+        record=record,
+        diverged=diverged,
+    )
+
+
+def _finish(params, carry, record):
+    raw = raw_result(carry, record, params[3]["window"])
+    # a traced parameter outside its valid range (the constructors reject concrete ones) is
+    # reported like a diverged swim, never returned as data
+    raw["diverged"] = raw["diverged"] | ~validate.within(params[:2])
+    out = summarize(raw)
+    record = dict(record)
+    record["t"] = record_times(record)
+    out["record"] = {k: v.T for k, v in record.items()}
+    return out
+
+
+def simulate(
+    fish: Fish,
+    controller,
+    duration: float = 10.0,
+    *,
+    dt: float | None = None,
+    window_start: float | None = None,
+    record_dt: float = 0.05,
+    initial_speed=0.0,
+    anchored: bool = False,
+    integrator: str = "rk4",
+):
+    """Simulate one robot (or a batch-last batch) for ``duration`` s from rest at the origin,
+    heading +x, with ``lax.scan`` (the JAX path; ``fishjax.evaluate`` is the batched entry).
+
+    ``window_start`` (s, default ``duration / 2``) opens the evaluation window over which
+    the running metrics are accumulated; ``initial_speed`` (m/s) is an initial surge speed;
+    ``dt`` (s) defaults to ``default_dt(N)``. Returns a dict of raw window integrals, the start/end poses of the window, a trajectory
+    sampled every ``record_dt`` s and a ``diverged`` flag; ``fishjax.metrics.summarize``
+    turns it into speeds, powers, radii.
+    """
+    dt = default_dt(fish.n_segments) if dt is None else dt
+    loop, clock = swim_loop(duration, dt, window_start, record_dt, anchored, integrator)
+    batch = jnp.shape(fish.fin.segment_length)[1:]
+    dtype = jnp.result_type(fish.fin.segment_length)
+    clock = clock_leaves(clock, batch, dtype)
+    p = (fish, controller, jnp.broadcast_to(jnp.asarray(initial_speed, dtype), batch), clock)
+    carry, record = scan(loop, p)
+    return raw_result(carry, record, clock["window"])
+
+
+def evaluate(
+    fish,
+    controller,
+    duration: float = 10.0,
+    *,
+    initial_speed=0.0,
+    dt: float | None = None,
+    max_dt: float | None = None,
+    window_start: float | None = None,
+    record_dt: float = 0.05,
+    anchored: bool = False,
+    integrator: str = "rk4",
+    devices=None,
+    backend: str | None = None,
+):
+    """Metrics for every member of a batch of robots x controllers, in one compiled call.
+
+    Any leaf may carry a leading batch axis. Returns a dict of arrays with that leading
+    batch axis (none if nothing was batched): the metrics of ``fishjax.metrics`` plus
+    ``record``, the trajectory every ``record_dt`` s, shape (batch, samples). ``dt`` (s):
+    without it each member gets ``physics.integrator.default_step``: the segment-count
+    default ``default_dt(N)`` (1 ms up to 9 segments, less for finer fins), halved for a fin
+    too stiff for it (members grouped by step; a fin fine at the default keeps it exactly);
+    ``max_dt`` (s) replaces that default as the base (a search's step setting: a fin fine at
+    ``max_dt`` swims at exactly ``max_dt``, a stiffer one at ``max_dt / 2**k``). An explicit
+    ``dt`` is used as given, with a warning (once) when a member's fastest joint rate x
+    ``dt`` exceeds ``physics.integrator.STABLE_RATE_DT``: such a swim can be spurious and
+    bounded, which no divergence test catches (docs/model.md).
+    ``backend``: "auto" (default, or ``$FISHJAX_BACKEND``), "cpu-kernel" or "jax" (see
+    ``fishjax.engine``); on the JAX path ``devices`` (default all of ``jax.devices()``)
+    share the batch.
+    """
+    (fish, controller, initial_speed), batch, unbatched = broadcast_batch(
+        fish, controller, jnp.asarray(initial_speed, float)
+    )
+    duration, record_dt = seconds("duration", duration), seconds("record_dt", record_dt)
+    window_start = None if window_start is None else seconds("window_start", window_start)
+    # leaves are batch-first here, so N is the last axis (Fish.n_segments reads axis 0)
+    if dt is None:
+        base = default_dt(fish.fin.segment_length.shape[-1]) if max_dt is None else seconds("max_dt", max_dt)
+        steps = default_step(fish.fin, base)
+    else:
+        warn_if_unstable(fish.fin, seconds("dt", dt))
+
+    def run(step, index):
+        loop, clock = swim_loop(duration, seconds("dt", step), window_start, record_dt, bool(anchored), integrator)
+        size = batch if index is None else len(index)
+        clock = clock_leaves(clock, (size,), jnp.result_type(fish.fin.segment_length))
+        return engine.run(loop, (*members((fish, controller, initial_speed), index), clock), size, backend, devices)
+
+    out = run(dt, None) if dt is not None else by_step(steps, run)
+    return jax.tree.map(lambda x: x[0], out) if unbatched else out
