@@ -181,3 +181,22 @@ def test_default_dt_follows_the_segment_count_so_fine_fins_swim():
     ctrl = fj.Sinusoid(np.deg2rad(30.0), 0.9)
     assert fj.evaluate(fish, ctrl, 1.0)["feasible"].all()  # default dt for N = 15
     assert not fj.evaluate(fish, ctrl, 1.0, dt=DEFAULT_DT)["feasible"].all()  # 1 ms is too coarse
+
+
+def test_the_engine_counts_the_member_steps_it_simulates_by_loop_kind():
+    """The cost counter behind every summary's ``member_steps`` (benchmarks/reproduction_cost.py):
+    12 fish x 0.5 s at 1 ms are 6000 swim steps, grouped by step: a stiff member swum at 0.5 ms
+    costs twice its share."""
+    from fishjax import engine
+
+    fish = fj.robots.servo_prototype(3, modulus=jnp.linspace(1e9, 3e9, 12))
+    before = engine.member_steps()
+    fj.evaluate(fish, CTRL, 0.5, dt=1e-3)
+    after = engine.member_steps()
+    assert after["swim"] - before.get("swim", 0) == 12 * 500
+    assert {k: v for k, v in after.items() if k != "swim"} == {k: v for k, v in before.items() if k != "swim"}
+    stiff = fj.robots.servo_prototype(15, modulus=jnp.asarray([1.9e9, 1e12]))  # default step: 0.25 ms and finer
+    steps = fj.physics.integrator.default_step(fj.broadcast_batch(stiff)[0][0].fin, fj.physics.integrator.default_dt(15))
+    before = engine.member_steps()["swim"]
+    fj.evaluate(stiff, CTRL, 0.5)
+    assert engine.member_steps()["swim"] - before == int(round(float(np.sum(0.5 / steps))))

@@ -19,6 +19,7 @@ lowering does not know runs on JAX with a warning naming it.
 """
 from __future__ import annotations
 
+import collections
 import dataclasses
 import functools
 import os
@@ -107,6 +108,18 @@ class Loop:
     n_records: int
     per_record: int
     layout: Callable = lambda params: params  # batch-first params -> the functions' layout
+    kind: str = "loop"  # what it simulates ("swim", "speed", "waypoints", "aquatic"): the cost counter's key
+
+
+_steps_run: collections.Counter = collections.Counter()
+_steps_lock = threading.Lock()
+
+
+def member_steps() -> dict:
+    """Member-steps (members x integrator steps) ``run`` has simulated in this process so
+    far, by ``Loop.kind``: a run's cost is the difference of two readings."""
+    with _steps_lock:
+        return dict(_steps_run)
 
 
 def resolve_backend(backend=None) -> str:
@@ -153,6 +166,8 @@ def run(loop: Loop, params, batch: int, backend=None, devices=None):
     """Outputs of ``loop.finish`` for ``batch`` members (params leaves batch-first). Inside
     ``fishjax.distributed`` a large batch runs as member chunks on the cluster's workers
     (``run_here`` on each), gathered in member order."""
+    with _steps_lock:
+        _steps_run[loop.kind] += int(batch) * loop.n_records * loop.per_record
     if _cluster is not None and _cluster.chunks(batch) > 1:
         return _cluster.map_members(loop, params, batch, backend)
     return run_here(loop, params, batch, backend, devices)

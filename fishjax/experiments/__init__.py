@@ -184,8 +184,10 @@ def run_experiment(eid: str, out_dir, *, quick: bool = False, seed: int = 0, res
     out.mkdir(parents=True, exist_ok=True)
     _READ.clear()
     commit = _commit()  # the code that runs, before the run (a checkout may move during a long one)
+    steps0 = engine.member_steps()
     t0 = time.time()
     summary = dict(exp.fn(cfg, out, jax.random.key(seed)))
+    steps = {k: n - steps0.get(k, 0) for k, n in engine.member_steps().items() if n > steps0.get(k, 0)}
     sources = dict(_READ)  # what the run read (note_source)
     unused = set(summary.pop("unused_settings", ()))  # settings of a step the run skipped (e.g. a read controller)
     # where the run read from is provenance (``sources``), not a setting: no path in the summary
@@ -195,6 +197,7 @@ def run_experiment(eid: str, out_dir, *, quick: bool = False, seed: int = 0, res
                    config={k: v for k, v in cfg.items() if isinstance(v, (int, float, str, bool, list, type(None)))
                            and not k.startswith("from_") and k not in unused},
                    commit=commit, model_revision=MODEL_REVISION,
+                   member_steps=steps,  # simulated by this invocation (a resumed run: only what it ran)
                    **({"readings": readings.differing()} if readings.differing() else {}),
                    **({"cluster": engine.active_cluster().describe()} if engine.active_cluster() else {}),
                    **({"requires": list(exp.requires)} if exp.requires else {}),

@@ -61,7 +61,8 @@ def robot_loop(n_samples: int, per_sample: int) -> Loop:
         return dict(observation=obs, flipper=states[..., 6:],
                     energy=kinetic_energy(obs[..., 3], obs[..., 4], obs[..., 5]), diverged=~ok)
 
-    return Loop(init=init, step=step, sample=sample, finish=finish, n_records=n_samples, per_record=per_sample)
+    return Loop(init=init, step=step, sample=sample, finish=finish, n_records=n_samples, per_record=per_sample,
+                kind="aquatic")
 
 
 @struct.dataclass

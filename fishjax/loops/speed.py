@@ -161,7 +161,7 @@ def _tracking_loop(kind, reference_fn, measure, anchored, n_records, per_record)
                     max_speed=nan_if_bad(sums["max_speed"]), record=record)
 
     return Loop(init=init, step=step, sample=sample, finish=finish, n_records=n_records,
-                per_record=per_record, layout=_fish_last)
+                per_record=per_record, layout=_fish_last, kind="speed")
 
 
 def track(

@@ -45,7 +45,7 @@ def _swim_loop(n_records, per_record, anchored, integrator):
     if integrator not in ("rk4", "euler"):
         raise ValueError(f"integrator must be 'rk4' or 'euler', got {integrator!r}")
     return Loop(init=_init, step=_stepper(anchored, integrator), sample=_sample, finish=_finish,
-                n_records=n_records, per_record=per_record, layout=batch_last)
+                n_records=n_records, per_record=per_record, layout=batch_last, kind="swim")
 
 
 def _init(params):

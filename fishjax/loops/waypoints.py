@@ -162,7 +162,7 @@ def _follow_loop(kind, n_wp, anchored, n_records, per_record):
                     energy=bad(sums["energy"]), feasible=feasible, record={k: v.T for k, v in rec.items()})
 
     return Loop(init=init, step=step, sample=sample, finish=finish, n_records=n_records, per_record=per_record,
-                layout=_fish_last)
+                layout=_fish_last, kind="waypoints")
 
 
 def follow(fish, controller_params, controller_state, waypoints, duration: float = 60.0, *, kind: str = "mfac",
