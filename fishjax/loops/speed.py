@@ -45,7 +45,7 @@ from ..control.mfac import mfac_control
 from ..control.pid import pid_control
 from ..engine import Loop
 from ..physics.articulated import dynamics
-from ..physics.integrator import DEFAULT_DT, default_step, rk4_step
+from ..physics.integrator import DEFAULT_DT, default_step, rk4_step, warn_if_unstable
 from .batch import batch_last, broadcast_batch, by_step, members
 from .clock import MAX_RATE, MAX_SPEED, clock_leaves, record_steps, seconds
 
@@ -201,7 +201,8 @@ def track(
     and / or controller_params_after: see the module docstring. dt [s]: without it each
     member gets ``physics.integrator.default_step`` of ``DEFAULT_DT`` (1 ms) for the stiffer of
     its two fins: 1 ms, halved for a fin too stiff for it (members grouped by step; a fin
-    fine at 1 ms keeps it exactly).
+    fine at 1 ms keeps it exactly); an explicit ``dt`` too coarse for a member warns, as in
+    ``evaluate``.
 
     Returns a dict with a leading batch axis (none if nothing was batched):
     ``mae`` mean |r - y| over [window_start, duration] [m/s] (NaN where infeasible); ``feasible`` (finite and
@@ -260,6 +261,8 @@ def track(
         return engine.run(loop, TrackingInputs(*members(inputs, index), clock), size, backend, devices)
 
     if dt is not None:
+        for f in (fish, fish_after):
+            warn_if_unstable(f.fin, seconds("dt", dt))
         out = run(seconds("dt", dt), None)
     else:
         out = by_step(np.minimum(default_step(fish.fin, DEFAULT_DT), default_step(fish_after.fin, DEFAULT_DT)), run)
