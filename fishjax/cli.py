@@ -65,6 +65,12 @@ def main(argv=None):
     rp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="override one setting, e.g. --set generations=30: parsed as JSON (a text setting "
                          "takes it as is) and checked against the kind of the setting's default")
+    fp = sub.add_parser("plot", help="redraw an experiment's figures from its data.npz and summary.json "
+                                     "(no simulation)", parents=[debug])
+    fp.add_argument("id")
+    fp.add_argument("--from", dest="source", default=None, metavar="DIR",
+                    help="the run's directory (default docs/results/<id>, the published run)")
+    fp.add_argument("--out", default=None, metavar="DIR", help="where to write the figures (default: DIR itself)")
     pp = sub.add_parser("report", help="collect results/**/summary.json into a markdown table", parents=[debug])
     pp.add_argument("--results", default="results")
     pp.add_argument("--rejudge", action="store_true",
@@ -105,6 +111,12 @@ def _main(args):
         return 0
 
     from . import experiments  # imports jax: keep `report` light
+
+    if args.cmd == "plot":
+        source = args.source or os.path.join("docs", "results", args.id)
+        for name in experiments.redraw(args.id, source, args.out):
+            print(os.path.join(args.out or source, name))
+        return 0
 
     if args.cmd == "list":
         for e in experiments.list_experiments():

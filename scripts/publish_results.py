@@ -1,7 +1,7 @@
 """Copy the small outputs of full / reduced runs (summary.json, controller.json, figures)
 from results/<id>/ into docs/results/<id>/ and regenerate the generated block of
 docs/REPRODUCTION.md (verdict counts per chapter and every row, from the published
-summaries only). Bulky raw data (data.npz) stays in results/; the small search checkpoints
+summaries only). Bulky raw data (data.npz) stays in results/ (except the figure data of an experiment drawn from it, ``fishjax plot``); the small search checkpoints
 are copied so a later session can resume, and chapter 7's modes, limits and sweep (its data
 product, ~2 MB compressed) are copied whole.
 
@@ -23,13 +23,16 @@ import json
 import shutil
 from pathlib import Path
 
-from fishjax import report, verdicts
+from fishjax import experiments, report, verdicts
 
 #: Search checkpoints are a few kB: publishing them lets a fresh clone resume a reduced run
 #: towards the full size (copy them back into results/<id>/ and add --resume).
 MAX_CHECKPOINT_BYTES = 5_000_000  # a checkpoint that carries a whole history (4.1: 88 MB) stays out of git
 KEEP = ("summary.json", "controller.json", "*.png", "checkpoint_*.npz", "mode.json", "mode.npz", "sweep.json",
         "sweep.npz", "boundary.npz")
+#: An experiment whose figures are drawn from its data (``experiments.figures``) publishes that
+#: data too, so ``fishjax plot ID`` redraws them from docs/results/ID.
+MAX_FIGURE_DATA_BYTES = 10_000_000
 
 
 def rejudge(dest_root: Path) -> int:
@@ -71,6 +74,12 @@ def main(argv=None):
                     print(f"  not published: {f} ({f.stat().st_size / 1e6:.0f} MB; its history stays in results/)")
                     continue
                 shutil.copy2(f, dest / f.name)
+        data = src / experiments.FIGURE_DATA
+        if experiments.has_figures(src.name) and data.exists():
+            if data.stat().st_size <= MAX_FIGURE_DATA_BYTES:
+                shutil.copy2(data, dest / data.name)
+            else:
+                print(f"  not published: {data} ({data.stat().st_size / 1e6:.0f} MB; `fishjax plot` needs --from results/)")
         print(f"published {src} -> {dest}")
     if args.rejudge:
         print(f"re-judged: {rejudge(dest_root)} summaries changed")

@@ -48,6 +48,18 @@ def test_quick_run_outputs(results, eid):
         assert all(0.0 <= r["best_spring_n_m"] <= 1.8e-2 for r in s["table"])
 
 
+def test_plot_redraws_the_figures_from_data_and_names_what_it_cannot(results, tmp_path, capsys):
+    """`fishjax plot 3.2` redraws modulus_cloud.png from data.npz + summary.json byte for byte;
+    an experiment whose figures are still drawn inside its run, and a directory without data,
+    are one-line errors naming the experiment and the file."""
+    assert cli.main(["plot", "3.2", "--from", str(results / "3.2"), "--out", str(tmp_path / "redrawn")]) == 0
+    assert (tmp_path / "redrawn" / "modulus_cloud.png").read_bytes() == (results / "3.2" / "modulus_cloud.png").read_bytes()
+    assert cli.main(["plot", "3.5", "--from", str(results / "3.5")]) == 1
+    assert "3.5's figures are still drawn inside its run" in capsys.readouterr().err
+    assert cli.main(["plot", "3.2", "--from", str(tmp_path / "nothing")]) == 1
+    assert "data.npz not found" in capsys.readouterr().err
+
+
 def test_report(results, capsys):
     assert cli.main(["report", "--results", str(results)]) == 0
     text = capsys.readouterr().out

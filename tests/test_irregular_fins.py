@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from fishjax import evaluate
+from fishjax import cli, evaluate
 from fishjax.control.signals import Sinusoid
 from fishjax.experiments import run_experiment
 from fishjax.experiments.chapter3 import e3_10
@@ -158,3 +158,10 @@ def test_quick_experiment_end_to_end(tmp_path):
                 assert np.all(np.diff(per_gen[g0:, r]) >= -1e-6)
         lengths = z["baseline_lengths_m"]
         np.testing.assert_allclose(lengths, lengths[:, :1].repeat(5, 1))  # baseline: equal segments
+    # the figures are drawn from data.npz: `fishjax plot` redraws them byte for byte, no simulation
+    redrawn = tmp_path / "redrawn"
+    assert cli.main(["plot", "3.10", "--from", str(tmp_path), "--out", str(redrawn)]) == 0
+    pngs = sorted(f for f in s["files"] if f.endswith(".png"))
+    assert pngs and sorted(p.name for p in redrawn.iterdir()) == pngs
+    for f in pngs:
+        assert (redrawn / f).read_bytes() == (tmp_path / f).read_bytes(), f

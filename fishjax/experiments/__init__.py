@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
+import numpy as np
+
 from .. import engine, readings
 from ..revision import MODEL_REVISION
 from ..verdicts import id_order
@@ -106,6 +108,59 @@ class Experiment:
                 return text  # no typed default: free text
             value = text
         return self.check_setting(key, value)
+
+
+_FIGURES: dict[str, Callable] = {}
+FIGURE_DATA = "data.npz"  # what a figures function reads (beside summary.json's config)
+
+
+def figures(eid: str):
+    """Decorator registering ``fn(data, config, out_dir) -> [file names]``, the function that
+    draws experiment ``eid``'s figures from its ``data.npz`` arrays (``data``: a mapping) and
+    its settings: the run calls it through :func:`draw`, ``fishjax plot`` through
+    :func:`redraw`, so a figure can be restyled without simulating again."""
+
+    def deco(fn):
+        if eid in _FIGURES:
+            raise ValueError(f"figures of {eid} registered twice")
+        _FIGURES[eid] = fn
+        return fn
+
+    return deco
+
+
+def draw(eid: str, data: dict, config: dict, out_dir) -> list[str]:
+    """Write ``data`` (arrays) to ``out_dir/data.npz`` and draw ``eid``'s figures from it
+    (exactly what :func:`redraw` does later); returns the file names written."""
+    out = Path(out_dir)
+    np.savez_compressed(out / FIGURE_DATA, **data)
+    with np.load(out / FIGURE_DATA) as z:  # the figures see what a redraw will see
+        return [FIGURE_DATA] + list(_FIGURES[eid](dict(z), config, out))
+
+
+def redraw(eid: str, directory, out_dir=None) -> list[str]:
+    """Draw ``eid``'s figures again from ``directory``'s ``data.npz`` and ``summary.json``
+    (default into ``directory``), without simulating; returns the file names written."""
+    if eid not in _REGISTRY:
+        raise KeyError(f"unknown experiment {eid!r}; known: {', '.join(sorted(_REGISTRY))}")
+    if eid not in _FIGURES:
+        raise ValueError(f"{eid}'s figures are still drawn inside its run, not from data: rerun it "
+                         f"(experiments with figures from data: {', '.join(sorted(_FIGURES))})")
+    d = Path(directory)
+    for name in (FIGURE_DATA, "summary.json"):
+        if not (d / name).exists():
+            raise FileNotFoundError(f"{d / name} not found: {eid}'s figures are drawn from its {FIGURE_DATA} "
+                                    "and summary.json (a finished run's directory, e.g. docs/results/<id>)")
+    config = json.loads((d / "summary.json").read_text()).get("config", {})
+    out = Path(out_dir) if out_dir is not None else d
+    out.mkdir(parents=True, exist_ok=True)
+    with np.load(d / FIGURE_DATA) as z:
+        return list(_FIGURES[eid](dict(z), config, out))
+
+
+def has_figures(eid: str) -> bool:
+    """True when ``eid``'s figures are drawn from its data (``fishjax plot`` can redraw them)."""
+    return eid in _FIGURES
 
 
 def register(eid: str, description: str, *, full: dict | None = None, quick: dict | None = None,

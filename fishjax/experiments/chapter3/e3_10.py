@@ -35,7 +35,7 @@ from ...robots import chapter7_fish_body
 from ...search import DE, Problem, run
 from ...units import CM, GPA, to_deg
 from ...verdicts import TABLE_3_2  # cm/s
-from .. import register
+from .. import draw, figures, register
 from ..common import checkpoint, pyplot, speed, swim_problem
 
 N_SEGMENTS = 5  # section 3.4: five segments in every experiment
@@ -155,15 +155,7 @@ def irregular_fins(cfg, out_dir: Path, key):
                      f"{name}_feasible_fraction": res.feasible_fraction,
                      f"{name}_lengths_m": lengths, f"{name}_depths_m": depths, f"{name}_moduli_pa": moduli,
                      f"{name}_amplitude_rad": params["amplitude"], f"{name}_frequency_hz": params["frequency"]})
-    np.savez(out_dir / "data.npz", treatments=np.asarray(names), **data)
-
-    files = ["summary.json", "data.npz", "best_fins.png", "best_speeds.png", "convergence.png"]
-    _plot_fins(results, out_dir / "best_fins.png")
-    _plot_speeds(results, out_dir / "best_speeds.png", f"DE {pop} x {gens}, {runs} runs, {cfg['duration']:g} s swims")
-    _plot_convergence(results, out_dir / "convergence.png")
-    for name, r in results.items():
-        _plot_parameters(name, r, out_dir / f"evolved_{name}.png")
-        files.append(f"evolved_{name}.png")
+    files = ["summary.json", *draw("3.10", dict(treatments=np.asarray(names), **data), cfg, out_dir)]
 
     table = []
     finite = {n: r["speed"][np.isfinite(r["speed"])] for n, r in results.items()}
@@ -183,6 +175,32 @@ def irregular_fins(cfg, out_dir: Path, key):
 
 
 # ---------------------------------------------------------------------------------- figures
+
+
+def _results(data):
+    """Per treatment, what the figures show, from data.npz: its gene space, the runs' best
+    speeds (cm/s), fins (m, Pa), decoded genes and the per-generation bests (cm/s)."""
+    out = {}
+    for name in (str(t) for t in data["treatments"]):
+        space = GENES[name]
+        out[name] = dict(space=space, speed=data[f"{name}_best_speed_cm_s"], lengths=data[f"{name}_lengths_m"],
+                         depths=data[f"{name}_depths_m"], moduli=data[f"{name}_moduli_pa"],
+                         params={k: np.asarray(v) for k, v in space.decode(data[f"{name}_genomes"]).items()},
+                         per_gen=data[f"{name}_best_per_generation_cm_s"])
+    return out
+
+
+@figures("3.10")
+def irregular_figures(data, cfg, out_dir: Path):
+    """best_fins.png, best_speeds.png, convergence.png and evolved_<treatment>.png."""
+    results = _results(data)
+    _plot_fins(results, out_dir / "best_fins.png")
+    _plot_speeds(results, out_dir / "best_speeds.png",
+                 f"DE {cfg['population']} x {cfg['generations']}, {cfg['runs']} runs, {cfg['duration']:g} s swims")
+    _plot_convergence(results, out_dir / "convergence.png")
+    for name, r in results.items():
+        _plot_parameters(name, r, out_dir / f"evolved_{name}.png")
+    return ["best_fins.png", "best_speeds.png", "convergence.png", *(f"evolved_{n}.png" for n in results)]
 
 
 def _plot_fins(results, path):

@@ -9,7 +9,7 @@ import numpy as np
 from ... import robots, validate
 from ...search import HillClimber, run
 from ...units import GPA
-from .. import register
+from .. import draw, figures, register
 from ..common import checkpoint, plot_speed_vs_modulus, setting, speed_problem
 
 HC_FULL = dict(runs=100, evaluations=100, duration=10.0, window_start=0.0, e_max_gpa=5.0,
@@ -33,18 +33,10 @@ def hill_climber_modulus(cfg, out_dir: Path, key):
               **checkpoint(cfg, out_dir, "hc"))
     final_e = np.asarray(res.state.population)[:, 0, 0] * e_max  # GPa
     final_v = -np.asarray(res.state.fitness)[:, 0] * 100  # cm/s (fitness minimised = -speed)
-    cloud_e = res.history_genomes[..., 0].reshape(-1) * e_max
-    cloud_v = res.history_objectives[..., 0].reshape(-1) * 100
-    np.savez(out_dir / "data.npz", final_modulus_gpa=final_e, final_speed_cm_s=final_v,
-             evaluated_modulus_gpa=res.history_genomes[..., 0, 0] * e_max,
-             evaluated_speed_cm_s=res.history_objectives[..., 0, 0] * 100, best_cm_s=res.best[..., 0] * 100)
-
-    plot_speed_vs_modulus(
-        out_dir / "modulus_cloud.png",
-        [(cloud_e, cloud_v, ".", dict(ms=3, alpha=0.4, label="evaluated")),
-         (final_e, final_v, "r*", dict(ms=9, label="final (per run)"))],
-        (1.9, 1.4, "dissertation 1.9 GPa, 1.4 cm/s"),
-        f"3.2 hill climber: {runs} runs x {evals} evaluations, {cfg['duration']:g} s swims")
+    files = draw("3.2", dict(final_modulus_gpa=final_e, final_speed_cm_s=final_v,
+                             evaluated_modulus_gpa=res.history_genomes[..., 0, 0] * e_max,
+                             evaluated_speed_cm_s=res.history_objectives[..., 0, 0] * 100,
+                             best_cm_s=res.best[..., 0] * 100), cfg, out_dir)
 
     med_e, med_v = float(np.nanmedian(final_e)), float(np.nanmedian(final_v))
     return dict(
@@ -52,7 +44,20 @@ def hill_climber_modulus(cfg, out_dir: Path, key):
         final_modulus_gpa=final_e.tolist(), final_speed_cm_s=final_v.tolist(),
         dissertation=dict(modulus_gpa=1.9, speed_cm_s=1.4),
         mapping="E = gene * 5 GPa; step sd sqrt(0.1) GPa = sqrt(0.1)/5 gene units, clipped",
-        files=["summary.json", "data.npz", "modulus_cloud.png"],
+        files=["summary.json", *files],
     )
+
+
+@figures("3.2")
+def hill_climber_figures(data, cfg, out_dir: Path):
+    """modulus_cloud.png: every evaluated (E, speed) and each run's final design."""
+    plot_speed_vs_modulus(
+        out_dir / "modulus_cloud.png",
+        [(data["evaluated_modulus_gpa"].reshape(-1), data["evaluated_speed_cm_s"].reshape(-1), ".",
+          dict(ms=3, alpha=0.4, label="evaluated")),
+         (data["final_modulus_gpa"], data["final_speed_cm_s"], "r*", dict(ms=9, label="final (per run)"))],
+        (1.9, 1.4, "dissertation 1.9 GPa, 1.4 cm/s"),
+        f"3.2 hill climber: {cfg['runs']} runs x {cfg['evaluations']} evaluations, {cfg['duration']:g} s swims")
+    return ["modulus_cloud.png"]
 
 
