@@ -32,7 +32,7 @@ from ...loops import waypoints
 from ...loops.batch import broadcast_batch
 from ...loops.speed import DEFAULT_AMPLITUDE as AMPLITUDE
 from ...units import CM, GPA
-from .. import register
+from .. import draw, figures, register
 from ..common import checkpoint, pyplot
 
 FINS = {"base": (8.0 * CM, 2.6 * CM, 3.0 * GPA), "softened": (8.0 * CM, 2.6 * CM, 1.5 * GPA),
@@ -125,7 +125,15 @@ def test_swims(kind, params, cfg):
     return jax.tree.map(np.asarray, out)
 
 
-def plot(out_dir: Path, tests: dict, cfg):
+CONTROLLERS = {"MIMO MFAC": "mfac", "PID": "pid"}  # name -> prefix of its arrays in data.npz
+
+
+@figures("X.1")
+def waypoint_figures(data, cfg, out_dir: Path):
+    """paths.png (the slalom, base fin and damaged) and signals.png (speed and heading of the
+    damaged swim) of both controllers, from their test-swim records in data.npz."""
+    tests = {name: dict(record={k[len(p) + 1:]: v for k, v in data.items() if k.startswith(p + "_")
+                                and k != f"{p}_cost"}, cost=data[f"{p}_cost"]) for name, p in CONTROLLERS.items()}
     plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
     course = np.asarray(SLALOM)
@@ -164,6 +172,7 @@ def plot(out_dir: Path, tests: dict, cfg):
     fig.tight_layout()
     fig.savefig(out_dir / "signals.png", dpi=120)
     plt.close(fig)
+    return ["paths.png", "signals.png"]
 
 
 @register("X.1", "beyond the dissertation: speed and heading MIMO MFAC vs PID toward waypoints, fin damaged "
@@ -184,10 +193,10 @@ def waypoint_following(cfg, out_dir: Path, key):
         out = test_swims(kind, params, cfg)
         out["cost"] = swim_cost(out, float(cfg["duration"]))
         tests[name] = out
-    plot(out_dir, tests, cfg)
-    np.savez(out_dir / "data.npz", mfac_genes=np.asarray(res.state.best_genome), mfac_fitness=fitness,
-             best_per_generation=np.asarray(res.best[..., 0]),
-             **{f"{n.split()[-1].lower()}_{k}": v for n, t in tests.items() for k, v in t["record"].items()})
+    files = draw("X.1", dict(training_genes=np.asarray(res.state.best_genome), training_fitness=fitness,
+                             best_per_generation=np.asarray(res.best[..., 0]),
+                             **{f"{CONTROLLERS[n]}_{k}": v for n, t in tests.items() for k, v in t["record"].items()},
+                             **{f"{CONTROLLERS[n]}_cost": t["cost"] for n, t in tests.items()}), cfg, out_dir)
     swim = ("slalom", "slalom, damaged", "mirrored slalom")
     summary = {}
     for name, t in tests.items():
@@ -199,4 +208,4 @@ def waypoint_following(cfg, out_dir: Path, key):
             energy_j=dict(zip(swim, t["energy"].tolist())),
             mirror_error_cm=float(100 * np.nanmax(np.abs(rec["y"][0] + rec["y"][2]) + np.abs(rec["x"][0] - rec["x"][2]))))
     return dict(mfac_training_cost_s=fitness.tolist(), mfac_genes=genes.tolist(), pid_training_cost_s=pid_cost,
-                pid_heading_gains=pid_gains, test=summary, files=["summary.json", "data.npz", "paths.png", "signals.png"])
+                pid_heading_gains=pid_gains, test=summary, files=["summary.json", *files])

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ... import modes
-from .. import register
+from .. import draw, figures, register
 from . import DAMAGED_FIN, feasibility_settings, plot_projections
 
 
@@ -60,7 +60,7 @@ def sweep(cfg, out_dir: Path, key):
     np.savez_compressed(out_dir / "sweep.npz", fins=fins, feasible=ok, acting=r["acting"].astype(np.int8),
                         reaches=r["reaches"], aspect_ok=r["aspect_ok"], diverged=r["diverged"],
                         speed=r["speed"].astype(np.float32))
-    np.savez(out_dir / "data.npz", fins=fins, feasible=ok)
+    files = draw("7.3", dict(fins=fins, feasible=ok), cfg, out_dir)
     box = one_at_a_time_box(fins, ok)
     in_box = modes.inside_box(fins, box, modes.FIN)
     n_sim = int(r["aspect_ok"].sum())
@@ -70,8 +70,15 @@ def sweep(cfg, out_dir: Path, key):
                 sweep_wall_s=round(wall, 1), one_at_a_time_box=box,
                 steps=dict(length_m=cfg["length_step"], depth_m=cfg["depth_step"], modulus_pa=cfg["modulus_step"]))
     (out_dir / "sweep.json").write_text(json.dumps(info, indent=1, default=float))
-    plot_projections(out_dir / "sweep.png", fins, ok, f"7.3 parameter sweep: {len(fins)} fins, {int(ok.sum())} "
-                     "feasible; red: one-at-a-time limits (Fig. 7.7)", box=box, sizes=(1, 2))
     probe = bool(modes.fin_feasibility(*DAMAGED_FIN, **feasibility_settings(cfg))["feasible"][0])  # section 7.3.1's example, off the grid
     return dict(feasible_in_box=int((ok & in_box).sum()), damaged_fin_feasible=probe, **info,
-                files=["summary.json", "data.npz", "sweep.npz", "sweep.json", "sweep.png"])
+                files=["summary.json", "sweep.npz", "sweep.json", *files])
+
+
+@figures("7.3")
+def sweep_figures(data, cfg, out_dir: Path):
+    """sweep.png: the feasible fins' projections with the one-at-a-time limits (Fig. 7.7)."""
+    fins, ok = data["fins"], data["feasible"]
+    plot_projections(out_dir / "sweep.png", fins, ok, f"7.3 parameter sweep: {len(fins)} fins, {int(ok.sum())} "
+                     "feasible; red: one-at-a-time limits (Fig. 7.7)", box=one_at_a_time_box(fins, ok), sizes=(1, 2))
+    return ["sweep.png"]
