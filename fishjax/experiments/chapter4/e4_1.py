@@ -33,7 +33,7 @@ from ...physics import Fish, rectangular_fin
 from ...robots import servo_prototype_body, simulink_servo
 from ...search import NSGA2, Problem, run
 from ...units import CM, GPA, MW
-from .. import note_source, register
+from .. import draw, figures, note_source, register
 from ..common import checkpoint, pyplot
 
 DAMPING_RANGE = (1e-6, 1e-4)  # N m s/rad (ours; see docs/chapter4.md)
@@ -205,11 +205,28 @@ def nsga_speed_efficiency(cfg, out_dir: Path, key):
     """20 NSGA-II runs (crossover 0.9, mutation 0.33, SBX and mutation indices 10) of pop 200
     for 500 generations over Table 4.1 + damping; front and every feasible individual."""
     d = nsga_runs(cfg, out_dir, key)
-    np.savez_compressed(out_dir / "data.npz", settings=np.asarray(_settings(cfg)), genes=np.asarray(TABLE_4_1.names),
-                        **d)
+    files = draw("4.1", dict(settings=np.asarray(_settings(cfg)), genes=np.asarray(TABLE_4_1.names), **d), cfg, out_dir)
     front = d["combined_objectives"]
     v, e = front[:, 0] * 100, front[:, 1] * 100  # cm/s, %
+    hf = d["history_feasible"]
+    vlo, vhi = (float(v.min()), float(v.max())) if len(v) else (np.nan, np.nan)
+    elo, ehi = (float(e.min()), float(e.max())) if len(e) else (np.nan, np.nan)
+    return dict(
+        front_speed_cm_s=[vlo, vhi], front_efficiency_pct=[elo, ehi], front_size=int(len(v)),
+        front=[dict(speed_cm_s=float(a), efficiency_pct=float(b)) for a, b in zip(v, e)],
+        feasible_evaluated=int(hf.sum()), evaluated=int(hf.size),
+        final_feasible_fraction=float(d["final_feasible"].mean()),
+        max_power_mw=float(cfg["max_power_mw"]), damping_range_n_m_s=list(DAMPING_RANGE),
+        files=["summary.json", *files],
+    )
 
+
+@figures("4.1")
+def front_figures(data, cfg, out_dir: Path):
+    """fig4_6_front.png (the combined front) and fig4_7_history.png (every feasible
+    individual, by run)."""
+    front = data["combined_objectives"]
+    v, e = front[:, 0] * 100, front[:, 1] * 100  # cm/s, %
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 4.2))
     ax.plot(v, e, "o-", color="navy", ms=4, label=f"combined front ({len(v)} designs)")
@@ -219,7 +236,7 @@ def nsga_speed_efficiency(cfg, out_dir: Path, key):
     fig.tight_layout(), fig.savefig(out_dir / "fig4_6_front.png", dpi=120), plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(6, 4.2))
-    ho, hf = d["history_objectives"], d["history_feasible"]
+    ho, hf = data["history_objectives"], data["history_feasible"]
     for r in range(ho.shape[1]):
         pts = ho[:, r][hf[:, r]]
         ax.plot(pts[:, 0] * 100, pts[:, 1] * 100, ".", ms=1.5, alpha=0.3)
@@ -227,14 +244,4 @@ def nsga_speed_efficiency(cfg, out_dir: Path, key):
     ax.set_xlabel("mean speed (cm/s)"), ax.set_ylabel("efficiency (%)"), ax.grid(alpha=0.3), ax.legend(fontsize=7)
     ax.set_title(f"Fig 4.7: every feasible individual ({int(hf.sum())}), colour = run", fontsize=9)
     fig.tight_layout(), fig.savefig(out_dir / "fig4_7_history.png", dpi=120), plt.close(fig)
-
-    vlo, vhi = (float(v.min()), float(v.max())) if len(v) else (np.nan, np.nan)
-    elo, ehi = (float(e.min()), float(e.max())) if len(e) else (np.nan, np.nan)
-    return dict(
-        front_speed_cm_s=[vlo, vhi], front_efficiency_pct=[elo, ehi], front_size=int(len(v)),
-        front=[dict(speed_cm_s=float(a), efficiency_pct=float(b)) for a, b in zip(v, e)],
-        feasible_evaluated=int(hf.sum()), evaluated=int(hf.size),
-        final_feasible_fraction=float(d["final_feasible"].mean()),
-        max_power_mw=float(cfg["max_power_mw"]), damping_range_n_m_s=list(DAMPING_RANGE),
-        files=["summary.json", "data.npz", "fig4_6_front.png", "fig4_7_history.png"],
-    )
+    return ["fig4_6_front.png", "fig4_7_history.png"]
