@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ...units import GPA
-from .. import register
+from .. import draw, figures, register
 from ..common import pyplot
 from .e4_1 import NSGA_FULL, NSGA_QUICK, TABLE_4_1, decode_np, load_or_run
 
@@ -38,11 +38,27 @@ def front_analysis(cfg, out_dir: Path, key):
     speed, eff = f[:, 0] * 100, f[:, 1] * 100
     power_use = c[:, 1] + 1.0  # power / MAX_POWER
     scaled = {k: np.asarray(g[:, i], float) for i, k in enumerate(TABLE_4_1.names)}
-    np.savez(out_dir / "data.npz", source=np.asarray(source), genes=np.asarray(TABLE_4_1.names), scaled=g,
-             length_cm=length_cm, height_cm=p["height"] * 100, modulus_gpa=p["modulus"] / GPA,
-             damping_n_m_s=p["damping"], amplitude_rad=p["amplitude"], frequency_hz=p["frequency"],
-             speed_cm_s=speed, efficiency_pct=eff, power_fraction=power_use, length_height_ratio=ratio)
+    files = draw("4.2", dict(source=np.asarray(source), genes=np.asarray(TABLE_4_1.names), scaled=g,
+                             length_cm=length_cm, height_cm=p["height"] * 100, modulus_gpa=p["modulus"] / GPA,
+                             damping_n_m_s=p["damping"], amplitude_rad=p["amplitude"], frequency_hz=p["frequency"],
+                             speed_cm_s=speed, efficiency_pct=eff, power_fraction=power_use,
+                             length_height_ratio=ratio), cfg, out_dir)
 
+    med = lambda x: float(np.median(x)) if len(x) else float("nan")
+    lo, hi = (float(length_cm.min()), float(length_cm.max())) if len(g) else (np.nan, np.nan)
+    slope_v, slope_e = _slope(length_cm, speed), _slope(length_cm, eff)
+    return dict(source=source, front_size=int(len(g)), front_length_cm=[lo, hi],
+                slope_speed_per_length=slope_v, slope_efficiency_per_length=slope_e,
+                scaled_median={k: med(v) for k, v in scaled.items()},
+                median_length_cm=med(length_cm), median_ratio=med(ratio), mean_ratio=float(np.mean(ratio)) if len(g) else float("nan"),
+                median_power_fraction=med(power_use), median_modulus_gpa=med(p["modulus"] / GPA),
+                files=["summary.json", *files])
+
+
+@figures("4.2")
+def front_analysis_figures(data, cfg, out_dir: Path):
+    """fig4_8_length.png (length vs the objectives) and fig4_9_scaled.png (the scaled genes)."""
+    length_cm, speed, eff, g = data["length_cm"], data["speed_cm_s"], data["efficiency_pct"], data["scaled"]
     plt = pyplot()
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(5.5, 6), sharex=True)
     for ax, y, lab in ((a1, speed, "speed (cm/s)"), (a2, eff, "efficiency (%)")):
@@ -58,20 +74,11 @@ def front_analysis(cfg, out_dir: Path, key):
     fig.tight_layout(), fig.savefig(out_dir / "fig4_8_length.png", dpi=120), plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(7, 4))
-    names = TABLE_4_1.names
+    names = [str(n) for n in data["genes"]]
     for row in g:
         ax.plot(range(len(names)), row, "-o", ms=3, alpha=0.5)
     ax.set_xticks(range(len(names)), names), ax.set_ylim(-0.05, 1.05), ax.set_ylabel("scaled value (0-1)")
     ax.set_title(f"Fig 4.9: scaled genes of the {len(g)} front designs (damping log-scaled)", fontsize=9)
     ax.grid(alpha=0.3)
     fig.tight_layout(), fig.savefig(out_dir / "fig4_9_scaled.png", dpi=120), plt.close(fig)
-
-    med = lambda x: float(np.median(x)) if len(x) else float("nan")
-    lo, hi = (float(length_cm.min()), float(length_cm.max())) if len(g) else (np.nan, np.nan)
-    slope_v, slope_e = _slope(length_cm, speed), _slope(length_cm, eff)
-    return dict(source=source, front_size=int(len(g)), front_length_cm=[lo, hi],
-                slope_speed_per_length=slope_v, slope_efficiency_per_length=slope_e,
-                scaled_median={k: med(v) for k, v in scaled.items()},
-                median_length_cm=med(length_cm), median_ratio=med(ratio), mean_ratio=float(np.mean(ratio)) if len(g) else float("nan"),
-                median_power_fraction=med(power_use), median_modulus_gpa=med(p["modulus"] / GPA),
-                files=["summary.json", "data.npz", "fig4_8_length.png", "fig4_9_scaled.png"])
+    return ["fig4_8_length.png", "fig4_9_scaled.png"]

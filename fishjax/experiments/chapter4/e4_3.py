@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from ...units import MW
-from .. import register
+from .. import draw, figures, register
 from ..common import pyplot
 from .e4_1 import NSGA_FULL, NSGA_QUICK, load_or_run
 
@@ -35,9 +35,25 @@ def energy_pick(cfg, out_dir: Path, key):
     pos = np.arange(n) / max(n - 1, 1)
     best = int(np.nanargmin(jpm)) if np.isfinite(jpm).any() else -1
     worst = int(np.nanargmax(jpm)) if np.isfinite(jpm).any() else -1
-    np.savez(out_dir / "data.npz", source=np.asarray(source), speed_cm_s=speed * 100, efficiency_pct=eff * 100,
-             power_mw=power / MW, energy_j_per_m=jpm, front_position=pos, best=best, worst=worst)
+    files = draw("4.3", dict(source=np.asarray(source), speed_cm_s=speed * 100, efficiency_pct=eff * 100,
+                             power_mw=power / MW, energy_j_per_m=jpm, front_position=pos, best=best, worst=worst),
+                 cfg, out_dir)
 
+    b = float(pos[best]) if best >= 0 else float("nan")
+    w = float(pos[worst]) if worst >= 0 else float("nan")
+    return dict(source=source, front_size=n, best_position=b, worst_position=w,
+                best=dict(speed_cm_s=float(speed[best] * 100), efficiency_pct=float(eff[best] * 100),
+                          power_mw=float(power[best] / MW), energy_j_per_m=float(jpm[best])) if best >= 0 else None,
+                energy_j_per_m=[float(x) for x in jpm],
+                files=["summary.json", *files])
+
+
+@figures("4.3")
+def energy_figures(data, cfg, out_dir: Path):
+    """fig4_energy_per_metre.png: the front coloured by eq. 4.9 and J/m along it."""
+    speed, eff, jpm, pos = data["speed_cm_s"] / 100, data["efficiency_pct"] / 100, data["energy_j_per_m"], \
+        data["front_position"]
+    best = int(data["best"])
     plt = pyplot()
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.8))
     sc = a1.scatter(speed * 100, eff * 100, c=jpm, cmap="viridis_r", s=18)
@@ -51,11 +67,4 @@ def energy_pick(cfg, out_dir: Path, key):
     a2.grid(alpha=0.3)
     fig.suptitle("4.3: eq. 4.9, energy to swim 1 m along the combined front", fontsize=9)
     fig.tight_layout(), fig.savefig(out_dir / "fig4_energy_per_metre.png", dpi=120), plt.close(fig)
-
-    b = float(pos[best]) if best >= 0 else float("nan")
-    w = float(pos[worst]) if worst >= 0 else float("nan")
-    return dict(source=source, front_size=n, best_position=b, worst_position=w,
-                best=dict(speed_cm_s=float(speed[best] * 100), efficiency_pct=float(eff[best] * 100),
-                          power_mw=float(power[best] / MW), energy_j_per_m=float(jpm[best])) if best >= 0 else None,
-                energy_j_per_m=[float(x) for x in jpm],
-                files=["summary.json", "data.npz", "fig4_energy_per_metre.png"])
+    return ["fig4_energy_per_metre.png"]
