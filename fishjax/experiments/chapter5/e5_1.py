@@ -24,7 +24,7 @@ from ...search import NSGA2, Problem, run
 from ...search.nsga2 import rank_and_crowd
 from ...search.operators import lex_order, sanitize, violation
 from ...units import CM
-from .. import note_source, register
+from .. import draw, figures, note_source, register
 from ..common import checkpoint, evaluate_designs, pyplot
 
 # Table 5.1 in SI units. The spring gene is log-scaled: the range spans 3.3 decades, the
@@ -166,11 +166,27 @@ def nsga_em_fish(cfg, out_dir: Path, key):
     """Table 5.1 genes, eq. 5.2 constraint, objectives speed and P_max x PWR; NSGA-II
     (crossover 0.9, mutation 0.2 per variable, SBX and polynomial-mutation indices 20)."""
     data = run_nsga(cfg, out_dir, key)
-    np.savez(out_dir / "data.npz", gene_names=np.array(TABLE_5_1.names), **data)
-    G, R = data["genes"].shape[:2]
+    files = draw("5.1", dict(gene_names=np.array(TABLE_5_1.names), **data), cfg, out_dir)
     gf, sp, pw, rep = replicate_fronts(data)
     lab = clusters(sp, pw)
 
+    top = float(np.max(sp)) * 100 if len(sp) else float("nan")
+    low_power = float(np.min(pw)) * 1e3 if len(pw) else float("nan")
+    feasible_fraction = float(np.mean(data["final_cv"] <= 0))
+    return dict(fastest_speed_cm_s=top, lowest_power_mw=low_power, feasible_fraction=feasible_fraction,
+                pareto_points=int(len(sp)), cluster_counts={k: int(np.sum(lab == k)) for k in
+                                                                       ("energy", "speed", "local")},
+                p_max_w=P_MAX, genes={g.name: [g.lower, g.upper, g.scale] for g in TABLE_5_1.genes},
+                files=["summary.json", *files])
+
+
+@figures("5.1")
+def nsga_em_figures(data, cfg, out_dir: Path):
+    """fig5_6_history.png (replicate 0's population through the run, rebuilt from its
+    offspring) and fig5_7_all_runs.png (every feasible individual, the clusters)."""
+    G, R = data["genes"].shape[:2]
+    _, sp, pw, _ = replicate_fronts(data)
+    lab = clusters(sp, pw)
     plt = pyplot()
     # Fig 5.6: one replicate's population through the run
     gens = sorted({int(round(f * (G - 1))) for f in (0.0, 0.02, 0.05, 0.1, 0.5, 1.0)})
@@ -208,12 +224,4 @@ def nsga_em_fish(cfg, out_dir: Path, key):
     fig.tight_layout()
     fig.savefig(out_dir / "fig5_7_all_runs.png", dpi=110)
     plt.close(fig)
-
-    top = float(np.max(sp)) * 100 if len(sp) else float("nan")
-    low_power = float(np.min(pw)) * 1e3 if len(pw) else float("nan")
-    feasible_fraction = float(np.mean(data["final_cv"] <= 0))
-    return dict(fastest_speed_cm_s=top, lowest_power_mw=low_power, feasible_fraction=feasible_fraction,
-                pareto_points=int(len(sp)), cluster_counts={k: int(np.sum(lab == k)) for k in
-                                                                       ("energy", "speed", "local")},
-                p_max_w=P_MAX, genes={g.name: [g.lower, g.upper, g.scale] for g in TABLE_5_1.genes},
-                files=["summary.json", "data.npz", "fig5_6_history.png", "fig5_7_all_runs.png"])
+    return ["fig5_6_history.png", "fig5_7_all_runs.png"]
