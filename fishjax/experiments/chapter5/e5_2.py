@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from .. import register
+from .. import draw, figures, register
 from ..common import pyplot
 from .e5_1 import TABLE_5_1, clusters, load_or_run, replicate_fronts
 
@@ -47,8 +47,8 @@ def clusters_and_variance(cfg, out_dir: Path, key):
     phys = TABLE_5_1.decode(genes01)
     phys = {k: np.asarray(v) for k, v in phys.items()}
     names = TABLE_5_1.names
-    np.savez(out_dir / "data.npz", genes01=genes01, speed=speed, power=power, replicate=rep, cluster=lab,
-             gene_names=np.array(names), **{f"pareto_{k}": v for k, v in phys.items()})
+    files = draw("5.2", dict(genes01=genes01, speed=speed, power=power, replicate=rep, cluster=lab,
+                             gene_names=np.array(names), **{f"pareto_{k}": v for k, v in phys.items()}), cfg, out_dir)
 
     def med(name, sel):
         return float(np.median(phys[name][sel])) if np.any(sel) else float("nan")
@@ -63,6 +63,19 @@ def clusters_and_variance(cfg, out_dir: Path, key):
     act_med = float(np.median(active_ms[not_local])) if np.any(not_local) else float("nan")
     act_sd = float(np.std(active_ms[not_local])) if np.any(not_local) else float("nan")
 
+    return dict(source=source, median_length_cm=med("length", not_local) * 100,
+                median_height_cm=med("height", not_local) * 100, median_spring_un_m=med("spring", not_local) * 1e6,
+                clusters=table, brown_forsythe=tests, activation_ms=dict(median=act_med,
+                sd=act_sd), files=["summary.json", *files])
+
+
+@figures("5.2")
+def cluster_figures(data, cfg, out_dir: Path):
+    """fig5_7_clusters.png, fig5_8_genes.png (the scaled genes) and fig5_9_control.png
+    (PWR and frequency by cluster)."""
+    genes01, speed, power, lab = data["genes01"], data["speed"], data["power"], data["cluster"]
+    names = [str(n) for n in data["gene_names"]]
+    phys = {n: data[f"pareto_{n}"] for n in names}
     plt = pyplot()
     # Fig 5.7b-d: each cluster on its own axes
     fig, axes = plt.subplots(1, 3, figsize=(11, 3.6))
@@ -98,9 +111,4 @@ def clusters_and_variance(cfg, out_dir: Path, key):
     fig.tight_layout()
     fig.savefig(out_dir / "fig5_9_control.png", dpi=110)
     plt.close(fig)
-
-    return dict(source=source, median_length_cm=med("length", not_local) * 100,
-                median_height_cm=med("height", not_local) * 100, median_spring_un_m=med("spring", not_local) * 1e6,
-                clusters=table, brown_forsythe=tests, activation_ms=dict(median=act_med,
-                sd=act_sd), files=["summary.json", "data.npz", "fig5_7_clusters.png", "fig5_8_genes.png",
-                                   "fig5_9_control.png"])
+    return ["fig5_7_clusters.png", "fig5_8_genes.png", "fig5_9_control.png"]

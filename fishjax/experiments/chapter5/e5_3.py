@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ...units import CM
-from .. import register
+from .. import draw, figures, register
 from ..common import pyplot
 from .e5_1 import NSGA_FULL, NSGA_QUICK, P_MAX, TABLE_5_1, swim
 
@@ -55,11 +55,9 @@ def designs_and_sweeps(cfg, out_dir: Path, key):
     params = {g: np.asarray(v).reshape(len(names), 1 + 5 * k) for g, v in TABLE_5_1.decode(genomes).items()}
     valid = params["length"] >= 3.0 * params["height"] - 1e-12
     base = speed[:, 0]
-    sweeps = {n: {g: dict(values=params[g][d, 1 + i * k:1 + (i + 1) * k], speed_cm_s=speed[d, 1 + i * k:1 + (i + 1) * k],
-                          valid=valid[d, 1 + i * k:1 + (i + 1) * k])
-                  for i, g in enumerate(TABLE_5_1.names)} for d, n in enumerate(names)}
-    np.savez(out_dir / "data.npz", designs=np.array(names), base_speed_cm_s=base, speed_cm_s=speed, valid=valid,
-             **{f"param_{g}": v for g, v in params.items()})
+    sweeps = one_at_a_time(names, speed, params, valid, k)
+    files = draw("5.3", dict(designs=np.array(names), base_speed_cm_s=base, speed_cm_s=speed, valid=valid,
+                             **{f"param_{g}": v for g, v in params.items()}), cfg, out_dir)
 
     bs = sweeps["best_speed"]
     pwr, v_pwr = bs["pwr"]["values"], bs["pwr"]["speed_cm_s"]
@@ -73,6 +71,27 @@ def designs_and_sweeps(cfg, out_dir: Path, key):
     spread = {n: float(np.nanmax([np.nanmax(sweeps[n][g]["speed_cm_s"]) - np.nanmin(sweeps[n][g]["speed_cm_s"])
                                   for g in ("length", "height", "spring")])) for n in names}
 
+    return dict(base_speed_cm_s=dict(zip(names, base.tolist())), pwr_slope_ratio=slope_ratio,
+                control_sweep_min_cm_s=float(np.nanmin(ctrl_speeds)), control_sweep_max_cm_s=float(np.nanmax(ctrl_speeds)),
+                pwr_sweep_low_mw=float(P_MAX * pwr.min() * 1e3), pwr_sweep_high_mw=float(P_MAX * pwr.max() * 1e3),
+                morphology_slows_best_speed=morph_drop, morphology_spread_cm_s=spread,
+                files=["summary.json", *files])
+
+
+def one_at_a_time(names, speed, params, valid, k):
+    """{design: {gene: dict(values, speed_cm_s, valid)}}: each design's sweep of each gene
+    (``k`` points after the design itself) from the swept arrays [designs, 1 + 5 k]."""
+    return {n: {g: dict(values=params[g][d, 1 + i * k:1 + (i + 1) * k], speed_cm_s=speed[d, 1 + i * k:1 + (i + 1) * k],
+                        valid=valid[d, 1 + i * k:1 + (i + 1) * k])
+                for i, g in enumerate(TABLE_5_1.names)} for d, n in enumerate(names)}
+
+
+@figures("5.3")
+def sweep_figures(data, cfg, out_dir: Path):
+    """fig5_10_control_sweeps.png and fig5_11_morphology_sweeps.png."""
+    names = [str(n) for n in data["designs"]]
+    sweeps = one_at_a_time(names, data["speed_cm_s"], {g: data[f"param_{g}"] for g in TABLE_5_1.names},
+                           data["valid"], int(cfg["points"]))
     plt = pyplot()
     fig, axes = plt.subplots(2, 2, figsize=(9, 6.5))
     for r, n in enumerate(("best_speed", "best_energy")):
@@ -110,9 +129,4 @@ def designs_and_sweeps(cfg, out_dir: Path, key):
     fig.tight_layout()
     fig.savefig(out_dir / "fig5_11_morphology_sweeps.png", dpi=110)
     plt.close(fig)
-
-    return dict(base_speed_cm_s=dict(zip(names, base.tolist())), pwr_slope_ratio=slope_ratio,
-                control_sweep_min_cm_s=float(np.nanmin(ctrl_speeds)), control_sweep_max_cm_s=float(np.nanmax(ctrl_speeds)),
-                pwr_sweep_low_mw=float(P_MAX * pwr.min() * 1e3), pwr_sweep_high_mw=float(P_MAX * pwr.max() * 1e3),
-                morphology_slows_best_speed=morph_drop, morphology_spread_cm_s=spread,
-                files=["summary.json", "data.npz", "fig5_10_control_sweeps.png", "fig5_11_morphology_sweeps.png"])
+    return ["fig5_10_control_sweeps.png", "fig5_11_morphology_sweeps.png"]
