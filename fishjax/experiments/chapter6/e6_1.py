@@ -10,7 +10,7 @@ import numpy as np
 from ...control.mfac import MFACParams
 from ...control.pid import pid_init
 from ...units import CM
-from .. import register
+from .. import draw, figures, register
 from ..common import pyplot
 from .speed_control import SIM, initial_state, pid_baseline, plot_tracking, run_controllers
 
@@ -34,19 +34,26 @@ def typical_parameters(cfg, out_dir: Path, key):
     mae = float(out["mae"][0, 0]) / CM
     pid_mae = float(pid_out["mae"][0, 0]) / CM
     rec = {k: v[0, 0] for k, v in out["record"].items()}
-    np.savez(out_dir / "data.npz", mae_cm_s=mae, pid_mae_cm_s=pid_mae,
-             pid_k_p=np.asarray(pid.k_p), pid_k_i=np.asarray(pid.k_i),
-             **{f"record_{k}": v for k, v in rec.items()},
-             **{f"pid_record_{k}": v[0, 0] for k, v in pid_out["record"].items()})
+    files = draw("6.1", dict(mae_cm_s=mae, pid_mae_cm_s=pid_mae, pid_k_p=np.asarray(pid.k_p), pid_k_i=np.asarray(pid.k_i),
+                             **{f"record_{k}": v for k, v in rec.items()},
+                             **{f"pid_record_{k}": v[0, 0] for k, v in pid_out["record"].items()}), cfg, out_dir)
 
+    return dict(
+        mae_cm_s=mae, pid_mae_cm_s=pid_mae, pid_gains=dict(k_p=float(pid.k_p[0]), k_i=float(pid.k_i[0])),
+        files=["summary.json", *files],
+    )
+
+
+
+@figures("6.1")
+def typical_figures(data, cfg, out_dir: Path):
+    """typical_tracking.png: the typical MFAC tracking the chapter-6 reference."""
+    rec = {k[len("record_"):]: v for k, v in data.items() if k.startswith("record_")}
+    mae, pid_mae = float(data["mae_cm_s"]), float(data["pid_mae_cm_s"])
     plt = pyplot()
     fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True, gridspec_kw=dict(height_ratios=[3, 1]))
     plot_tracking(axes, rec, f"6.1 typical MFAC: MAE {mae:.2f} cm/s (tuned PID {pid_mae:.2f} cm/s)")
     fig.tight_layout()
     fig.savefig(out_dir / "typical_tracking.png", dpi=120)
     plt.close(fig)
-
-    return dict(
-        mae_cm_s=mae, pid_mae_cm_s=pid_mae, pid_gains=dict(k_p=float(pid.k_p[0]), k_i=float(pid.k_i[0])),
-        files=["summary.json", "data.npz", "typical_tracking.png"],
-    )
+    return ["typical_tracking.png"]

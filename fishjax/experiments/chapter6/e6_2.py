@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ...units import CM
-from .. import register
+from .. import draw, figures, register
 from ..common import pyplot
 from .speed_control import (
     DE_FULL,
@@ -41,13 +41,27 @@ def single_evaluation(cfg, out_dir: Path, key):
     b = ev["best"]
     save_controller(out_dir / "controller.json", ev["genes"][b], ev["weight_key"], source="6.2",
                     fitness_cm_s=ev["fitness"][b], **describe(params, b))
-    np.savez(out_dir / "data.npz", genes=ev["genes"], fitness_cm_s=ev["fitness"], best_per_gen=ev["best_per_gen"],
-             mae_halves_cm_s=halves, table_6_2_mae_cm_s=nine,
-             **{f"best_record_{k}": v[b, 0] for k, v in rep["record"].items()})
+    files = draw("6.2", dict(genes=ev["genes"], fitness_cm_s=ev["fitness"], best_per_gen=ev["best_per_gen"],
+                             mae_halves_cm_s=halves, table_6_2_mae_cm_s=nine, best=b,
+                             **{f"best_record_{k}": v[b, 0] for k, v in rep["record"].items()}), cfg, out_dir)
 
+    return dict(
+        best=describe(params, b), fitness_cm_s=ev["fitness"].tolist(), mae_halves_cm_s=halves.tolist(),
+        table_6_2_mae_cm_s=nine[b].tolist(),
+        files=["summary.json", "controller.json", *files],
+    )
+
+
+
+@figures("6.2")
+def single_evaluation_figures(data, cfg, out_dir: Path):
+    """repeated_reference.png (the best controller on the reference repeated) and
+    convergence.png."""
+    b, halves, duration = int(data["best"]), data["mae_halves_cm_s"], float(cfg["duration"])
+    ev = dict(best_per_gen=data["best_per_gen"], fitness=data["fitness_cm_s"])
     plt = pyplot()
     fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True, gridspec_kw=dict(height_ratios=[3, 1]))
-    plot_tracking(axes, {k: v[b, 0] for k, v in rep["record"].items()},
+    plot_tracking(axes, {k[len("best_record_"):]: v for k, v in data.items() if k.startswith("best_record_")},
                   f"6.2 best single-evaluation MFAC, reference repeated: MAE {halves[b, 0]:.2f} then "
                   f"{halves[b, 1]:.2f} cm/s")
     axes[0].axvline(duration, color="k", ls=":", lw=1)
@@ -61,9 +75,4 @@ def single_evaluation(cfg, out_dir: Path, key):
     fig.tight_layout()
     fig.savefig(out_dir / "convergence.png", dpi=120)
     plt.close(fig)
-
-    return dict(
-        best=describe(params, b), fitness_cm_s=ev["fitness"].tolist(), mae_halves_cm_s=halves.tolist(),
-        table_6_2_mae_cm_s=nine[b].tolist(),
-        files=["summary.json", "data.npz", "controller.json", "repeated_reference.png", "convergence.png"],
-    )
+    return ["repeated_reference.png", "convergence.png"]
