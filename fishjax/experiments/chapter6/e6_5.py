@@ -20,7 +20,7 @@ def wide_set(cfg, out_dir: Path, key):
     verdicts compare every run's best with every 6.3 run's best (../6.3/summary.json when
     its controller was read, else the one tested here) by a Mann-Whitney test."""
     k_wide, k_nine = jax.random.split(key)
-    ev, names, mae = evolve_and_test(cfg, out_dir, k_wide, WIDE_SET, "wide", "6.5 wide-set")
+    ev, names, mae, files = evolve_and_test(cfg, out_dir, k_wide, WIDE_SET, "wide", "6.5 wide-set", "6.5")
     p63, s63, how = evolved_controller(cfg, out_dir, k_nine, "6.3", TABLE_6_2)
     kw = dict(dt=float(cfg["dt"]), segments=int(cfg["segments"]))
     _, mae63, _ = test_battery(p63, s63, float(cfg["duration"]), **kw)
@@ -34,4 +34,4 @@ def wide_set(cfg, out_dir: Path, key):
     return dict(test_names=names, wide_mae_cm_s=mae[b].tolist(), nine_mae_cm_s=mae63[0].tolist(),
                 wide_test_mae_cm_s={n: mae[:, i].tolist() for i, n in enumerate(names)},
                 nine_test_mae_cm_s=nine_runs, nine_controller=how,
-                files=["summary.json", "data.npz", "controller.json", "test_battery.png", "repeated_reference.png"])
+                files=["summary.json", "controller.json", *files])
