@@ -8,7 +8,7 @@ import numpy as np
 
 from ...modes import contiguous_span
 from ...units import CM
-from .. import register
+from .. import draw, figures, register
 from ..common import pyplot
 from .speed_control import DE_QUICK, DE_SEARCH, TABLE_6_2, evolved_controller, run_controllers
 
@@ -44,9 +44,23 @@ def adaptation_ranges(cfg, out_dir: Path, key):
     mae_len, mae_flex, base = mae[: len(lengths)], mae[len(lengths) : -1], float(mae[-1])
     limit = float(cfg["tolerance"]) * base
     len_range, flex_range = contiguous_range(lengths, mae_len, limit), contiguous_range(flex, mae_flex, limit)
-    np.savez(out_dir / "data.npz", lengths_pct=lengths, flexibilities_pct=flex, mae_length_cm_s=mae_len,
-             mae_flexibility_cm_s=mae_flex, default_mae_cm_s=base, limit_cm_s=limit)
+    files = draw("6.4", dict(lengths_pct=lengths, flexibilities_pct=flex, mae_length_cm_s=mae_len,
+                             mae_flexibility_cm_s=mae_flex, default_mae_cm_s=base, limit_cm_s=limit,
+                             controller=np.asarray(how)), cfg, out_dir)
 
+    unused = list(DE_SEARCH) if how.startswith("read") else []  # the 6.3 run's own scale: sources
+    return dict(unused_settings=unused, length_range_pct=len_range, flexibility_range_pct=flex_range, default_mae_cm_s=base,
+                controller=how,
+                files=["summary.json", *files])
+
+
+@figures("6.4")
+def range_figures(data, cfg, out_dir: Path):
+    """adaptation_ranges.png: MAE over the length and flexibility sweeps, the ranges."""
+    lengths, flex = data["lengths_pct"], data["flexibilities_pct"]
+    mae_len, mae_flex, limit, how = data["mae_length_cm_s"], data["mae_flexibility_cm_s"], float(data["limit_cm_s"]), \
+        str(data["controller"])
+    len_range, flex_range = contiguous_range(lengths, mae_len, limit), contiguous_range(flex, mae_flex, limit)
     plt = pyplot()
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
     for ax, x, m, rng, ref, lab in ((a1, lengths, mae_len, len_range, (60, 137), "fin length (% of 7.6 cm)"),
@@ -62,8 +76,4 @@ def adaptation_ranges(cfg, out_dir: Path, key):
     fig.tight_layout()
     fig.savefig(out_dir / "adaptation_ranges.png", dpi=120)
     plt.close(fig)
-
-    unused = list(DE_SEARCH) if how.startswith("read") else []  # the 6.3 run's own scale: sources
-    return dict(unused_settings=unused, length_range_pct=len_range, flexibility_range_pct=flex_range, default_mae_cm_s=base,
-                controller=how,
-                files=["summary.json", "data.npz", "adaptation_ranges.png"])
+    return ["adaptation_ranges.png"]

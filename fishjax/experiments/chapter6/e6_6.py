@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ... import units
-from .. import register
+from .. import draw, figures, register
 from ..common import pyplot
 from .response import classify_response, speed_frequency_curve
 from .speed_control import SIM, scenario_fish
@@ -37,9 +37,23 @@ def speed_vs_frequency(cfg, out_dir: Path, key):
                                       float(cfg["window_start"]), float(cfg["dt"]))
             curves[n, fl] = v / units.CM
     labels = {k: classify_response(freqs, v) for k, v in curves.items()}
-    np.savez(out_dir / "data.npz", frequencies_hz=freqs, flexibility_pct=np.asarray(flex), segments=np.asarray(models),
-             speed_cm_s=np.asarray([[curves[n, fl] for fl in flex] for n in models]))
+    files = draw("6.6", dict(frequencies_hz=freqs, flexibility_pct=np.asarray(flex), segments=np.asarray(models),
+                             speed_cm_s=np.asarray([[curves[n, fl] for fl in flex] for n in models])), cfg, out_dir)
 
+    table = [dict(segments=n, flexibility_pct=fl, kind=labels[n, fl]["kind"],
+                  switch_frequencies_hz=labels[n, fl]["switch_frequencies"], peak_speed_cm_s=float(curves[n, fl].max()),
+                  peak_frequency_hz=float(freqs[np.argmax(curves[n, fl])]))
+             for n in models for fl in flex]
+    return dict(table=table, files=["summary.json", *files])
+
+
+@figures("6.6")
+def response_figures(data, cfg, out_dir: Path):
+    """speed_vs_frequency.png: each fin's curve, labelled direct / reverse / switching."""
+    freqs, flex, models = data["frequencies_hz"], [float(f) for f in data["flexibility_pct"]], \
+        [int(n) for n in data["segments"]]
+    curves = {(n, fl): data["speed_cm_s"][i, j] for i, n in enumerate(models) for j, fl in enumerate(flex)}
+    labels = {k: classify_response(freqs, v) for k, v in curves.items()}
     plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
     for ax, n in zip(axes, models):
@@ -57,9 +71,4 @@ def speed_vs_frequency(cfg, out_dir: Path, key):
     fig.tight_layout()
     fig.savefig(out_dir / "speed_vs_frequency.png", dpi=120)
     plt.close(fig)
-
-    table = [dict(segments=n, flexibility_pct=fl, kind=labels[n, fl]["kind"],
-                  switch_frequencies_hz=labels[n, fl]["switch_frequencies"], peak_speed_cm_s=float(curves[n, fl].max()),
-                  peak_frequency_hz=float(freqs[np.argmax(curves[n, fl])]))
-             for n in models for fl in flex]
-    return dict(table=table, files=["summary.json", "data.npz", "speed_vs_frequency.png"])
+    return ["speed_vs_frequency.png"]

@@ -13,7 +13,7 @@ from ...control.mfac import MFACParams
 from ...control.pid import pid_init
 from ...loops.speed import track
 from ...units import CM, GPA
-from .. import register
+from .. import draw, figures, register
 from ..common import pyplot
 from .speed_control import (
     DE_FULL,
@@ -74,9 +74,20 @@ def damage(cfg, out_dir: Path, key):
     feasible = np.concatenate([np.asarray(out["feasible"]), np.asarray(pout["feasible"])])
     pre, post = _windows(dict(record=rec), float(cfg["damage_time"]))
     pre, post = np.where(feasible, pre, np.nan), np.where(feasible, post, np.nan)
-    np.savez(out_dir / "data.npz", names=np.asarray(names), mae_before_cm_s=pre, mae_after_cm_s=post,
-             **{f"record_{k}": v for k, v in rec.items()})
+    files = draw("6.7", dict(names=np.asarray(names), mae_before_cm_s=pre, mae_after_cm_s=post,
+                             **{f"record_{k}": v for k, v in rec.items()}), cfg, out_dir)
 
+    table = [dict(controller=n, mae_before_cm_s=float(a), mae_after_cm_s=float(b)) for n, a, b in zip(names, pre, post)]
+    unused = list(DE_SEARCH) if how63.startswith("read") and how62.startswith("read") else []
+    return dict(unused_settings=unused, table=table, controllers=dict(nine=how63, single=how62),
+                files=["summary.json", *files])
+
+
+@figures("6.7")
+def damage_figures(data, cfg, out_dir: Path):
+    """damage.png: every controller tracking through the damage at ``damage_time``."""
+    names, pre, post = [str(n) for n in data["names"]], data["mae_before_cm_s"], data["mae_after_cm_s"]
+    rec = {k[len("record_"):]: v for k, v in data.items() if k.startswith("record_")}
     plt = pyplot()
     fig, axes = plt.subplots(len(names), 1, figsize=(8, 2.2 * len(names)), sharex=True)
     for i, (ax, n) in enumerate(zip(axes, names)):
@@ -85,8 +96,4 @@ def damage(cfg, out_dir: Path, key):
     fig.tight_layout()
     fig.savefig(out_dir / "damage.png", dpi=110)
     plt.close(fig)
-
-    table = [dict(controller=n, mae_before_cm_s=float(a), mae_after_cm_s=float(b)) for n, a, b in zip(names, pre, post)]
-    unused = list(DE_SEARCH) if how63.startswith("read") and how62.startswith("read") else []
-    return dict(unused_settings=unused, table=table, controllers=dict(nine=how63, single=how62),
-                files=["summary.json", "data.npz", "damage.png"])
+    return ["damage.png"]
