@@ -65,19 +65,18 @@ def run_discovery(cfg, out_dir: Path, key, selection, max_scenarios=None) -> mod
                           progress=bool(cfg.get("progress", True)))
 
 
-def save_discovery(out_dir: Path, run: modes.Discovery, cfg, tested=None, tested_feasible=None) -> modes.Mode:
-    """data.npz (best genes / costs per run, convergence, every run's scenario set and tested
-    scenarios) and the mode (all runs' tested scenarios and ``tested`` rows, the best run's
-    controller) as ``mode.npz`` + ``mode.json``. Returns the mode."""
+def save_discovery(out_dir: Path, run: modes.Discovery, cfg, tested=None, tested_feasible=None):
+    """The mode (all runs' tested scenarios and ``tested`` rows, the best run's controller) as
+    ``mode.npz`` + ``mode.json``; returns it and the run's arrays for data.npz (best genes /
+    costs per run, convergence, every run's scenario set and tested scenarios)."""
     counts = lambda xs: np.asarray([len(x) for x in xs])
-    np.savez(out_dir / "data.npz", best_genes=run.best_genes, best_cost=run.best_cost,
-             best_per_generation=run.best_per_generation,
-             scenario_sets=np.concatenate(run.scenario_sets), scenario_set_sizes=counts(run.scenario_sets),
-             tested=np.concatenate(run.tested), tested_feasible=np.concatenate(run.tested_feasible),
-             tested_sizes=counts(run.tested))
+    data = dict(best_genes=run.best_genes, best_cost=run.best_cost, best_per_generation=run.best_per_generation,
+                scenario_sets=np.concatenate(run.scenario_sets), scenario_set_sizes=counts(run.scenario_sets),
+                tested=np.concatenate(run.tested), tested_feasible=np.concatenate(run.tested_feasible),
+                tested_sizes=counts(run.tested))
     mode = run.mode(modes.CHAPTER7, int(cfg["weight_seed"]), tested, tested_feasible)
     mode.save(out_dir / "mode")
-    return mode
+    return mode, data
 
 
 def sibling(out_dir: Path, source_id: str, cfg, name: str) -> Path:

@@ -19,7 +19,7 @@ import numpy as np
 from ...modes import open_loop_speed
 from ...search import DE, Problem, run
 from ...units import CM, GPA
-from .. import register
+from .. import draw, figures, register
 from ..common import checkpoint, pyplot
 
 LOWER = (2.0 * CM, 0.5 * CM, 0.1 * GPA, 0.0, 0.1)
@@ -64,7 +64,19 @@ def base_morphology(cfg, out_dir: Path, key):
     best = np.asarray(prob.decode(jnp.asarray(genes)), float)  # [R, 5] SI
     speed_cm = -np.asarray(res.state.best_fitness, float) / CM
     traj = np.asarray(res.best[..., 0], float) / CM  # [G, R] best speed per generation (maximised sense)
-    np.savez(out_dir / "data.npz", best_designs=best, best_speed_cm_s=speed_cm, best_per_generation_cm_s=traj)
+    files = draw("7.1", dict(best_designs=best, best_speed_cm_s=speed_cm, best_per_generation_cm_s=traj), cfg, out_dir)
+    m = traj.mean(axis=1)
+    med = np.median(best, axis=0) * SHOW
+    return dict(best_speed_cm_s=speed_cm.tolist(), mean_best_per_generation_cm_s=m.tolist(),
+                median_design=dict(zip(("length_cm", "depth_cm", "modulus_gpa", "amplitude_deg", "frequency_hz"),
+                                       med.tolist())),
+                files=["summary.json", *files])
+
+
+@figures("7.1")
+def base_morphology_figures(data, cfg, out_dir: Path):
+    """base_morphology.png: convergence (mean of runs, 95 % CI) and the evolved designs."""
+    traj, best = data["best_per_generation_cm_s"], data["best_designs"]
     plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
     g = np.arange(1, len(traj) + 1)
@@ -84,8 +96,4 @@ def base_morphology(cfg, out_dir: Path, key):
     fig.tight_layout()
     fig.savefig(out_dir / "base_morphology.png", dpi=120)
     plt.close(fig)
-    med = np.median(best, axis=0) * SHOW
-    return dict(best_speed_cm_s=speed_cm.tolist(), mean_best_per_generation_cm_s=m.tolist(),
-                median_design=dict(zip(("length_cm", "depth_cm", "modulus_gpa", "amplitude_deg", "frequency_hz"),
-                                       med.tolist())),
-                files=["summary.json", "data.npz", "base_morphology.png"])
+    return ["base_morphology.png"]

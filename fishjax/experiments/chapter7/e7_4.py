@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ... import modes
-from .. import register
+from .. import draw, figures, register
 from . import MDA_FULL, MDA_QUICK, plot_convergence, plot_projections, run_discovery, save_discovery, sibling
 
 
@@ -34,16 +34,23 @@ def agreement(mode: modes.Mode, fins, feasible) -> dict:
 def volume_selection(cfg, out_dir: Path, key):
     run = run_discovery(cfg, out_dir, key, modes.VolumeSelection(int(cfg["candidates"])),
                         max_scenarios=int(cfg["max_scenarios"]))
-    mode = save_discovery(out_dir, run, cfg)
-    tested = np.concatenate(run.tested)
-    ok = np.concatenate(run.tested_feasible)
-    plot_convergence(out_dir / "convergence.png", run.best_per_generation,
-                     f"7.4 volume selection: {cfg['runs']} runs x {cfg['population']}")
-    plot_projections(out_dir / "volume.png", tested[:, :3], ok,
-                     f"7.4 volume selection: {len(tested)} tested scenarios, {int(ok.sum())} feasible (Fig. 7.8)",
-                     sizes=(4, 6))
+    mode, data = save_discovery(out_dir, run, cfg)
+    files = draw("7.4", data, cfg, out_dir)
+    tested, ok = data["tested"], data["tested_feasible"]
     with np.load(sibling(out_dir, "7.3", cfg, "sweep.npz")) as z:
         a = agreement(mode, z["fins"], z["feasible"])
     return dict(agreement_with_sweep=a, n_tested=int(len(tested)), n_feasible=int(ok.sum()),
                 best_cost_pct=(100 * run.best_cost / modes.FULL_SCALE).tolist(),
-                files=["summary.json", "data.npz", "mode.npz", "mode.json", "convergence.png", "volume.png"])
+                files=["summary.json", "mode.npz", "mode.json", *files])
+
+
+@figures("7.4")
+def volume_figures(data, cfg, out_dir: Path):
+    """convergence.png and volume.png (every tested scenario's fin, Fig. 7.8)."""
+    tested, ok = data["tested"], np.asarray(data["tested_feasible"], bool)
+    plot_convergence(out_dir / "convergence.png", data["best_per_generation"],
+                     f"7.4 volume selection: {cfg['runs']} runs x {cfg['population']}")
+    plot_projections(out_dir / "volume.png", tested[:, :3], ok,
+                     f"7.4 volume selection: {len(tested)} tested scenarios, {int(ok.sum())} feasible (Fig. 7.8)",
+                     sizes=(4, 6))
+    return ["convergence.png", "volume.png"]
