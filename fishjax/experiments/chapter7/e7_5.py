@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ... import modes
-from .. import register
+from .. import draw, figures, register
 from ..common import pyplot
 from . import MDA_FULL, MDA_QUICK, feasible_fn, sibling, tracking
 
@@ -69,8 +69,19 @@ def table_7_4(cfg, out_dir: Path, key):
     nb = len(g_b)
     best_b = int(np.nanargmin(np.nanmean(pct[:nb], axis=1)))
     best_v = nb + int(np.nanargmin(np.nanmean(pct[nb:], axis=1)))
-    np.savez(out_dir / "data.npz", mae_pct=pct, cases=np.asarray(cases), genes=genes, n_boundary_runs=nb,
-             row_names=np.asarray(list(per_row)))
+    files = draw("7.5", dict(mae_pct=pct, cases=np.asarray(cases), genes=genes, n_boundary_runs=nb,
+                             row_names=np.asarray(list(per_row)), row_mae_pct=np.stack(list(per_row.values()))),
+                 cfg, out_dir)
+    return dict(mae_pct={k: dict(boundary=v[:nb].tolist(), volume=v[nb:].tolist(),
+                                 best_run=[float(v[best_b]), float(v[best_v])]) for k, v in per_row.items()},
+                files=["summary.json", *files])
+
+
+@figures("7.5")
+def table_figures(data, cfg, out_dir: Path):
+    """table_7_4.png: each row's MAE over the boundary (black) and volume (blue) runs."""
+    nb = int(data["n_boundary_runs"])
+    per_row = dict(zip((str(n) for n in data["row_names"]), data["row_mae_pct"]))
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(10, 3.8))
     pos = np.arange(len(per_row))
@@ -84,6 +95,4 @@ def table_7_4(cfg, out_dir: Path, key):
     fig.tight_layout()
     fig.savefig(out_dir / "table_7_4.png", dpi=120)
     plt.close(fig)
-    return dict(mae_pct={k: dict(boundary=v[:nb].tolist(), volume=v[nb:].tolist(),
-                                 best_run=[float(v[best_b]), float(v[best_v])]) for k, v in per_row.items()},
-                files=["summary.json", "data.npz", "table_7_4.png"])
+    return ["table_7_4.png"]

@@ -13,7 +13,7 @@ import numpy as np
 
 from ... import modes
 from ...units import CM, GPA
-from .. import register
+from .. import draw, figures, register
 from ..common import pyplot
 from . import DAMAGED_FIN, MDA_FULL, MDA_QUICK, sibling, tracking
 
@@ -34,13 +34,35 @@ def damage(cfg, out_dir: Path, key):
     frozen = task.run(genes, base[None], freeze_after_switch=True, **kw)
     recs = {name: {k: np.asarray(v)[0] for k, v in o["record"].items()} for name, o in
             (("adaptive", out), ("eta = 0 after damage", frozen))}
-    settle = t_sw / 6  # 10 s of 60
-    err = {}
+    err = errors(recs, t_sw)
+    files = draw("7.6", {f"{RUNS[n]}_{k}": v for n, r in recs.items() for k, v in r.items()}, cfg, out_dir)
+    return dict(mae_cm_s={("adaptive" if k == "adaptive" else "frozen"): [v[0] / CM, v[1] / CM] for k, v in err.items()},
+                files=["summary.json", *files])
+
+
+RUNS = {"adaptive": "adaptive", "eta = 0 after damage": "eta"}  # run -> prefix of its records in data.npz
+
+
+def errors(recs, t_sw):
+    """Per run, the mean |r - y| (m/s) before and after the damage at ``t_sw`` (s), each
+    window after a settling time of ``t_sw / 6`` (10 s of 60)."""
+    settle, err = t_sw / 6, {}
     for name, r in recs.items():
         e = np.abs(r["r"] - r["y"])
         err[name] = (float(np.mean(e[(r["t"] >= settle) & (r["t"] < t_sw)])),
                      float(np.mean(e[r["t"] >= t_sw + settle])))
-    np.savez(out_dir / "data.npz", **{f"{n.split()[0]}_{k}": v for n, r in recs.items() for k, v in r.items()})
+    return err
+
+
+@figures("7.6")
+def damage_figures(data, cfg, out_dir: Path):
+    """damage.png (Fig. 7.9): both runs tracking through the damage, and the fin."""
+    t_sw = float(cfg["switch_time"])
+    recs = {n: {k[len(p) + 1:]: v for k, v in data.items() if k.startswith(p + "_")} for n, p in RUNS.items()}
+    err = errors(recs, t_sw)
+    base = np.asarray(modes.CHAPTER7.base, float)
+    hurt = base.copy()
+    hurt[:3] = DAMAGED_FIN
     plt = pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True, gridspec_kw=dict(height_ratios=[3, 3, 1.3]))
     for ax, (name, r) in zip(axes, recs.items()):
@@ -62,5 +84,4 @@ def damage(cfg, out_dir: Path, key):
     fig.tight_layout()
     fig.savefig(out_dir / "damage.png", dpi=120)
     plt.close(fig)
-    return dict(mae_cm_s={("adaptive" if k == "adaptive" else "frozen"): [v[0] / CM, v[1] / CM] for k, v in err.items()},
-                files=["summary.json", "data.npz", "damage.png"])
+    return ["damage.png"]
