@@ -36,7 +36,7 @@ import numpy as np
 from ...modes.aquatic import AQUATIC, AquaticPlant, decode_model, encode_model
 from ...physics import aquatic
 from ...search import eea
-from .. import register
+from .. import draw, figures, register
 from ..common import pyplot
 
 TREATMENTS = ("known", "unknown", "inference")
@@ -93,7 +93,13 @@ def paths(models, test, cfg, n_show):
     return np.asarray(obs[..., :2]).reshape(m, n_show, -1, 2)
 
 
-def plot(out_dir: Path, scores, traj, labels, n_show):
+@figures("7.7")
+def self_modelling_figures(data, cfg, out_dir: Path):
+    """scores.png (each treatment's scores, the dissertation's levels) and fig_7_12.png (the
+    median run's best model of each treatment beside the target on the first test actions)."""
+    scores = {t: data[f"score_{t}"] for t in TREATMENTS}
+    traj, labels = data["paths"], [str(x) for x in data["path_labels"]]
+    n_show = traj.shape[1]
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(5, 3.6))
     ax.boxplot([scores[t] for t in TREATMENTS])
@@ -122,6 +128,7 @@ def plot(out_dir: Path, scores, traj, labels, n_show):
     fig.tight_layout()
     fig.savefig(out_dir / "fig_7_12.png", dpi=120)
     plt.close(fig)
+    return ["scores.png", "fig_7_12.png"]
 
 
 @register("7.7", "self-modelling (EEA) of the damaged aquatic robot: known / unknown / inferred flipper positions "
@@ -153,15 +160,16 @@ def self_modelling(cfg, out_dir: Path, key):
     models = jnp.stack([encode_model(TARGET)] + [jnp.asarray(genes[t][median_run[t]]) for t in TREATMENTS])
     labels = ["damaged target"] + [f"{t} ({scores[t][median_run[t]]:.0f} %)" for t in TREATMENTS]
     traj = paths(models, test, cfg, show)
-    np.savez(out_dir / "data.npz", **{f"score_{t}": scores[t] for t in TREATMENTS},
-             **{f"battery_error_{t}": err[t] for t in TREATMENTS}, **{f"best_genes_{t}": genes[t] for t in TREATMENTS},
-             **{f"in_run_error_{t}": inrun[t] for t in TREATMENTS}, intact_error=e_intact,
-             test_actions=np.asarray(test[0]), test_angles=np.asarray(test[1]), test_headings=np.asarray(test[2]),
-             paths=traj, path_labels=np.asarray(labels))
-    plot(out_dir, scores, traj, labels, show)
+    files = draw("7.7", dict(**{f"score_{t}": scores[t] for t in TREATMENTS},
+                             **{f"battery_error_{t}": err[t] for t in TREATMENTS},
+                             **{f"best_genes_{t}": genes[t] for t in TREATMENTS},
+                             **{f"in_run_error_{t}": inrun[t] for t in TREATMENTS}, intact_error=e_intact,
+                             test_actions=np.asarray(test[0]), test_angles=np.asarray(test[1]),
+                             test_headings=np.asarray(test[2]), paths=traj, path_labels=np.asarray(labels)),
+                 cfg, out_dir)
     left = {t: (100 * np.asarray(decode_model(genes[t]).left_flipper_length)).tolist() for t in TREATMENTS}
     return dict(score_pct={t: scores[t].tolist() for t in TREATMENTS},
                 battery_error={t: err[t].tolist() for t in TREATMENTS}, intact_error=e_intact,
                 in_run_error={t: inrun[t][:, rounds - 1].tolist() for t in TREATMENTS},
                 left_flipper_cm=left, target_left_flipper_cm=4.0,
-                files=["summary.json", "data.npz", "scores.png", "fig_7_12.png"])
+                files=["summary.json", *files])
