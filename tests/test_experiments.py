@@ -54,8 +54,8 @@ def test_plot_redraws_the_figures_from_data_and_names_what_it_cannot(results, tm
     are one-line errors naming the experiment and the file."""
     assert cli.main(["plot", "3.2", "--from", str(results / "3.2"), "--out", str(tmp_path / "redrawn")]) == 0
     assert (tmp_path / "redrawn" / "modulus_cloud.png").read_bytes() == (results / "3.2" / "modulus_cloud.png").read_bytes()
-    assert cli.main(["plot", "3.5", "--from", str(results / "3.5")]) == 1
-    assert "3.5's figures are still drawn inside its run" in capsys.readouterr().err
+    assert cli.main(["plot", "8.1", "--from", str(results / "3.5")]) == 1
+    assert "8.1's figures are still drawn inside its run" in capsys.readouterr().err
     assert cli.main(["plot", "3.2", "--from", str(tmp_path / "nothing")]) == 1
     assert "data.npz not found" in capsys.readouterr().err
 

@@ -8,7 +8,7 @@ import numpy as np
 from ... import robots, validate
 from ...loops.swim import evaluate
 from ...units import GPA
-from .. import register
+from .. import draw, figures, register
 from ..common import plot_speed_vs_modulus, setting
 from . import SIM_QUICK, sinusoid
 
@@ -45,8 +45,19 @@ def mathematical_model(cfg, out_dir: Path, key):
         raise RuntimeError(f"anchored model diverged at E = {moduli[~ok]} GPa; lower dt={cfg['dt']}")
     v = thrust_speed(thrust, fish.body) * 100  # cm/s
     k = int(np.argmax(v))
-    np.savez(out_dir / "data.npz", modulus_gpa=moduli, thrust_n=thrust, speed_cm_s=v)
+    files = draw("3.1", dict(modulus_gpa=moduli, thrust_n=thrust, speed_cm_s=v), cfg, out_dir)
+    return dict(
+        peak_modulus_gpa=float(moduli[k]), peak_speed_cm_s=float(v[k]), peak_thrust_n=float(thrust[k]),
+        speed_conversion="v = sqrt(2 T / (rho S C_D)) with the prototype body's S and C_D",
+        files=["summary.json", *files],
+    )
 
+
+@figures("3.1")
+def model_figures(data, cfg, out_dir: Path):
+    """model_speed_vs_modulus.png: the drag-balance speed over E and its peak (Fig. 3.4)."""
+    moduli, v = data["modulus_gpa"], data["speed_cm_s"]
+    k = int(np.argmax(v))
     plot_speed_vs_modulus(
         out_dir / "model_speed_vs_modulus.png",
         [(moduli, v, "-", dict(label="fishjax: drag-balance speed of the mean thrust")),
@@ -54,9 +65,4 @@ def mathematical_model(cfg, out_dir: Path, key):
         (0.9, 5.1, "dissertation peak 5.1 cm/s, 0.9 GPa"),
         f"3.1 anchored, massless fin: {cfg['frequency_hz']:g} Hz, {cfg['amplitude_deg']:g} deg",
         ylabel="predicted speed (cm/s)")
-
-    return dict(
-        peak_modulus_gpa=float(moduli[k]), peak_speed_cm_s=float(v[k]), peak_thrust_n=float(thrust[k]),
-        speed_conversion="v = sqrt(2 T / (rho S C_D)) with the prototype body's S and C_D",
-        files=["summary.json", "data.npz", "model_speed_vs_modulus.png"],
-    )
+    return ["model_speed_vs_modulus.png"]

@@ -8,7 +8,7 @@ import numpy as np
 from ... import robots
 from ...genes import GeneSpace
 from ...units import GPA
-from .. import register
+from .. import draw, figures, register
 from ..common import plot_speed_vs_modulus
 from . import FIXED_GAIT_DT, GA_FULL, GA_QUICK, SIM_QUICK, evolve, sinusoid
 
@@ -30,15 +30,8 @@ def ga_modulus(cfg, out_dir: Path, key):
     best_e, best_v = ev.params["modulus"] / GPA, ev.fitness * 100
     cloud_e = res.history_genomes[..., 0].reshape(-1) * E_MAX / GPA
     cloud_v = res.history_objectives[..., 0].reshape(-1) * 100
-    np.savez(out_dir / "data.npz", best_modulus_gpa=best_e, best_speed_cm_s=best_v, evaluated_modulus_gpa=cloud_e,
-             evaluated_speed_cm_s=cloud_v, best_per_gen_cm_s=res.best[..., 0] * 100)
-
-    plot_speed_vs_modulus(
-        out_dir / "modulus_ga.png",
-        [(cloud_e, cloud_v, ".", dict(ms=2, alpha=0.3, label="evaluated")),
-         (best_e, best_v, "r*", dict(ms=9, label="best (per run)"))],
-        (1.9, 1.4, "dissertation 1.9 GPa, 1.4 cm/s"),
-        f"3.3 GA: {cfg['runs']} runs x pop {cfg['population']} x {cfg['generations']} gens, {cfg['duration']:g} s swims")
+    files = draw("3.3", dict(best_modulus_gpa=best_e, best_speed_cm_s=best_v, evaluated_modulus_gpa=cloud_e,
+                             evaluated_speed_cm_s=cloud_v, best_per_gen_cm_s=res.best[..., 0] * 100), cfg, out_dir)
 
     med_e, med_v = float(np.nanmedian(best_e)), float(np.nanmedian(best_v))
     spread = float(np.nanmax(best_e) - np.nanmin(best_e))
@@ -46,5 +39,17 @@ def ga_modulus(cfg, out_dir: Path, key):
         median_best_modulus_gpa=med_e, median_best_speed_cm_s=med_v, best_modulus_spread_gpa=spread,
         best_modulus_gpa=best_e.tolist(), best_speed_cm_s=best_v.tolist(),
         mapping="E = gene * 5 GPa", dissertation=dict(modulus_gpa=1.9, speed_cm_s=1.4),
-        files=["summary.json", "data.npz", "modulus_ga.png"],
+        files=["summary.json", *files],
     )
+
+
+@figures("3.3")
+def ga_modulus_figures(data, cfg, out_dir: Path):
+    """modulus_ga.png: every evaluated (E, speed) and each run's best (Fig. 3.5)."""
+    plot_speed_vs_modulus(
+        out_dir / "modulus_ga.png",
+        [(data["evaluated_modulus_gpa"], data["evaluated_speed_cm_s"], ".", dict(ms=2, alpha=0.3, label="evaluated")),
+         (data["best_modulus_gpa"], data["best_speed_cm_s"], "r*", dict(ms=9, label="best (per run)"))],
+        (1.9, 1.4, "dissertation 1.9 GPa, 1.4 cm/s"),
+        f"3.3 GA: {cfg['runs']} runs x pop {cfg['population']} x {cfg['generations']} gens, {cfg['duration']:g} s swims")
+    return ["modulus_ga.png"]

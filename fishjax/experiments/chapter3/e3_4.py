@@ -9,7 +9,7 @@ from ... import robots
 from ...genes import GeneSpace
 from ...physics import Fish, rectangular_fin, spring_coefficient
 from ...units import CM, GPA
-from .. import register
+from .. import draw, figures, register
 from ..common import pyplot
 from . import FIXED_GAIT_DT, GA_FULL, GA_QUICK, SIM_QUICK, evolve, sinusoid
 
@@ -46,27 +46,9 @@ def ga_shape(cfg, out_dir: Path, key):
     cloud = res.history_genomes.reshape(-1, 2)
     cloud_e, cloud_l = cloud[:, 0] * E_MAX / GPA, (lo + cloud[:, 1] * (hi - lo)) / CM
     cloud_v = res.history_objectives[..., 0].reshape(-1) * 100
-    np.savez(out_dir / "data.npz", best_modulus_gpa=e / GPA, best_length_cm=length / CM, best_height_cm=height / CM,
-             best_stiffness_n_m=stiff, best_speed_cm_s=v, evaluated_modulus_gpa=cloud_e, evaluated_length_cm=cloud_l,
-             evaluated_speed_cm_s=cloud_v)
-
-    plt = pyplot()
-    fig = plt.figure(figsize=(10, 4))
-    ax = fig.add_subplot(1, 2, 1, projection="3d")
-    ax.scatter(cloud_e, cloud_l, cloud_v, c=cloud_v, s=2, cmap="viridis")
-    ax.set_xlabel("E (GPa)"), ax.set_ylabel("length (cm)"), ax.set_zlabel("speed (cm/s)")
-    ax.set_title("evaluated designs (Fig. 3.8)")
-    a2 = fig.add_subplot(1, 2, 2)
-    sc = a2.scatter(cloud_e, cloud_l, c=cloud_v, s=3, cmap="viridis")
-    a2.plot(e / GPA, length / CM, "r*", ms=9, label="best (per run)")
-    a2.plot(7.55, 14.0, "ks", mfc="none", ms=10, label="dissertation 7.55 GPa, 14 cm")
-    a2.set_xlabel("Young's modulus (GPa)"), a2.set_ylabel("fin length (cm)"), a2.legend(fontsize=7)
-    fig.colorbar(sc, ax=a2, label="mean speed (cm/s)")
-    fig.suptitle(f"3.4 GA on E and length (area 20 cm^2): {cfg['runs']} runs x pop {cfg['population']} x "
-                 f"{cfg['generations']} gens")
-    fig.tight_layout()
-    fig.savefig(out_dir / "shape_landscape.png", dpi=120)
-    plt.close(fig)
+    files = draw("3.4", dict(best_modulus_gpa=e / GPA, best_length_cm=length / CM, best_height_cm=height / CM,
+                             best_stiffness_n_m=stiff, best_speed_cm_s=v, evaluated_modulus_gpa=cloud_e,
+                             evaluated_length_cm=cloud_l, evaluated_speed_cm_s=cloud_v), cfg, out_dir)
 
     b = ev.best
     med = lambda x: float(np.nanmedian(x))
@@ -75,5 +57,29 @@ def ga_shape(cfg, out_dir: Path, key):
                   stiffness_n_m=float(stiff[b]), speed_cm_s=float(v[b])),
         median_best=dict(modulus_gpa=med(e) / GPA, length_cm=med(length) / CM, height_cm=med(height) / CM,
                          stiffness_n_m=med(stiff), speed_cm_s=med(v)),
-        files=["summary.json", "data.npz", "shape_landscape.png"],
+        files=["summary.json", *files],
     )
+
+
+@figures("3.4")
+def shape_figures(data, cfg, out_dir: Path):
+    """shape_landscape.png (Fig. 3.8): every evaluated (E, length, speed) and each run's best."""
+    cloud_e, cloud_l, cloud_v = data["evaluated_modulus_gpa"], data["evaluated_length_cm"], data["evaluated_speed_cm_s"]
+    plt = pyplot()
+    fig = plt.figure(figsize=(10, 4))
+    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    ax.scatter(cloud_e, cloud_l, cloud_v, c=cloud_v, s=2, cmap="viridis")
+    ax.set_xlabel("E (GPa)"), ax.set_ylabel("length (cm)"), ax.set_zlabel("speed (cm/s)")
+    ax.set_title("evaluated designs (Fig. 3.8)")
+    a2 = fig.add_subplot(1, 2, 2)
+    sc = a2.scatter(cloud_e, cloud_l, c=cloud_v, s=3, cmap="viridis")
+    a2.plot(data["best_modulus_gpa"], data["best_length_cm"], "r*", ms=9, label="best (per run)")
+    a2.plot(7.55, 14.0, "ks", mfc="none", ms=10, label="dissertation 7.55 GPa, 14 cm")
+    a2.set_xlabel("Young's modulus (GPa)"), a2.set_ylabel("fin length (cm)"), a2.legend(fontsize=7)
+    fig.colorbar(sc, ax=a2, label="mean speed (cm/s)")
+    fig.suptitle(f"3.4 GA on E and length (area 20 cm^2): {cfg['runs']} runs x pop {cfg['population']} x "
+                 f"{cfg['generations']} gens")
+    fig.tight_layout()
+    fig.savefig(out_dir / "shape_landscape.png", dpi=120)
+    plt.close(fig)
+    return ["shape_landscape.png"]

@@ -9,7 +9,7 @@ import numpy as np
 from ... import robots, validate
 from ...search import GA, run
 from ...verdicts import TABLE_3_1  # Hz: (N m, cm/s)
-from .. import register
+from .. import draw, figures, register
 from ..common import checkpoint, pyplot, setting, speed_problem
 from . import FIXED_GAIT_DT
 
@@ -41,8 +41,23 @@ def evolved_spring(cfg, out_dir: Path, key):
         table.append(dict(frequency_hz=f, best_spring_n_m=float(np.nanmedian(best_s)),
                           best_speed_cm_s=float(np.nanmedian(best_v)),
                           dissertation_spring_n_m=ref[0], dissertation_speed_cm_s=ref[1]))
-    np.savez(out_dir / "data.npz", frequencies=np.asarray(cfg["frequencies"], float), **data)
+    files = draw("3.5", dict(frequencies=np.asarray(cfg["frequencies"], float), **data), cfg, out_dir)
 
+    per_run = {f"{float(f):g}Hz": dict(spring_n_m=data[f"best_spring_{float(f):g}Hz"].tolist(),
+                                       speed_cm_s=data[f"best_speed_{float(f):g}Hz"].tolist()) for f in cfg["frequencies"]}
+    return dict(table=table, per_run=per_run, mapping="s = gene * 1.8e-2 N m",
+                files=["summary.json", *files])
+
+
+@figures("3.5")
+def spring_figures(data, cfg, out_dir: Path):
+    """spring_table.png: the median best spring and speed per frequency beside Table 3.1."""
+    table = []
+    for f in data["frequencies"]:
+        ref = TABLE_3_1.get(round(float(f), 2), (float("nan"), float("nan")))
+        table.append(dict(frequency_hz=float(f), best_spring_n_m=float(np.nanmedian(data[f"best_spring_{f:g}Hz"])),
+                          best_speed_cm_s=float(np.nanmedian(data[f"best_speed_{f:g}Hz"])),
+                          dissertation_spring_n_m=ref[0], dissertation_speed_cm_s=ref[1]))
     plt = pyplot()
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.8))
     fr = [r["frequency_hz"] for r in table]
@@ -52,12 +67,8 @@ def evolved_spring(cfg, out_dir: Path, key):
     a2.plot(fr, [r["best_speed_cm_s"] for r in table], "o-", label="fishjax")
     a2.plot(fr, [r["dissertation_speed_cm_s"] for r in table], "ks--", mfc="none", label="Table 3.1")
     a2.set_xlabel("frequency (Hz)"), a2.set_ylabel("best speed (cm/s)"), a2.legend(fontsize=7)
-    fig.suptitle(f"3.5 evolved spring: GA {pop} x {gens}, {runs} runs, {cfg['duration']:g} s swims")
+    fig.suptitle(f"3.5 evolved spring: GA {cfg['population']} x {cfg['generations']}, {cfg['runs']} runs, {cfg['duration']:g} s swims")
     fig.tight_layout()
     fig.savefig(out_dir / "spring_table.png", dpi=120)
     plt.close(fig)
-
-    per_run = {f"{float(f):g}Hz": dict(spring_n_m=data[f"best_spring_{float(f):g}Hz"].tolist(),
-                                       speed_cm_s=data[f"best_speed_{float(f):g}Hz"].tolist()) for f in cfg["frequencies"]}
-    return dict(table=table, per_run=per_run, mapping="s = gene * 1.8e-2 N m",
-                files=["summary.json", "data.npz", "spring_table.png"])
+    return ["spring_table.png"]
