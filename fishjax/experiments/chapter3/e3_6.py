@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 
 from ...units import to_deg
-from .. import register
+from .. import draw, figures, register
 from ..common import pyplot
 from . import EVOLVED_GAIT_DT, GA_FULL, GA_QUICK, PROTOTYPE_SPRING, SIM_QUICK, command_spectra, evolve_controllers
 
@@ -14,23 +14,23 @@ CONTROL_FULL = dict(GA_FULL, dt=EVOLVED_GAIT_DT, duration=15.0, window_start=5.0
 CONTROL_QUICK = dict(CONTROL_FULL, **GA_QUICK, **SIM_QUICK)
 
 
-def plot_spectra(spectra, runs, cfg, path, title):
+def plot_spectra(data, path, title):
+    """Fig. 3.11: each kind's best command spectrum, and its command and hinge over time."""
     plt = pyplot()
     fig, axes = plt.subplots(2, 2, figsize=(10, 6))
     for j, kind in enumerate(("sinusoid", "mno")):
-        f, a, fund = spectra[kind]
-        ev, m = runs[kind]
-        rec = m["record"]
+        f, a, fund = data[f"{kind}_spectrum_hz"], data[f"{kind}_spectrum_rad"], data[f"{kind}_fundamental_hz"]
+        b = int(data[f"{kind}_best"])
         ax = axes[0, j]
         ax.plot(f, to_deg(a), "-")
-        ax.axvline(fund[ev.best], color="r", ls=":", label=f"fundamental {fund[ev.best]:.2f} Hz")
+        ax.axvline(fund[b], color="r", ls=":", label=f"fundamental {fund[b]:.2f} Hz")
         ax.axvline(1.26, color="k", ls="--", lw=0.8, label="dissertation 1.26 Hz")
         ax.set_xlim(0, min(20.0, f[-1])), ax.set_xlabel("frequency (Hz)"), ax.set_ylabel("amplitude (deg)")
-        ax.set_title(f"{'ABCD'[j]}: best {kind} command, {ev.fitness[ev.best] * 100:.2f} cm/s"), ax.legend(fontsize=7)
+        ax.set_title(f"{'ABCD'[j]}: best {kind} command, {data[f'{kind}_speed_cm_s'][b]:.2f} cm/s"), ax.legend(fontsize=7)
         ax = axes[1, j]
-        t = rec["t"][ev.best]
-        ax.plot(t, to_deg(rec["command"][ev.best]), "r--", lw=0.8, label="command")
-        ax.plot(t, to_deg(rec["hinge"][ev.best]), "b-", lw=1, label="hinge")
+        t = data[f"{kind}_best_t"]
+        ax.plot(t, to_deg(data[f"{kind}_best_command"]), "r--", lw=0.8, label="command")
+        ax.plot(t, to_deg(data[f"{kind}_best_hinge"]), "b-", lw=1, label="hinge")
         ax.set_xlabel("time (s)"), ax.set_ylabel("angle (deg)"), ax.legend(fontsize=7)
     fig.suptitle(title)
     fig.tight_layout()
@@ -38,12 +38,12 @@ def plot_spectra(spectra, runs, cfg, path, title):
     plt.close(fig)
 
 
-def plot_mno_boxes(ev, path, title):
+def plot_mno_boxes(data, path, title):
     """Fig. 3.10: boxplots of the best MNO parameters of each run."""
     plt = pyplot()
-    names = [g.name for g in ev.problem.info["space"].genes if g.name in ("a", "b", "c", "tau", "T")]
+    names = [n for n in ("a", "b", "c", "tau", "T") if f"mno_{n}" in data]
     fig, ax = plt.subplots(figsize=(6, 4))
-    ax.boxplot([ev.params[k] for k in names])
+    ax.boxplot([data[f"mno_{k}"] for k in names])
     ax.set_xticks(range(1, len(names) + 1), names)
     ax.set_ylabel("value (tau, T in s)"), ax.set_ylim(0, 10), ax.set_title(title)
     fig.tight_layout()
@@ -65,15 +65,24 @@ def evolved_control(cfg, out_dir: Path, key):
     data.update({f"{k}_fundamental_hz": spectra[k][2] for k in spectra})
     data.update({f"{k}_spectrum_hz": spectra[k][0] for k in spectra})
     data.update({f"{k}_spectrum_rad": spectra[k][1] for k in spectra})
-    np.savez(out_dir / "data.npz", **data)
-    tag = f"{cfg['runs']} runs x pop {cfg['population']} x {cfg['generations']} gens"
-    plot_spectra(spectra, runs, cfg, out_dir / "control_spectra.png", f"3.6 evolved control at s = {cfg['spring']:g} N m: {tag}")
-    plot_mno_boxes(mno, out_dir / "mno_parameters.png", f"3.6 best MNO parameters ({tag})")
+    for k, (ev, m) in runs.items():
+        data[f"{k}_best"] = ev.best
+        data.update({f"{k}_best_{n}": np.asarray(m["record"][n][ev.best]) for n in ("t", "command", "hinge")})
+    files = draw("3.6", data, cfg, out_dir)
 
     return dict(
         sinusoid=dict(amplitude_deg=to_deg(sin.params["amplitude"]).tolist(), frequency_hz=sin.params["frequency"].tolist(),
                       speed_cm_s=(sin.fitness * 100).tolist()),
         mno={**{k: v.tolist() for k, v in mno.params.items()}, "speed_cm_s": (mno.fitness * 100).tolist(),
              "fundamental_hz": spectra["mno"][2].tolist()},
-        files=["summary.json", "data.npz", "control_spectra.png", "mno_parameters.png"],
+        files=["summary.json", *files],
     )
+
+
+@figures("3.6")
+def control_figures(data, cfg, out_dir: Path):
+    """control_spectra.png (Fig. 3.11) and mno_parameters.png (Fig. 3.10)."""
+    tag = f"{cfg['runs']} runs x pop {cfg['population']} x {cfg['generations']} gens"
+    plot_spectra(data, out_dir / "control_spectra.png", f"3.6 evolved control at s = {cfg['spring']:g} N m: {tag}")
+    plot_mno_boxes(data, out_dir / "mno_parameters.png", f"3.6 best MNO parameters ({tag})")
+    return ["control_spectra.png", "mno_parameters.png"]
