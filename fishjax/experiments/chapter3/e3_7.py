@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import register
+from .. import draw, figures, register
 from ..common import evaluate_designs, pyplot
 from . import (
     EVOLVED_GAIT_DT,
@@ -69,24 +69,12 @@ def coevolved(cfg, out_dir: Path, key):
     for name, (p, _, m, _) in refs.items():
         data[f"{name}_grid_speed_cm_s"] = np.asarray(m["speed"]) * 100
         data.update({f"{name}_best_{n}": x for n, x in p.items()})
-    np.savez(out_dir / "data.npz", **data)
-
-    plt = pyplot()
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.5))
-    for kind, (ev, m) in runs.items():
-        plot_path(a1, m["record"], ev.best, f"co-evolved {kind} + spring ({ev.fitness[ev.best] * 100:.1f} cm/s)")
-    for name, (_, v, m, k) in refs.items():
-        plot_path(a1, m["record"], k, f"{name.replace('_', ' ')} ({v * 100:.1f} cm/s)", ls="--")
-    a1.set_title("paths of the best designs (Fig. 3.12)"), a1.legend(fontsize=7)
-    a2.scatter(sin.params["spring"], sin.fitness * 100, label="sinusoid + spring (best per run)")
-    a2.scatter(mno.params["spring"], mno.fitness * 100, marker="^", label="MNO + spring (best per run)")
-    a2.plot([1.7e-2, 9.2e-3], [11.0, 8.3], "ks", mfc="none", ms=10, label="dissertation sinusoid, MNO")
-    a2.set_xlabel("spring coefficient (N m)"), a2.set_ylabel("speed (cm/s)"), a2.legend(fontsize=7)
-    fig.suptitle(f"3.7 co-evolved control and spring: {cfg['runs']} runs x pop {cfg['population']} x "
-                 f"{cfg['generations']} gens, {cfg['duration']:g} s swims")
-    fig.tight_layout()
-    fig.savefig(out_dir / "coevolved_paths.png", dpi=120)
-    plt.close(fig)
+    paths = [(f"co-evolved {kind} + spring ({ev.fitness[ev.best] * 100:.1f} cm/s)", m["record"], ev.best, "-")
+             for kind, (ev, m) in runs.items()]
+    paths += [(f"{name.replace('_', ' ')} ({v * 100:.1f} cm/s)", m["record"], k, "--") for name, (_, v, m, k) in refs.items()]
+    data.update(path_labels=np.asarray([p[0] for p in paths]), path_styles=np.asarray([p[3] for p in paths]))
+    data.update({f"path_{i}_{c}": np.asarray(rec[c][k]) for i, (_, rec, k, _) in enumerate(paths) for c in ("x", "y")})
+    files = draw("3.7", data, cfg, out_dir)
 
     best = {k: float(np.nanmax(ev.fitness)) * 100 for k, (ev, _) in runs.items()}
     ctrl_only, morph_only = refs["control_only"][1] * 100, refs["morphology_only"][1] * 100
@@ -95,5 +83,25 @@ def coevolved(cfg, out_dir: Path, key):
         control_only_best=refs["control_only"][0], morphology_only_best=refs["morphology_only"][0],
         sinusoid={k: v.tolist() for k, v in sin.params.items()} | {"speed_cm_s": (sin.fitness * 100).tolist()},
         mno={k: v.tolist() for k, v in mno.params.items()} | {"speed_cm_s": (mno.fitness * 100).tolist()},
-        files=["summary.json", "data.npz", "coevolved_paths.png"],
+        files=["summary.json", *files],
     )
+
+
+@figures("3.7")
+def coevolved_figures(data, cfg, out_dir: Path):
+    """coevolved_paths.png (Fig. 3.12): the best designs' paths and each run's spring and speed."""
+    plt = pyplot()
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.5))
+    for i, (label, style) in enumerate(zip(data["path_labels"], data["path_styles"])):
+        plot_path(a1, {c: data[f"path_{i}_{c}"][None] for c in ("x", "y")}, 0, str(label), ls=str(style))
+    a1.set_title("paths of the best designs (Fig. 3.12)"), a1.legend(fontsize=7)
+    a2.scatter(data["sinusoid_spring"], data["sinusoid_speed_cm_s"], label="sinusoid + spring (best per run)")
+    a2.scatter(data["mno_spring"], data["mno_speed_cm_s"], marker="^", label="MNO + spring (best per run)")
+    a2.plot([1.7e-2, 9.2e-3], [11.0, 8.3], "ks", mfc="none", ms=10, label="dissertation sinusoid, MNO")
+    a2.set_xlabel("spring coefficient (N m)"), a2.set_ylabel("speed (cm/s)"), a2.legend(fontsize=7)
+    fig.suptitle(f"3.7 co-evolved control and spring: {cfg['runs']} runs x pop {cfg['population']} x "
+                 f"{cfg['generations']} gens, {cfg['duration']:g} s swims")
+    fig.tight_layout()
+    fig.savefig(out_dir / "coevolved_paths.png", dpi=120)
+    plt.close(fig)
+    return ["coevolved_paths.png"]
