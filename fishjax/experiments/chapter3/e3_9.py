@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 
 from ...units import to_deg
-from .. import register
+from .. import draw, figures, register
 from ..common import pyplot, speed, turning_rate
 from . import (
     EVOLVED_GAIT_DT,
@@ -55,20 +55,11 @@ def velocity_and_turning(cfg, out_dir: Path, key):
     radius = np.asarray(m["turn"]["turning_radius"]) * 100
     p = ev.params
     picks = {"turner": int(np.nanargmax(w)), "swimmer": int(np.nanargmax(v))}
-    np.savez(out_dir / "data.npz", **{f"best_{k}": x for k, x in p.items()}, fitness=ev.fitness, speed_cm_s=v,
-             angular_velocity_rad_s=w, turning_radius_cm=radius)
-
-    plt = pyplot()
-    fig, axes = plt.subplots(2, 2, figsize=(10, 8))
-    for r, (name, i) in enumerate(picks.items()):
-        plot_path(axes[r, 0], m["turn"]["record"], i, f"radius {radius[i]:.1f} cm")
-        axes[r, 0].set_title(f"({'ab'[r]}) {name}: turning, s = {p['spring'][i]:.2g} N m"), axes[r, 0].legend(fontsize=7)
-        plot_path(axes[r, 1], m["swim"]["record"], i, f"{v[i]:.2f} cm/s, {p['swim_frequency'][i]:.2f} Hz")
-        axes[r, 1].set_title(f"({'ab'[r]}) {name}: velocity"), axes[r, 1].legend(fontsize=7)
-    fig.suptitle(f"3.9 velocity and turning: {cfg['runs']} runs x pop {cfg['population']} x {cfg['generations']} gens")
-    fig.tight_layout()
-    fig.savefig(out_dir / "velocity_and_turning.png", dpi=120)
-    plt.close(fig)
+    paths = {f"{name}_{swim}_{c}": np.asarray(m[swim]["record"][c][i]) for name, i in picks.items()
+             for swim in ("turn", "swim") for c in ("x", "y")}
+    files = draw("3.9", dict(**{f"best_{k}": x for k, x in p.items()}, fitness=ev.fitness, speed_cm_s=v,
+                             angular_velocity_rad_s=w, turning_radius_cm=radius, **paths,
+                             **{f"{name}_index": i for name, i in picks.items()}), cfg, out_dir)
 
     t, s = picks["turner"], picks["swimmer"]
     describe = lambda i: dict(spring_n_m=float(p["spring"][i]), speed_cm_s=float(v[i]), angular_velocity_rad_s=float(w[i]),
@@ -80,5 +71,25 @@ def velocity_and_turning(cfg, out_dir: Path, key):
         turner=describe(t), swimmer=describe(s),
         per_run={k: x.tolist() for k, x in p.items()} | {"speed_cm_s": v.tolist(), "turning_radius_cm": radius.tolist()},
         fitness="speed (m/s) x |angular velocity| (rad/s)",
-        files=["summary.json", "data.npz", "velocity_and_turning.png"],
+        files=["summary.json", *files],
     )
+
+
+@figures("3.9")
+def dual_figures(data, cfg, out_dir: Path):
+    """velocity_and_turning.png (Fig. 3.14): the turner's and the swimmer's two paths."""
+    v, radius = data["speed_cm_s"], data["turning_radius_cm"]
+    p = {k: data[f"best_{k}"] for k in ("spring", "swim_frequency")}
+    picks = {name: int(data[f"{name}_index"]) for name in ("turner", "swimmer")}
+    plt = pyplot()
+    fig, axes = plt.subplots(2, 2, figsize=(10, 8))
+    for r, (name, i) in enumerate(picks.items()):
+        plot_path(axes[r, 0], {c: data[f"{name}_turn_{c}"][None] for c in ("x", "y")}, 0, f"radius {radius[i]:.1f} cm")
+        axes[r, 0].set_title(f"({'ab'[r]}) {name}: turning, s = {p['spring'][i]:.2g} N m"), axes[r, 0].legend(fontsize=7)
+        plot_path(axes[r, 1], {c: data[f"{name}_swim_{c}"][None] for c in ("x", "y")}, 0, f"{v[i]:.2f} cm/s, {p['swim_frequency'][i]:.2f} Hz")
+        axes[r, 1].set_title(f"({'ab'[r]}) {name}: velocity"), axes[r, 1].legend(fontsize=7)
+    fig.suptitle(f"3.9 velocity and turning: {cfg['runs']} runs x pop {cfg['population']} x {cfg['generations']} gens")
+    fig.tight_layout()
+    fig.savefig(out_dir / "velocity_and_turning.png", dpi=120)
+    plt.close(fig)
+    return ["velocity_and_turning.png"]
