@@ -38,7 +38,7 @@ import numpy as np
 from ... import modes
 from ...modes import recovery, selfmodel
 from ...units import CM, GPA
-from .. import register
+from .. import draw, figures, register
 from ..chapter7 import DAMAGED_FIN, sibling
 from ..common import pyplot
 
@@ -78,7 +78,7 @@ def _jsonable(m: dict) -> dict:
     return out
 
 
-def plot(path, case, m, rec_settings, damaged):
+def plot(path, case, m, switch_time, damaged):
     """Timeline of one mission: reference and speed, damage and detection, the self-modelling
     experiments, then phase C for recovery / no recovery / oracle."""
     plt = pyplot()
@@ -88,7 +88,7 @@ def plot(path, case, m, rec_settings, damaged):
     stop = a["t"] <= (t_det if t_det is not None else a["t"][-1])
     ax.plot(a["t"][stop], a["r"][stop] / CM, "--", color="tab:orange", label="reference")
     ax.plot(a["t"][stop], a["y"][stop] / CM, color="tab:blue", label="speed (mode controller)")
-    ax.axvline(rec_settings.switch_time, color="red", alpha=0.6, label="fin damaged")
+    ax.axvline(switch_time, color="red", alpha=0.6, label="fin damaged")
     title = f"8.1 {case}: {damaged[0] / CM:.1f} x {damaged[1] / CM:.1f} cm, {damaged[2] / GPA:.1f} GPa"
     if t_det is not None:
         ax.axvline(t_det, color="purple", alpha=0.7, label="departure detected")
@@ -142,8 +142,8 @@ def recovery_loop(cfg, out_dir: Path, key):
                 k = jax.random.fold_in(jax.random.fold_in(key, ci), r)
                 m = rec.mission(k, library, 0, BASE_FIN, fin,
                                 checkpoint=str(out_dir / f"checkpoint_eea_{_slug(case)}_{r}.npz"))
-                if r == 0:
-                    plot(out_dir / f"mission_{_slug(case)}.png", case, m, rec, fin)
+                if r == 0:  # the mission the figure shows, kept for data.npz (a resumed run reads it back)
+                    np.savez(out_dir / f"checkpoint_{_slug(case)}_0_figure.npz", **_figure_arrays(m))
                 res.append(_jsonable(m))
                 np.savez(path, result=np.asarray(json.dumps(res[-1], default=float)))
                 if cfg.get("progress", True):
@@ -153,8 +153,6 @@ def recovery_loop(cfg, out_dir: Path, key):
             if res[-1]["detected_at"] is None:  # deterministic: every run of the case is the same
                 res = res * runs
                 break
-        if (out_dir / f"mission_{_slug(case)}.png").exists():  # drawn by this run or the one it resumes
-            files.append(f"mission_{_slug(case)}.png")
         detected = [x["detected_at"] for x in res]
         entry = dict(fin=list(map(float, fin)), inside_mode=bool(mode.contains(np.asarray(fin)[None])[0]),
                      detected_at=detected)
@@ -166,5 +164,42 @@ def recovery_loop(cfg, out_dir: Path, key):
                 self_model_rel_error=[(np.abs(np.asarray(x["self_model"]) - np.asarray(fin)) / np.asarray(fin)).tolist()
                                       for x in res])
         cases[case] = entry
+    shown = [c for c in DAMAGE if c in cfg["cases"] and (out_dir / f"checkpoint_{_slug(c)}_0_figure.npz").exists()]
+    data = dict(figure_cases=np.asarray(shown), switch_time=rec.switch_time)
+    for c in shown:
+        with np.load(out_dir / f"checkpoint_{_slug(c)}_0_figure.npz") as z:
+            data.update({f"{_slug(c)}__{k}": z[k] for k in z.files})
+    files += draw("8.1", data, cfg, out_dir)
     return dict(switch_time=rec.switch_time, library=["7.4"], cases=cases,
                 healthy_fin=list(map(float, BASE_FIN)), files=files)
+
+
+def _figure_arrays(m) -> dict:
+    """What the mission figure shows of mission ``m``: its records (``<part>_<k>``) and, as
+    JSON, when it was detected, how long the experiments took, the MAEs, the self-model and
+    the chosen mode."""
+    arrays = {f"{part}_{k}": np.asarray(v) for part, r in m["records"].items() for k, v in r.items()}
+    meta = dict(detected_at=m["detected_at"])
+    if m["detected_at"] is not None:
+        meta.update(experiments_s=m["experiments_s"], mae=m["mae"], self_model=np.asarray(m["self_model"], float).tolist(),
+                    mode=m["choice"]["mode"])
+    return dict(arrays, meta=np.asarray(json.dumps(meta, default=float)))
+
+
+@figures("8.1")
+def mission_figures(data, cfg, out_dir: Path):
+    """mission_<case>.png: the first run of each damage case, from damage to carrying on."""
+    files = []
+    for case in (str(c) for c in data["figure_cases"]):
+        p = f"{_slug(case)}__"
+        meta = json.loads(str(data[p + "meta"]))
+        records = {}
+        for k, v in data.items():
+            if k.startswith(p) and k != p + "meta":
+                part, name = k[len(p):].rsplit("_", 1)
+                records.setdefault(part, {})[name] = v
+        m = dict(records=records, detected_at=meta["detected_at"], experiments_s=meta.get("experiments_s"),
+                 mae=meta.get("mae"), self_model=meta.get("self_model"), choice=dict(mode=meta.get("mode")))
+        plot(out_dir / f"mission_{_slug(case)}.png", case, m, float(data["switch_time"]), DAMAGE[case])
+        files.append(f"mission_{_slug(case)}.png")
+    return files
