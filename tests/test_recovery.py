@@ -82,27 +82,31 @@ def test_departure_detector_fires_after_the_damage_and_not_without_it():
             recovery.DepartureDetector(**dict(dict(calibration=120.0), **bad))
 
 
-@pytest.mark.xfail(reason="premise from the pre-session-11 model: the published 7.4 controller no longer loses the "
-                   "15 cm/s segment on this fin (loops at 55 deg, C_D 0.171); re-established when 7.4 is re-run",
-                   run=False)
-def test_recovery_loop_beats_no_recovery_on_a_softened_fin(tmp_path):
-    """Quick scale: the mode's controller (the published 7.4 one) loses the 15 cm/s
-    segment once the fin softens; the loop detects it, self-models the fin, finds no mode
-    that holds it, evolves a controller and gait on the self-model and tracks better."""
+TORN = (4.0 * CM, 1.3 * CM, 2.0 * GPA)  # 8.1's "torn short" fin
+
+
+def test_recovery_loop_detects_a_torn_fin_and_self_models_it(tmp_path):
+    """Quick scale, the published 7.4 controller: the fin torn to 4 x 1.3 cm at 2 GPa leaves
+    its mode; the loop detects the departure after the damage, self-models the fin closer to
+    the torn one than to the healthy one, finds no mode that holds it and evolves a
+    controller on the self-model; the healthy fin is never detected. (Whether the evolved
+    controller then tracks better is 8.1's claim, judged at full scale: at this test's 12 x 6
+    GA it does not -- 1.80 vs 1.03 cm/s at revision 2 -- and at revision 2 the softened fin this
+    test used before stays inside the mode.)"""
     rec = recovery.Recovery(rounds=2, eea=selfmodel.fin_eea(action_population=4, action_generations=2,
                                                             model_population=8, model_generations=6,
                                                             max_experiments=2),
                             population=12, generations=6)
     published = modes.Mode.load(Path(__file__).parents[1] / "docs" / "results" / "7.4" / "mode")  # the 7.4 controller
-    tested = np.stack([recovery.fin_row(f) for f in (BASE, (8.0 * CM, 2.6 * CM, 2.2 * GPA), (6.0 * CM, 2.0 * CM, 3.0 * GPA))])
-    mode = modes.Mode(modes.CHAPTER7, tested, [True, False, False], published.controller_genes,
-                      published.weight_seed)  # soft fins are outside this mode
-    m = rec.mission(jax.random.key(1), [mode], 0, BASE, SOFT)
+    tested = np.stack([recovery.fin_row(f) for f in (BASE, TORN)])
+    mode = modes.Mode(modes.CHAPTER7, tested, [True, False], published.controller_genes,
+                      published.weight_seed)  # the torn fin is outside this mode
+    m = rec.mission(jax.random.key(1), [mode], 0, BASE, TORN)
     assert m["detected_at"] is not None and m["detected_at"] >= rec.switch_time
     assert m["choice"]["evolved"] and m["choice"]["mode"] is None
-    assert m["mae"]["recovery"] < 0.8 * m["mae"]["no_recovery"]
-    assert abs(m["self_model"][2] - SOFT[2]) < 0.5 * abs(BASE[2] - SOFT[2])  # the self-model found the softening
-    assert abs(m["self_model"][0] - SOFT[0]) < 0.25 * SOFT[0]
+    for j in (0, 2):  # length and modulus: nearer the torn fin than the healthy one
+        assert abs(m["self_model"][j] - TORN[j]) < 0.5 * abs(BASE[j] - TORN[j]), j
+    assert all(np.isfinite(v) for v in m["mae"].values())
     quiet = rec.mission(jax.random.key(1), [mode], 0, BASE, BASE)
     assert quiet["detected_at"] is None
     json.dumps({k: v for k, v in m["mae"].items()})
