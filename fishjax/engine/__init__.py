@@ -8,7 +8,7 @@ executes it for a batch:
 - ``backend="jax"``: ``lax.scan`` over records and steps inside one ``jax.jit``, the batch
   split over ``jax.devices()`` (``across_devices``);
 - ``backend="cpu-kernel"``: the jaxprs of one member's ``step`` and ``sample`` are lowered
-  to C (``fishjax.kernel``), so the C kernel runs exactly the JAX definition: members in
+  to C (``fishjax.engine.lower``, built by ``fishjax.engine.build``), so the C kernel runs exactly the JAX definition: members in
   SIMD lanes, the whole swim per block in one call, OpenMP over the cores; ``init`` and
   ``finish`` stay in JAX;
 - ``backend="auto"`` (default, or ``$FISHJAX_BACKEND``): the kernel when the default device
@@ -19,6 +19,7 @@ lowering does not know runs on JAX with a warning naming it.
 """
 from __future__ import annotations
 
+import collections
 import dataclasses
 import functools
 import os
@@ -107,6 +108,18 @@ class Loop:
     n_records: int
     per_record: int
     layout: Callable = lambda params: params  # batch-first params -> the functions' layout
+    kind: str = "loop"  # what it simulates ("swim", "speed", "waypoints", "aquatic"): the cost counter's key
+
+
+_steps_run: collections.Counter = collections.Counter()
+_steps_lock = threading.Lock()
+
+
+def member_steps() -> dict:
+    """Member-steps (members x integrator steps) ``run`` has simulated in this process so
+    far, by ``Loop.kind``: a run's cost is the difference of two readings."""
+    with _steps_lock:
+        return dict(_steps_run)
 
 
 def resolve_backend(backend=None) -> str:
@@ -118,7 +131,7 @@ def resolve_backend(backend=None) -> str:
         return backend
     if jax.default_backend() != "cpu":
         return "jax"
-    from .kernel.build import compiler
+    from .build import compiler
 
     if compiler() is None:
         _warn_once("no C compiler found: fishjax runs the pure-JAX simulator (slower on CPU); install gcc or set CC")
@@ -153,6 +166,8 @@ def run(loop: Loop, params, batch: int, backend=None, devices=None):
     """Outputs of ``loop.finish`` for ``batch`` members (params leaves batch-first). Inside
     ``fishjax.distributed`` a large batch runs as member chunks on the cluster's workers
     (``run_here`` on each), gathered in member order."""
+    with _steps_lock:
+        _steps_run[loop.kind] += int(batch) * loop.n_records * loop.per_record
     if _cluster is not None and _cluster.chunks(batch) > 1:
         return _cluster.map_members(loop, params, batch, backend)
     return run_here(loop, params, batch, backend, devices)
@@ -229,7 +244,7 @@ class _Kernel:
     """The compiled C loop of one ``Loop`` at one parameter structure."""
 
     def __init__(self, loop: Loop, params):
-        from .kernel.build import LANES, Slots, load, loop_source
+        from .build import LANES, Slots, load, loop_source
 
         member = jax.tree.map(lambda x: jax.ShapeDtypeStruct((1,) + x.shape[1:], x.dtype), params)
         init = lambda p: loop.init(loop.layout(p))

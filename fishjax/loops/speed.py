@@ -18,7 +18,7 @@ Measured speed (``measure``): ``"surge"`` (default) is the body-frame surge spee
 ``sqrt(x'^2 + y'^2)``.
 
 Batching: any leaf of the fish, the controller params, the reference arguments and
-``switch_time`` may carry a leading batch axis (``fishjax.batch.broadcast_batch``); the
+``switch_time`` may carry a leading batch axis (``fishjax.broadcast_batch``); the
 controller state is batched when its ``step`` leaf has a leading axis. Everything runs
 in one jitted ``lax.scan`` (fish leaves batch-last for ``articulated.dynamics``; the
 controller stays batch-first and its step is vmapped), one call per device on its share of
@@ -40,13 +40,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import engine, struct, validate
-from .batch import broadcast_batch, by_step, members, seconds
-from .control.mfac import mfac_control
-from .control.pid import pid_control
-from .engine import Loop
-from .physics.articulated import dynamics
-from .physics.simulate import DEFAULT_DT, MAX_RATE, MAX_SPEED, _steps, batch_last, clock_leaves, default_step, rk4_step
+from .. import engine, struct, validate
+from ..control.mfac import mfac_control
+from ..control.pid import pid_control
+from ..engine import Loop
+from ..physics.articulated import dynamics
+from ..physics.integrator import DEFAULT_DT, default_step, rk4_step, warn_if_unstable
+from .batch import batch_last, broadcast_batch, by_step, members
+from .clock import MAX_RATE, MAX_SPEED, clock_leaves, record_steps, seconds
 
 DEFAULT_AMPLITUDE = math.radians(20.0)  # rad, fixed tail amplitude of the speed loop
 _CONTROL = {"mfac": mfac_control, "pid": pid_control}
@@ -160,7 +161,7 @@ def _tracking_loop(kind, reference_fn, measure, anchored, n_records, per_record)
                     max_speed=nan_if_bad(sums["max_speed"]), record=record)
 
     return Loop(init=init, step=step, sample=sample, finish=finish, n_records=n_records,
-                per_record=per_record, layout=_fish_last)
+                per_record=per_record, layout=_fish_last, kind="speed")
 
 
 def track(
@@ -198,9 +199,10 @@ def track(
     module-level function): one compilation per distinct function and configuration.
     amplitude: NCO amplitude [rad] (default 20 degrees); switch_time [s] with fish_after
     and / or controller_params_after: see the module docstring. dt [s]: without it each
-    member gets ``physics.simulate.default_step`` of ``DEFAULT_DT`` (1 ms) for the stiffer of
+    member gets ``physics.integrator.default_step`` of ``DEFAULT_DT`` (1 ms) for the stiffer of
     its two fins: 1 ms, halved for a fin too stiff for it (members grouped by step; a fin
-    fine at 1 ms keeps it exactly).
+    fine at 1 ms keeps it exactly); an explicit ``dt`` too coarse for a member warns, as in
+    ``evaluate``.
 
     Returns a dict with a leading batch axis (none if nothing was batched):
     ``mae`` mean |r - y| over [window_start, duration] [m/s] (NaN where infeasible); ``feasible`` (finite and
@@ -250,7 +252,7 @@ def track(
               switch_time, amplitude)
 
     def run(step, index):
-        n_records, per_record = _steps(duration, step, record_dt)
+        n_records, per_record = record_steps(duration, step, record_dt)
         start_step = round(window_start / step)
         loop = _tracking_loop(kind, reference_fn, measure, bool(anchored), n_records, per_record)
         size = batch if index is None else len(index)
@@ -259,6 +261,8 @@ def track(
         return engine.run(loop, TrackingInputs(*members(inputs, index), clock), size, backend, devices)
 
     if dt is not None:
+        for f in (fish, fish_after):
+            warn_if_unstable(f.fin, seconds("dt", dt))
         out = run(seconds("dt", dt), None)
     else:
         out = by_step(np.minimum(default_step(fish.fin, DEFAULT_DT), default_step(fish_after.fin, DEFAULT_DT)), run)
