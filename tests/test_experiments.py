@@ -48,14 +48,16 @@ def test_quick_run_outputs(results, eid):
         assert all(0.0 <= r["best_spring_n_m"] <= 1.8e-2 for r in s["table"])
 
 
-def test_plot_redraws_the_figures_from_data_and_names_what_it_cannot(results, tmp_path, capsys):
+def test_plot_redraws_the_figures_from_data_and_names_what_it_cannot(results, tmp_path, capsys, monkeypatch):
     """`fishjax plot 3.2` redraws modulus_cloud.png from data.npz + summary.json byte for byte;
-    an experiment whose figures are still drawn inside its run, and a directory without data,
-    are one-line errors naming the experiment and the file."""
+    every registered experiment draws its figures from data; one that did not (a new one), and a
+    directory without data, are one-line errors naming the experiment and the file."""
+    assert all(experiments.has_figures(e.id) for e in experiments.list_experiments())
     assert cli.main(["plot", "3.2", "--from", str(results / "3.2"), "--out", str(tmp_path / "redrawn")]) == 0
     assert (tmp_path / "redrawn" / "modulus_cloud.png").read_bytes() == (results / "3.2" / "modulus_cloud.png").read_bytes()
-    assert cli.main(["plot", "8.1", "--from", str(results / "3.5")]) == 1
-    assert "8.1's figures are still drawn inside its run" in capsys.readouterr().err
+    monkeypatch.delitem(experiments._FIGURES, "3.5")  # as if 3.5 still drew its figures inside its run
+    assert cli.main(["plot", "3.5", "--from", str(results / "3.5")]) == 1
+    assert "3.5's figures are still drawn inside its run" in capsys.readouterr().err
     assert cli.main(["plot", "3.2", "--from", str(tmp_path / "nothing")]) == 1
     assert "data.npz not found" in capsys.readouterr().err
 
