@@ -11,9 +11,11 @@
 
 2. **Work**: every published run's ``member_steps`` by loop kind, which ``engine.run`` counts
    and each ``summary.json`` records since session 12 (for its own invocation: a run that
-   resumed from checkpoints records only what it ran, flagged ``resumed``). A run published
-   before the counter has none yet; it is listed with its recorded wall time only, so the total
-   covers the experiments that have been re-run since.
+   resumed from checkpoints records only what it ran and says ``resumed_from_checkpoints``;
+   the session-12 re-derivations from published final checkpoints -- 6.2-6.7, 7.2, 7.5, 8.1,
+   X.1 -- predate that flag and are listed in ``RESUMED_IN_SESSION_12``). Resumed runs are kept
+   out of the total. A run published before the counter has none yet; it is listed with its
+   recorded wall time only, so the total covers the experiments re-run in full since.
 
 3. **Estimate**: per experiment, member-steps / rate summed over kinds (the wall an idle machine
    would need for its simulations alone; searches, I/O and compilation come on top), beside the
@@ -46,6 +48,7 @@ from fishjax.verdicts import id_order
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "benchmarks" / "results" / "reproduction_cost.json"
+RESUMED_IN_SESSION_12 = ("6.2", "6.3", "6.4", "6.5", "6.7", "7.2", "7.5", "8.1", "X.1")
 
 
 def _swim():
@@ -100,8 +103,10 @@ def published() -> list[dict]:
     rows = []
     for path in sorted((ROOT / "docs" / "results").glob("*/summary.json"), key=lambda p: id_order(p.parent.name)):
         s = json.loads(path.read_text())
-        rows.append(dict(id=s.get("id", path.parent.name), mode=s.get("mode"), wall_s=s.get("wall_s"),
-                         member_steps=s.get("member_steps"), commit=s.get("commit")))
+        eid = s.get("id", path.parent.name)
+        rows.append(dict(id=eid, mode=s.get("mode"), wall_s=s.get("wall_s"), member_steps=s.get("member_steps"),
+                         resumed=bool(s.get("resumed_from_checkpoints")) or eid in RESUMED_IN_SESSION_12,
+                         commit=s.get("commit")))
     return rows
 
 
@@ -114,9 +119,9 @@ def main():
     for r in rows:
         if r["member_steps"]:
             r["estimated_simulation_s"] = sum(n / per_s[k] for k, n in r["member_steps"].items() if k in per_s)
-    counted = [r for r in rows if r.get("estimated_simulation_s") is not None]
+    counted = [r for r in rows if r.get("estimated_simulation_s") is not None and not r["resumed"]]
     res["experiments"] = rows
-    res["total"] = dict(experiments=len(rows), with_member_steps=len(counted),
+    res["total"] = dict(experiments=len(rows), run_in_full_with_member_steps=len(counted),
                         estimated_simulation_s=sum(r["estimated_simulation_s"] for r in counted),
                         recorded_wall_s_of_those=sum(r["wall_s"] or 0.0 for r in counted),
                         note="experiments published before session 12's counter have no member_steps yet")

@@ -239,6 +239,7 @@ def run_experiment(eid: str, out_dir, *, quick: bool = False, seed: int = 0, res
     out.mkdir(parents=True, exist_ok=True)
     _READ.clear()
     commit = _commit()  # the code that runs, before the run (a checkout may move during a long one)
+    resumed = bool(cfg.get("resume")) and any(out.glob("checkpoint_*.npz"))  # a part of the work is the checkpoints'
     steps0 = engine.member_steps()
     t0 = time.time()
     summary = dict(exp.fn(cfg, out, jax.random.key(seed)))
@@ -253,6 +254,7 @@ def run_experiment(eid: str, out_dir, *, quick: bool = False, seed: int = 0, res
                            and not k.startswith("from_") and k not in unused},
                    commit=commit, model_revision=MODEL_REVISION,
                    member_steps=steps,  # simulated by this invocation (a resumed run: only what it ran)
+                   **({"resumed_from_checkpoints": True} if resumed else {}),
                    **({"readings": readings.differing()} if readings.differing() else {}),
                    **({"cluster": engine.active_cluster().describe()} if engine.active_cluster() else {}),
                    **({"requires": list(exp.requires)} if exp.requires else {}),
