@@ -205,7 +205,16 @@ def nsga_speed_efficiency(cfg, out_dir: Path, key):
     """20 NSGA-II runs (crossover 0.9, mutation 0.33, SBX and mutation indices 10) of pop 200
     for 500 generations over Table 4.1 + damping; front and every feasible individual."""
     d = nsga_runs(cfg, out_dir, key)
-    files = draw("4.1", dict(settings=np.asarray(_settings(cfg)), genes=np.asarray(TABLE_4_1.names), **d), cfg, out_dir)
+    # every evaluated individual at full precision in history.npz (~40 MB at full scale, kept in
+    # results/); data.npz (what 4.2, 4.3 and the figures read) carries the history's objectives
+    # as float16 -- three digits, plenty for a scatter -- so a full run's stays under the
+    # publishing limit
+    np.savez_compressed(out_dir / "history.npz", history_genomes=d["history_genomes"],
+                        history_objectives=d["history_objectives"], history_feasible=d["history_feasible"])
+    figure_data = {k: v for k, v in d.items() if k != "history_genomes"}
+    figure_data["history_objectives"] = np.asarray(d["history_objectives"], np.float16)
+    files = draw("4.1", dict(settings=np.asarray(_settings(cfg)), genes=np.asarray(TABLE_4_1.names), **figure_data),
+                 cfg, out_dir) + ["history.npz"]
     front = d["combined_objectives"]
     v, e = front[:, 0] * 100, front[:, 1] * 100  # cm/s, %
     hf = d["history_feasible"]
