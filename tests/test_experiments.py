@@ -2,6 +2,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -60,6 +61,20 @@ def test_plot_redraws_the_figures_from_data_and_names_what_it_cannot(results, tm
     assert "3.5's figures are still drawn inside its run" in capsys.readouterr().err
     assert cli.main(["plot", "3.2", "--from", str(tmp_path / "nothing")]) == 1
     assert "data.npz not found" in capsys.readouterr().err
+
+
+def test_every_published_run_carries_the_data_its_figures_are_drawn_from():
+    """`fishjax plot ID` redraws each published run's figures from docs/results/ID: every
+    published experiment draws from data, and its data.npz holds the arrays its figures read
+    (one drawn here, 3.2's, into a temporary directory)."""
+    import tempfile
+
+    docs = Path(__file__).resolve().parents[1] / "docs" / "results"
+    published = sorted(p.name for p in docs.iterdir() if (p / "summary.json").exists())
+    assert published and all(experiments.has_figures(e) and (docs / e / "data.npz").exists() for e in published)
+    with tempfile.TemporaryDirectory() as out:
+        assert experiments.redraw("3.2", docs / "3.2", out) == ["modulus_cloud.png"]
+        assert (Path(out) / "modulus_cloud.png").read_bytes() == (docs / "3.2" / "modulus_cloud.png").read_bytes()
 
 
 def test_report(results, capsys):
