@@ -134,8 +134,12 @@ def draw(eid: str, data: dict, config: dict, out_dir) -> list[str]:
     (exactly what :func:`redraw` does later); returns the file names written."""
     out = Path(out_dir)
     np.savez_compressed(out / FIGURE_DATA, **data)
-    with np.load(out / FIGURE_DATA) as z:  # the figures see what a redraw will see
-        return [FIGURE_DATA] + list(_FIGURES[eid](dict(z), config, out))
+    return [FIGURE_DATA] + _draw_from(eid, out / FIGURE_DATA, config, out)  # what a redraw will see
+
+
+def _draw_from(eid: str, data_file: Path, config: dict, out: Path) -> list[str]:
+    with np.load(data_file) as z:
+        return list(_FIGURES[eid](dict(z), config, out))
 
 
 def redraw(eid: str, directory, out_dir=None) -> list[str]:
@@ -154,8 +158,7 @@ def redraw(eid: str, directory, out_dir=None) -> list[str]:
     config = json.loads((d / "summary.json").read_text()).get("config", {})
     out = Path(out_dir) if out_dir is not None else d
     out.mkdir(parents=True, exist_ok=True)
-    with np.load(d / FIGURE_DATA) as z:
-        return list(_FIGURES[eid](dict(z), config, out))
+    return _draw_from(eid, d / FIGURE_DATA, config, out)
 
 
 def has_figures(eid: str) -> bool:

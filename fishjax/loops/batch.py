@@ -79,6 +79,12 @@ def members(tree, index):
     return tree if index is None else jax.tree.map(lambda x: jnp.asarray(x)[index], tree)
 
 
+def fish_last(p):
+    """Loop inputs (a struct with ``fish`` and ``fish_after``) with the two fish moved
+    batch-last for ``articulated.dynamics``: the layout of the closed loops."""
+    return p.replace(fish=batch_last(p.fish), fish_after=batch_last(p.fish_after))
+
+
 def batch_last(tree):
     """Move every leaf's leading batch axis to the end (the layout of ``articulated.dynamics``)."""
     return jax.tree.map(lambda x: jnp.moveaxis(jnp.asarray(x), 0, -1), tree)

@@ -46,7 +46,7 @@ from ..control.pid import pid_control
 from ..engine import Loop
 from ..physics.articulated import dynamics
 from ..physics.integrator import DEFAULT_DT, default_step, rk4_step, warn_if_unstable
-from .batch import batch_last, broadcast_batch, by_step, members
+from .batch import broadcast_batch, by_step, fish_last, members
 from .clock import MAX_RATE, MAX_SPEED, clock_leaves, record_steps, seconds
 
 DEFAULT_AMPLITUDE = math.radians(20.0)  # rad, fixed tail amplitude of the speed loop
@@ -82,11 +82,6 @@ class TrackingInputs:
     switch_time: jax.Array
     amplitude: jax.Array
     clock: dict
-
-
-def _fish_last(p: TrackingInputs) -> TrackingInputs:
-    """The inputs with the fish leaves moved batch-last for ``dynamics``."""
-    return p.replace(fish=batch_last(p.fish), fish_after=batch_last(p.fish_after))
 
 
 @functools.lru_cache(maxsize=32)
@@ -161,7 +156,7 @@ def _tracking_loop(kind, reference_fn, measure, anchored, n_records, per_record)
                     max_speed=nan_if_bad(sums["max_speed"]), record=record)
 
     return Loop(init=init, step=step, sample=sample, finish=finish, n_records=n_records,
-                per_record=per_record, layout=_fish_last, kind="speed")
+                per_record=per_record, layout=fish_last, kind="speed")
 
 
 def track(

@@ -36,7 +36,7 @@ from ..control.mimo import mimo_control, wrap
 from ..engine import Loop
 from ..physics.articulated import dynamics
 from ..physics.integrator import rk4_step
-from .batch import batch_last, broadcast_batch
+from .batch import broadcast_batch, fish_last
 from .clock import MAX_RATE, MAX_SPEED, clock_leaves, record_steps, seconds
 from .speed import DEFAULT_AMPLITUDE, measured_speed
 
@@ -78,10 +78,6 @@ class CourseInputs:
     lookahead: jax.Array
     radius: jax.Array
     clock: dict
-
-
-def _fish_last(p: CourseInputs) -> CourseInputs:
-    return p.replace(fish=batch_last(p.fish), fish_after=batch_last(p.fish_after))
 
 
 @functools.lru_cache(maxsize=16)
@@ -162,7 +158,7 @@ def _follow_loop(kind, n_wp, anchored, n_records, per_record):
                     energy=bad(sums["energy"]), feasible=feasible, record={k: v.T for k, v in rec.items()})
 
     return Loop(init=init, step=step, sample=sample, finish=finish, n_records=n_records, per_record=per_record,
-                layout=_fish_last, kind="waypoints")
+                layout=fish_last, kind="waypoints")
 
 
 def follow(fish, controller_params, controller_state, waypoints, duration: float = 60.0, *, kind: str = "mfac",
