@@ -237,19 +237,27 @@ def check_fields(obj, limits: dict) -> None:
 # ------------------------------------------------------------------ traced checks
 
 
+def array_module(*trees):
+    """NumPy when every leaf of ``trees`` is concrete, else ``jax.numpy``: host-side
+    arithmetic on concrete values then compiles nothing (each eager JAX op compiles once per
+    shape), while traced values stay traceable."""
+    import jax.numpy as jnp
+
+    return jnp if any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves(trees)) else np
+
+
 def within(tree, *, batch_last: bool = True):
     """Traced feasibility of the parameters: a boolean array over the batch, False for a
     member with any parameter outside its ``Range`` (NaN and inf included).
 
     ``tree``: a parameter object with a ``_limits`` table (``Body``, ``Fin``, ``Servo``,
     ``ElectromagneticActuator``, the signals), a ``Fish``, or a tuple/list of them.
-    Leaves may be tracers. ``batch_last``: leaves laid out components first, batch last
+    Leaves may be tracers (a JAX array back), or all concrete (a NumPy array back, the same
+    values). ``batch_last``: leaves laid out components first, batch last
     (the simulator's layout: a Fin segment array is (N, *batch)); else batch first
     ((*batch, N), the layout ``fishjax.evaluate`` takes). Fields declared with
     ``metadata={"rank": k}`` have k core axes; the others are scalars per member."""
-    import jax.numpy as jnp
-
-    masks = []
+    checked = []  # (value, Range, rank)
 
     def visit(node):
         if isinstance(node, (tuple, list)):
@@ -263,21 +271,16 @@ def within(tree, *, batch_last: bool = True):
             value = getattr(node, f.name)
             if dataclasses.is_dataclass(value):
                 visit(value)
-                continue
-            if f.name not in limits:
-                continue
-            x = jnp.asarray(value)
-            ok = limits[f.name].holds(x, jnp)
-            rank = f.metadata.get("rank", 0)
-            if rank:
-                axes = tuple(range(rank)) if batch_last else tuple(range(x.ndim - rank, x.ndim))
-                ok = jnp.all(ok, axis=axes)
-            masks.append(ok)
+            elif f.name in limits:
+                checked.append((value, limits[f.name], f.metadata.get("rank", 0)))
 
     visit(tree)
-    if not masks:
-        return jnp.asarray(True)
-    out = masks[0]
-    for m in masks[1:]:
-        out = out & m
+    xp = array_module([v for v, _, _ in checked])
+    out = xp.asarray(True)
+    for value, rng, rank in checked:
+        x = xp.asarray(value)
+        ok = rng.holds(x, xp)
+        if rank:
+            ok = xp.all(ok, axis=tuple(range(rank)) if batch_last else tuple(range(x.ndim - rank, x.ndim)))
+        out = out & ok
     return out

@@ -166,12 +166,15 @@ def joint_rates(fin, water_density=WATER_DENSITY):
     """Local natural frequency sqrt(K / I) (rad/s) of each passive joint, shape (..., N-1):
     I is the inertia (fin material + Lighthill added mass) of the segment beyond the joint
     about it, as for the damping. The fastest of them bounds a stable explicit step
-    (``physics.integrator.stable_dt``)."""
-    seg_l, seg_d = jnp.asarray(fin.segment_length), jnp.asarray(fin.segment_depth)
-    per_member = lambda x: jnp.asarray(x)[..., None]  # a scalar per member (batch-first: (..., 1))
-    line_mass = 0.25 * jnp.pi * water_density * seg_d**2 + per_member(fin.density) * seg_d * per_member(fin.thickness)
-    inertia = (line_mass * seg_l**3 / 3.0)[..., 1:]
-    return jnp.sqrt(jnp.asarray(fin.joint_stiffness) / inertia)
+    (``physics.integrator.stable_dt``). A concrete fin gives a NumPy array, a traced one a
+    JAX array."""
+    xp = validate.array_module(fin)
+    seg_l, seg_d = xp.asarray(fin.segment_length), xp.asarray(fin.segment_depth)
+    per_member = lambda x: xp.asarray(x)[..., None]  # a scalar per member (batch-first: (..., 1))
+    line_mass = 0.25 * np.pi * water_density * seg_d**2 + per_member(fin.density) * seg_d * per_member(fin.thickness)
+    # x x x and x (1/3): what XLA computes for x**3 and x / 3, so NumPy gives the same bits
+    inertia = (line_mass * (seg_l * seg_l * seg_l) * (1.0 / 3.0))[..., 1:]
+    return xp.sqrt(xp.asarray(fin.joint_stiffness) / inertia)
 
 
 def joint_spans(segment_length):

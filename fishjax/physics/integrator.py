@@ -46,7 +46,7 @@ def stable_dt(fin, dt_max: float, limit: float = STABLE_RATE_DT):
 
 def fastest_rate(fin):
     """Per member, the fastest joint rate (rad/s, ``fin.joint_rates``; 0 without joints)."""
-    return np.asarray(jnp.max(joint_rates(fin), axis=-1, initial=0.0), float)
+    return np.asarray(np.max(joint_rates(fin), axis=-1, initial=0.0), float)
 
 
 #: The default step halves at most this often (a fin that needs a step 2**8 = 256 times finer
