@@ -110,6 +110,25 @@ def test_a_search_step_is_a_maximum_so_a_stiff_fin_cannot_swim_a_spurious_speed(
     assert searched["speed"][1] == fixed["speed"][1]  # the soft fin: exactly 1 ms
 
 
+@pytest.mark.parametrize("n", [2, 5, 15])
+def test_host_checks_on_numpy_give_the_traced_path_s_bits(n):
+    """``validate.within`` and ``fin.joint_rates`` compute on NumPy for a concrete fin (no
+    compile on the host path) and on JAX under ``jit``: the same bits, and the same members
+    flagged (a NaN and a negative modulus among them)."""
+    modulus = jnp.asarray(np.geomspace(1e6, 1e11, 12), jnp.float32)
+    fin = jax.vmap(lambda e: rectangular_fin(0.08, 0.025, n, modulus=e))(modulus)
+    with validate.unchecked():  # bad members on purpose
+        bad = fin.replace(joint_stiffness=fin.joint_stiffness.at[3].set(jnp.nan).at[7].set(-1.0))
+    for f in (fin, bad):
+        host = validate.within(f, batch_last=False)
+        assert isinstance(host, np.ndarray)
+        np.testing.assert_array_equal(host, jax.jit(lambda f: validate.within(f, batch_last=False))(f))
+    assert validate.within(bad, batch_last=False).tolist() == [i not in (3, 7) for i in range(12)]
+    rates = fj.physics.joint_rates(fin)
+    assert isinstance(rates, np.ndarray) and rates.dtype == np.float32
+    np.testing.assert_array_equal(rates, jax.jit(fj.physics.joint_rates)(fin))
+
+
 def test_a_fin_too_stiff_for_any_default_step_names_the_step_to_pass():
     fin = rectangular_fin(0.01, 0.003, 15, modulus=STIFFEST)  # needs 1/2048 of the default
     fish = Fish(robots.servo_prototype_body(), fin, Servo())
