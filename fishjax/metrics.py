@@ -17,23 +17,25 @@ import jax
 import jax.numpy as jnp
 
 
-def _sum0(f):
-    """Sum along axis 0 in a fixed order (one row after another): XLA's reductions group the
-    terms by the batch shape, so a batch cut into chunks would round differently."""
-    return jax.lax.scan(lambda total, row: (total + row, None), jnp.zeros_like(f[0]), f)[0]
+def _sums0(*fs):
+    """Each of ``fs`` summed along axis 0 in a fixed order (one row after another), all in
+    one ``lax.scan``: XLA's reductions group the terms by the batch shape, so a batch cut
+    into chunks would round differently."""
+    add_rows = lambda totals, rows: (tuple(t + r for t, r in zip(totals, rows)), None)
+    return jax.lax.scan(add_rows, tuple(jnp.zeros_like(f[0]) for f in fs), fs)[0]
 
 
 def _circle_radius(x, y, weight):
     """Kasa algebraic circle fit: radius of the circle best through the weighted points.
 
-    Points along axis 0 (any trailing batch axes); every sum in a fixed order (``_sum0``), so
+    Points along axis 0 (any trailing batch axes); every sum in a fixed order (``_sums0``), so
     a member's radius does not depend on the batch it ran in."""
-    sw = _sum0(weight)
-    mx, my = _sum0(weight * x) / sw, _sum0(weight * y) / sw
+    sw, swx, swy = _sums0(weight, weight * x, weight * y)
+    mx, my = swx / sw, swy / sw
     u, v = x - mx, y - my
-    S = lambda f: _sum0(weight * f)
-    suu, svv, suv = S(u * u), S(v * v), S(u * v)
-    b1, b2 = 0.5 * (S(u**3) + S(u * v * v)), 0.5 * (S(v**3) + S(v * u * u))
+    suu, svv, suv, suuu, suvv, svvv, svuu = _sums0(*(weight * f for f in (u * u, v * v, u * v, u**3, u * v * v,
+                                                                          v**3, v * u * u)))
+    b1, b2 = 0.5 * (suuu + suvv), 0.5 * (svvv + svuu)
     det = suu * svv - suv * suv
     uc = (b1 * svv - b2 * suv) / det
     vc = (b2 * suu - b1 * suv) / det

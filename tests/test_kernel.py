@@ -159,6 +159,26 @@ def test_closed_loop_kernel_matches_jax_with_damage_switch(kind):
     np.testing.assert_array_equal(out["record"]["r"], ref["record"]["r"])
 
 
+def test_batches_of_one_bucket_share_one_compiled_finish_and_keep_each_member_s_bits():
+    """The kernel's init and finish run on the batch padded to a power of two: batches of 5,
+    6 and 7 reuse the programs compiled for 8 (no new compile), and every member's metrics
+    and record are bit-identical to the same member's in the batch of 8."""
+    moduli, freqs = np.geomspace(0.3e9, 8e9, 8), np.linspace(0.5, 2.5, 8)
+    swim = lambda b: fj.evaluate(fj.robots.servo_prototype(n_segments=3, modulus=moduli[:b]),
+                                 fj.Sinusoid(amplitude=np.full(b, 0.5), frequency=freqs[:b], bias=np.full(b, 0.1)),
+                                 duration=1.0, dt=2e-3, backend="cpu-kernel")
+    full = swim(8)
+    compiled = lambda: sum(k.init._cache_size() + k.finish._cache_size() for k in engine._kernels.values())
+    before = compiled()
+    for b in (5, 6, 7):
+        part = swim(b)
+        for k in METRICS:
+            np.testing.assert_array_equal(part[k], full[k][:b], err_msg=k)
+        for k in RECORD:
+            np.testing.assert_array_equal(part["record"][k], full["record"][k][:b], err_msg=k)
+    assert compiled() == before
+
+
 # ------------------------------------------------------------------ lowering of primitives
 def _probe_loop():
     """A loop whose step exercises primitives the fish does not: interp (gather with a

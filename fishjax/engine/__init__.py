@@ -226,12 +226,18 @@ def run_jax(loop: Loop, params, batch: int, devices=None):
 
 
 # ----------------------------------------------------------------------------- kernel
-def _batch_axes(fn, params, leaf_count=None):
-    """Per output leaf, the axis that carries the batch (None: not batched), found by
-    evaluating the shapes of ``fn`` at batch sizes 2 and 3."""
+def _batch_axes(fn, args, in_axes=None):
+    """Per output leaf of ``fn(*args)``, the axis that carries the batch (None: not
+    batched), found by evaluating its shapes at batch sizes 2 and 3. ``in_axes``: per leaf
+    of ``args``, its batch axis (None: not batched; default: every leaf batch-first)."""
+    leaves, tree = jax.tree.flatten(args)
+    in_axes = [0] * len(leaves) if in_axes is None else in_axes
+
     def at(b):
-        p = jax.tree.map(lambda x: jax.ShapeDtypeStruct((b,) + x.shape[1:], x.dtype), params)
-        return jax.tree.leaves(jax.eval_shape(fn, p))
+        shapes = [jax.ShapeDtypeStruct(np.shape(x) if a is None else np.shape(x)[:a] + (b,) + np.shape(x)[a + 1:],
+                                       np.asarray(x).dtype if not hasattr(x, "dtype") else x.dtype)
+                  for x, a in zip(leaves, in_axes)]
+        return jax.tree.leaves(jax.eval_shape(fn, *jax.tree.unflatten(tree, shapes)))
 
     axes = []
     for a, b in zip(at(2), at(3)):
@@ -247,14 +253,17 @@ class _Kernel:
         from .build import LANES, Slots, load, loop_source
 
         member = jax.tree.map(lambda x: jax.ShapeDtypeStruct((1,) + x.shape[1:], x.dtype), params)
-        init = lambda p: loop.init(loop.layout(p))
+
+        def init(p):
+            return loop.init(loop.layout(p))
+
         carry1 = jax.eval_shape(init, member)
         self.carry_tree = jax.tree.structure(carry1)
-        self.carry_axes = _batch_axes(init, params)
+        self.carry_axes = _batch_axes(init, (params,))
         sample_fn = lambda p: loop.sample(loop.layout(p), init(p), jnp.int32(0))
         sample1 = jax.eval_shape(sample_fn, member)
         self.sample_tree = jax.tree.structure(sample1)
-        self.sample_axes = _batch_axes(sample_fn, params)
+        self.sample_axes = _batch_axes(sample_fn, (params,))
         k = jax.ShapeDtypeStruct((), jnp.int32)
         step_jaxpr = jax.make_jaxpr(lambda p, c, k: jax.tree.leaves(loop.step(loop.layout(p), c, k)))(member, carry1, k)
         sample_jaxpr = jax.make_jaxpr(lambda p, c, j: jax.tree.leaves(loop.sample(loop.layout(p), c, j)))(member, carry1, k)
@@ -270,8 +279,14 @@ class _Kernel:
                              "double" if self.real == np.float64 else "float")
         self.fn, self._lib = load(source)
         self.lanes = LANES["double" if self.real == np.float64 else "float"]
+
+        def finish(p, c, r):
+            return loop.finish(loop.layout(p), c, r)
+
         self.init = jax.jit(init)
-        self.finish = jax.jit(lambda p, c, r: loop.finish(loop.layout(p), c, r))
+        self.finish = jax.jit(finish)
+        self.record_axes = [None if a is None else a + 1 for a in self.sample_axes]  # records: (n_records, ...)
+        self._out_axes = {}
 
     def _soa(self, leaves, axes, slots, n):
         """Leaves -> (real [n_f, n], int64 [n_i, n]) structure-of-arrays buffers."""
@@ -282,7 +297,7 @@ class _Kernel:
                 continue
             x = np.asarray(leaf)
             x = np.moveaxis(x, axis, -1) if axis is not None else np.broadcast_to(x[..., None], x.shape + (n,))
-            x = x.reshape(-1, x.shape[-1])
+            x = x.reshape(-1, x.shape[-1])[:, :n]
             if x.shape[-1] < n:  # pad by repeating the last member
                 x = np.concatenate([x, np.repeat(x[:, -1:], n - x.shape[-1], axis=1)], axis=1)
             kind, start = leaf_slots[0]
@@ -308,10 +323,18 @@ class _Kernel:
         return jax.tree.unflatten(tree, leaves)
 
     def __call__(self, loop, params, batch):
+        # init and finish run on the batch padded to a power of two m (repeating the last
+        # member), so each compiles once per bucket, not once per batch size (a finish
+        # compile costs ~0.8 s); the C loop runs the batch rounded up to its lanes
+        m = 1 << (batch - 1).bit_length()
+        pad = lambda tree, axes: jax.tree.unflatten(jax.tree.structure(tree), [
+            x if a is None else _pad_members(x, a, m) for x, a in zip(jax.tree.leaves(tree), axes)])
+        every_leaf_first = lambda tree: [0] * len(jax.tree.leaves(tree))
+        params = pad(params, every_leaf_first(params))
         n = -(-batch // self.lanes) * self.lanes
         carry = self.init(params)
         cf, ci = self._soa(jax.tree.leaves(carry), self.carry_axes, self.c_slots, n)
-        pf, pi = self._soa(jax.tree.leaves(params), [0] * len(jax.tree.leaves(params)), self.p_slots, n)
+        pf, pi = self._soa(jax.tree.leaves(params), every_leaf_first(params), self.p_slots, n)
         rf = np.empty((loop.n_records, max(self.r_slots.n_f, 1), n), self.real)
         ri = np.empty((loop.n_records, max(self.r_slots.n_i, 1), n), np.int64)
         ptr = lambda a: a.ctypes.data
@@ -320,7 +343,26 @@ class _Kernel:
         carry_end = self._unsoa(cf, ci, carry_avals, self.carry_axes, self.c_slots, self.carry_tree, batch)
         records = self._unsoa(rf, ri, self.r_slots.avals, self.sample_axes, self.r_slots, self.sample_tree, batch,
                               lead=(loop.n_records,))
-        return self.finish(params, carry_end, records)
+        inputs = (params, pad(carry_end, self.carry_axes), pad(records, self.record_axes))
+        out = self.finish(*inputs)
+        axes = self._finish_axes(inputs, every_leaf_first(params) + self.carry_axes + self.record_axes)
+        return jax.tree.unflatten(jax.tree.structure(out), [
+            np.asarray(x) if a is None else np.take(np.asarray(x), np.arange(batch), axis=a)
+            for x, a in zip(jax.tree.leaves(out), axes)])
+
+    def _finish_axes(self, inputs, in_axes):
+        """Per output leaf of ``finish``, its member axis (once per input shape)."""
+        key = tuple(np.shape(x) for x in jax.tree.leaves(inputs))
+        if key not in self._out_axes:
+            self._out_axes[key] = _batch_axes(self.finish, inputs, in_axes)
+        return self._out_axes[key]
+
+
+def _pad_members(x, axis: int, m: int):
+    """``x`` with its member axis ``axis`` padded to ``m`` by repeating the last member."""
+    x = np.asarray(x)
+    extra = m - x.shape[axis]
+    return x if extra <= 0 else np.concatenate([x, np.repeat(np.take(x, [-1], axis=axis), extra, axis=axis)], axis)
 
 
 _kernels = {}
