@@ -13,6 +13,7 @@ can fail.
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -59,6 +60,16 @@ def budget(fish, controller, duration, dt):
     (J) and the final mechanical and added energies (J)."""
     (fish, controller), _, _ = broadcast_batch(fish, controller)
     fish, controller = batch_last(fish), batch_last(controller)
+    works, mech, added = (np.asarray(a, np.float64) for a in _budget(fish, controller, int(round(duration / dt)), dt))
+    shaft, water, damp = works
+    drag = shaft - water - damp - mech  # the budget's remainder: the body's drag, lift and yaw-drag loss
+    return dict(shaft=shaft, water=water, damp=damp, drag=drag, mech=mech, added=added)
+
+
+@functools.partial(jax.jit, static_argnums=(2, 3))
+def _budget(fish, controller, steps, dt):
+    """(works [3, batch], mech, added) of ``budget``; the fish and controller are arguments,
+    not constants folded into the program."""
     N = fish.fin.segment_length.shape[0]
     batch = fish.fin.segment_length.shape[1:]
 
@@ -83,17 +94,10 @@ def budget(fish, controller, duration, dt):
         y1 = jax.tree.map(lambda a, b1, b2, b3, b4: a + dt / 6 * (b1 + 2 * b2 + 2 * b3 + b4), y, k1, k2, k3, k4)
         return y1, 0.5 * dt * (powers(t, y) + powers(t + dt, y1))
 
-    @jax.jit
-    def go():
-        y0 = (jnp.zeros((3 + N,) + batch), jnp.zeros((3 + N,) + batch))
-        y, works = jax.lax.scan(step, y0, jnp.arange(int(round(duration / dt))))
-        mech, added = energies(fish, *y)
-        return works.sum(0), mech, added
-
-    works, mech, added = (np.asarray(a, np.float64) for a in go())
-    shaft, water, damp = works
-    drag = shaft - water - damp - mech  # the budget's remainder: the body's drag, lift and yaw-drag loss
-    return dict(shaft=shaft, water=water, damp=damp, drag=drag, mech=mech, added=added)
+    y0 = (jnp.zeros((3 + N,) + batch), jnp.zeros((3 + N,) + batch))
+    y, works = jax.lax.scan(step, y0, jnp.arange(steps))
+    mech, added = energies(fish, *y)
+    return works.sum(0), mech, added
 
 
 def box(chapter, key, n=DESIGNS):
