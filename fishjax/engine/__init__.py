@@ -234,8 +234,7 @@ def _batch_axes(fn, args, in_axes=None):
     in_axes = [0] * len(leaves) if in_axes is None else in_axes
 
     def at(b):
-        shapes = [jax.ShapeDtypeStruct(np.shape(x) if a is None else np.shape(x)[:a] + (b,) + np.shape(x)[a + 1:],
-                                       np.asarray(x).dtype if not hasattr(x, "dtype") else x.dtype)
+        shapes = [jax.ShapeDtypeStruct(x.shape if a is None else x.shape[:a] + (b,) + x.shape[a + 1:], x.dtype)
                   for x, a in zip(leaves, in_axes)]
         return jax.tree.leaves(jax.eval_shape(fn, *jax.tree.unflatten(tree, shapes)))
 
@@ -347,7 +346,7 @@ class _Kernel:
         out = self.finish(*inputs)
         axes = self._finish_axes(inputs, every_leaf_first(params) + self.carry_axes + self.record_axes)
         return jax.tree.unflatten(jax.tree.structure(out), [
-            np.asarray(x) if a is None else np.take(np.asarray(x), np.arange(batch), axis=a)
+            np.asarray(x) if a is None else np.asarray(x)[(slice(None),) * a + (slice(batch),)]
             for x, a in zip(jax.tree.leaves(out), axes)])
 
     def _finish_axes(self, inputs, in_axes):
