@@ -14,7 +14,7 @@ And the two scoring choices of the method section, re-judged on the published su
 the value rule's partly band (2 rtol, or the factor of two used before) and the gene-bound
 tolerance (0.1 % of the range, or 1 %): the dissertation's counts under each.
 
-And the model's open choices (``fishjax.readings``; chapter 6's T_s floor, a run setting):
+And the model's open choices (``fishjax.readings``; chapter 6's T_s floor and MAX_POWER, run settings):
 each other reading is a queue of the experiments it can move, run at the dissertation's
 settings with its own calibrated constants (refitted under it by scripts/calibrate.py) into
 ``results/sensitivity/<tag>/`` and collected into ``docs/sensitivity/<tag>/``; the table sets
@@ -57,6 +57,12 @@ QUEUES = {
                        readings=dict(servo_rate_limit=2.96), ids=CH3_PROTOTYPE + CH4),
     "3.10-servo-2.47": dict(choice="3.10 on the prototype's servo limit, 2.47 rad/s", settings=dict(rate_limit=2.47),
                             ids=("3.10",)),
+    # MAX_POWER's rule alone: the same rule at the servo bracket's ends, every other constant
+    # primary (the servo queues above also refit C_D, so their chapter-4 rows move by both)
+    "max-power-1.97": dict(choice="MAX_POWER by its rule at 1.97 rad/s (the bracket's low end), all else primary",
+                           max_power_at=1.97, ids=CH4),
+    "max-power-2.96": dict(choice="MAX_POWER by its rule at 2.96 rad/s (the bracket's high end), all else primary",
+                           max_power_at=2.96, ids=CH4),
     "ch7-20deg": dict(choice="chapter-7 loops at 20 deg (chapter 6's NCO)", readings=dict(chapter7_amplitude_deg=20.0),
                       ids=CH7),
     "ts-20ms": dict(choice="T_s >= 20 ms", settings=dict(t_s_min=0.02), ids=CH6_EVOLVED),
@@ -68,6 +74,8 @@ QUEUES = {
 CHOICES = [("Reactive forces (docs/model.md, \"Passivity\")", "energy-consistent", ("as-written",)),
            ("The chapter-3 servo's angular-velocity limit (docs/model.md)", "2.47 rad/s (and MAX_POWER's rule at it)",
             ("servo-1.97", "servo-2.96")),
+           ("MAX_POWER's rule (docs/chapter4.md)", "the servo's peak rate at 2.47 rad/s: 0.169 mW",
+            ("max-power-1.97", "max-power-2.96")),
            ("Chapter 7's loop amplitude and the drag fitted at it (docs/chapter7.md)", "55 deg, C_D 0.171",
             ("ch7-20deg",)),
            ("Chapter 6's control-period floor", "T_s >= the 2 ms step", ("ts-20ms", "ts-50ms", "ts-100ms")),
@@ -86,6 +94,9 @@ def queue_setup(tag: str, echo=print) -> tuple[dict, dict]:
     settings = dict(q.get("settings", {}))
     if any(i in CH4 for i in q["ids"]):
         settings["max_power_mw"] = fits["max_power_mw"]
+        if "max_power_at" in q:  # the rule at another servo limit, with the constants fitted above
+            with readings.use(**chosen, servo_rate_limit=q["max_power_at"]):
+                settings["max_power_mw"] = calibrate.fit_all(only=["max_power_mw"], echo=echo)["max_power_mw"][0]
     return chosen, settings
 
 
