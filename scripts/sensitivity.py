@@ -246,6 +246,36 @@ def model_choice_sections(docs: Path) -> list[str]:
     return out
 
 
+def robustness_rows(docs: Path) -> list[str]:
+    """Across every queue run so far: how many scored published rows keep their verdict kind
+    under every reading that ran them, and a table of the rows some reading moves."""
+    robust, untested, moved = 0, 0, []
+    for p in sorted((docs / "results").glob("*/summary.json"), key=lambda p: verdicts.id_order(p.parent.name)):
+        eid = p.parent.name
+        for q, r in _rows(p).items():
+            k = verdicts.kind(r.get("verdict", ""))
+            if k not in verdicts.SCORED or verdicts.beyond(eid, r):
+                continue
+            other = {t: _rows(docs / "sensitivity" / t / eid / "summary.json").get(q)
+                     for t in QUEUES if eid in QUEUES[t]["ids"]}
+            other = {t: verdicts.kind(o.get("verdict", "")) for t, o in other.items() if o}
+            if not other:
+                untested += 1
+            elif all(v == k for v in other.values()):
+                robust += 1
+            else:
+                moved.append((eid, r.get("quantity", ""), k, other))
+    lines = [f"Of the scored rows that at least one other reading has run, {robust} keep their verdict kind "
+             f"under every such reading and {len(moved)} change under at least one; {untested} scored rows "
+             "have no other reading run yet (or none that enters them).", "",
+             "| id | quantity | primary | moved by (reading: verdict) | kept by |", "|---|---|---|---|---|"]
+    for eid, q, k, other in moved:
+        by = "; ".join(f"{t}: {v}" for t, v in other.items() if v != k)
+        kept = ", ".join(t for t, v in other.items() if v == k) or "-"
+        lines.append(f"| {eid} | {q} | {k} | {by} | {kept} |")
+    return lines
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--docs", default="docs")
@@ -295,6 +325,10 @@ def main(argv=None):
         "(docs/REPRODUCTION.md), the same runs.",
         "",
         *model_choice_sections(docs),
+        "### Across the choices: which claims depend on them",
+        "",
+        *robustness_rows(docs),
+        "",
     ])
     (docs / "sensitivity.md").write_text(text)
     print(text)
