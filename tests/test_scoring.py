@@ -357,3 +357,29 @@ def test_the_report_marks_results_of_an_earlier_model_revision(tmp_path):
     assert "3.2" in note and "3.1" not in note and f"revision {MODEL_REVISION}" in note
     assert "7.7" not in note  # revision 2 leaves the aquatic robot unchanged
     assert stale_note([new]) == ""
+
+
+def test_the_summary_across_choices_tells_kept_rows_from_moved_ones(tmp_path):
+    """docs/sensitivity.md's summary: a row is "moved" only when another reading's re-judged
+    verdict kind differs from the primary's, and every scored primary row is counted once."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
+    import sensitivity
+
+    primary = json.loads((PUBLISHED[0].parents[1] / "3.1" / "summary.json").read_text())
+    moved = dict(primary, peak_modulus_gpa=3 * primary["peak_modulus_gpa"])  # E at the peak far off the text's
+    for tag, summary in (("as-written", primary), ("servo-1.97", moved)):
+        d = tmp_path / "sensitivity" / tag / "3.1"
+        d.mkdir(parents=True)
+        (d / "summary.json").write_text(json.dumps(summary))
+    (tmp_path / "results" / "3.1").mkdir(parents=True)
+    (tmp_path / "results" / "3.1" / "summary.json").write_text(json.dumps(primary))
+    rows = v.rejudge(primary)["rows"]
+    scored = [r for r in rows if v.kind(r["verdict"]) in v.SCORED and not v.beyond("3.1", r)]
+    peak = _row(rows, "E at the peak")
+    assert v.kind(_row(v.rejudge(moved)["rows"], "E at the peak")["verdict"]) != v.kind(peak["verdict"])
+    text = "\n".join(sensitivity.robustness_rows(tmp_path))
+    assert f"{len(scored) - 1} keep their verdict kind" in text and "1 change under at least one" in text
+    line = next(ln for ln in text.splitlines() if ln.startswith(f"| 3.1 | {peak['quantity']} |"))
+    assert "servo-1.97: " in line and line.endswith("| as-written |")
