@@ -252,13 +252,12 @@ def robustness_rows(docs: Path) -> list[str]:
     robust, untested, moved = 0, 0, []
     for p in sorted((docs / "results").glob("*/summary.json"), key=lambda p: verdicts.id_order(p.parent.name)):
         eid = p.parent.name
+        runs = {t: _rows(docs / "sensitivity" / t / eid / "summary.json") for t in QUEUES if eid in QUEUES[t]["ids"]}
         for q, r in _rows(p).items():
             k = verdicts.kind(r.get("verdict", ""))
             if k not in verdicts.SCORED or verdicts.beyond(eid, r):
                 continue
-            other = {t: _rows(docs / "sensitivity" / t / eid / "summary.json").get(q)
-                     for t in QUEUES if eid in QUEUES[t]["ids"]}
-            other = {t: verdicts.kind(o.get("verdict", "")) for t, o in other.items() if o}
+            other = {t: verdicts.kind(rows[q].get("verdict", "")) for t, rows in runs.items() if q in rows}
             if not other:
                 untested += 1
             elif all(v == k for v in other.values()):

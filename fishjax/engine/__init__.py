@@ -296,9 +296,7 @@ class _Kernel:
                 continue
             x = np.asarray(leaf)
             x = np.moveaxis(x, axis, -1) if axis is not None else np.broadcast_to(x[..., None], x.shape + (n,))
-            x = x.reshape(-1, x.shape[-1])[:, :n]
-            if x.shape[-1] < n:  # pad by repeating the last member
-                x = np.concatenate([x, np.repeat(x[:, -1:], n - x.shape[-1], axis=1)], axis=1)
+            x = _pad_members(x.reshape(-1, x.shape[-1])[:, :n], 1, n)
             kind, start = leaf_slots[0]
             (f if kind == "f" else i)[start:start + len(leaf_slots)] = x
         return f, i
