@@ -12,7 +12,9 @@ skipped when its directory holds a summary of the same mode and overrides that i
 than the summaries of the experiments it reads (``register(requires=...)``); ``--force``
 reruns it. A directory holding a finished run of another mode (a reduced run before the
 full one) is moved aside to ``<id>-<mode>`` first; one of the same mode with other
-overrides (more generations, say) is continued in place from its checkpoints. ``--publish`` copies each finished
+overrides (more generations, say) is continued in place from its checkpoints; one computed on
+an earlier model revision that changes the experiment (``fishjax.revision``) is moved aside to
+``<id>-revision<k>`` and run afresh. ``--publish`` copies each finished
 full / reduced run into docs/results and regenerates docs/REPRODUCTION.md
 (``scripts/publish_results.py``).
 
@@ -31,7 +33,7 @@ import sys
 import time
 from pathlib import Path
 
-from fishjax import experiments
+from fishjax import experiments, revision
 
 #: Cheapest first (estimated full-scale hours on an idle 2-core machine in
 #: docs/runs.md); every experiment after the ones it requires.
@@ -59,12 +61,14 @@ def _summary(directory: Path) -> dict | None:
 
 def status(eid: str, root: Path, mode: str, overrides: dict) -> str:
     """'done', 'stale' (a prerequisite finished later), 'other settings' (same mode, other
-    overrides: rerun in place, resuming its checkpoints, e.g. more generations), 'other mode'
-    or 'to do'."""
+    overrides: rerun in place, resuming its checkpoints, e.g. more generations), 'other mode',
+    'old model' (computed on a model revision that changes this experiment) or 'to do'."""
     d = root / (f"{eid}-quick" if mode == "quick" else eid)
     s = _summary(d)
     if s is None:
         return "to do"
+    if not revision.is_current(s):
+        return "old model"
     if s.get("mode") != mode:
         return "other mode"
     if s.get("overrides", {}) != overrides:
@@ -166,8 +170,8 @@ def main(argv=None):
         if state == "done" and not args.force:
             print(f"[{eid}] done, skipped ({root / eid})", flush=True)
             continue
-        if state == "other mode":
-            old = _summary(out)["mode"]
+        if state in ("other mode", "old model"):  # kept aside; an old model's checkpoints must not seed the run
+            old = _summary(out)["mode"] if state == "other mode" else f"revision{revision.revision_of(_summary(out))}"
             aside = root / f"{eid}-{old}"
             if aside.exists():
                 sys.exit(f"[{eid}] {out} holds a {old} run and {aside} exists: move one of them away")

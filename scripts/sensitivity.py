@@ -51,18 +51,21 @@ CH7 = ("7.1", "7.2", "7.3", "7.4", "7.5", "7.6", "8.1")
 QUEUES = {
     "as-written": dict(choice="reactive forces: eqs. 3.1-3.2 as written", readings=dict(energy_consistent=0.0),
                        ids=CH3 + CH4 + CH5 + CH6 + CH7 + ("X.1",)),
-    "servo-1.97": dict(choice="chapter-3 servo limit 1.97 rad/s (the bracket's low end)",
-                       readings=dict(servo_rate_limit=1.97), ids=CH3_PROTOTYPE + CH4),
-    "servo-2.96": dict(choice="chapter-3 servo limit 2.96 rad/s (the bracket's high end)",
-                       readings=dict(servo_rate_limit=2.96), ids=CH3_PROTOTYPE + CH4),
-    "3.10-servo-2.47": dict(choice="3.10 on the prototype's servo limit, 2.47 rad/s", settings=dict(rate_limit=2.47),
+    # the servo limit: the ends of the text's bracket for our position servo (docs/model.md,
+    # "Servo"), and the rate-clip law's bracket (its ends and session 11's midpoint, 2.47)
+    **{f"servo-{r}": dict(choice=f"chapter-3 servo limit {r} rad/s ({why})", readings=dict(servo_rate_limit=r),
+                          ids=CH3_PROTOTYPE + CH4)
+       for r, why in ((1.26, "the position servo's bracket, low end"), (1.89, "the position servo's bracket, high end"),
+                      (1.97, "the rate-clip bracket's low end"),
+                      (2.47, "the rate-clip bracket's midpoint: session 11's primary"),
+                      (2.96, "the rate-clip bracket's high end"))},
+    "3.10-servo-1.57": dict(choice="3.10 on the prototype's servo limit, 1.57 rad/s", settings=dict(rate_limit=1.57),
                             ids=("3.10",)),
     # MAX_POWER's rule alone: the same rule at the servo bracket's ends, every other constant
     # primary (the servo queues above also refit C_D, so their chapter-4 rows move by both)
-    "max-power-1.97": dict(choice="MAX_POWER by its rule at 1.97 rad/s (the bracket's low end), all else primary",
-                           max_power_at=1.97, ids=CH4),
-    "max-power-2.96": dict(choice="MAX_POWER by its rule at 2.96 rad/s (the bracket's high end), all else primary",
-                           max_power_at=2.96, ids=CH4),
+    **{f"max-power-{r}": dict(choice=f"MAX_POWER by its rule at {r} rad/s (the bracket's {end}), all else primary",
+                              max_power_at=r, ids=CH4)
+       for r, end in ((1.26, "low end"), (1.89, "high end"))},
     "ch7-20deg": dict(choice="chapter-7 loops at 20 deg (chapter 6's NCO)", readings=dict(chapter7_amplitude_deg=20.0),
                       ids=CH7),
     "ts-20ms": dict(choice="T_s >= 20 ms", settings=dict(t_s_min=0.02), ids=CH6_EVOLVED),
@@ -72,14 +75,14 @@ QUEUES = {
 }
 #: The choices as the table groups them: (heading, primary reading, the queues of the others).
 CHOICES = [("Reactive forces (docs/model.md, \"Passivity\")", "energy-consistent", ("as-written",)),
-           ("The chapter-3 servo's angular-velocity limit (docs/model.md)", "2.47 rad/s (and MAX_POWER's rule at it)",
-            ("servo-1.97", "servo-2.96")),
-           ("MAX_POWER's rule (docs/chapter4.md)", "the servo's peak rate at 2.47 rad/s: 0.169 mW",
-            ("max-power-1.97", "max-power-2.96")),
+           ("The chapter-3 servo's angular-velocity limit (docs/model.md)", "1.57 rad/s (and MAX_POWER's rule at it)",
+            ("servo-1.26", "servo-1.89", "servo-1.97", "servo-2.47", "servo-2.96")),
+           ("MAX_POWER's rule (docs/chapter4.md)", "the servo's peak rate at 1.57 rad/s: 0.0342 mW",
+            ("max-power-1.26", "max-power-1.89")),
            ("Chapter 7's loop amplitude and the drag fitted at it (docs/chapter7.md)", "55 deg, C_D 0.171",
             ("ch7-20deg",)),
            ("Chapter 6's control-period floor", "T_s >= the 2 ms step", ("ts-20ms", "ts-50ms", "ts-100ms")),
-           ("3.10's servo (docs/irregular_fins.md)", "the Simulink model's: no rate limit", ("3.10-servo-2.47",))]
+           ("3.10's servo (docs/irregular_fins.md)", "the Simulink model's: no rate limit", ("3.10-servo-1.57",))]
 
 
 def queue_setup(tag: str, echo=print) -> tuple[dict, dict]:

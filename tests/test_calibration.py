@@ -29,7 +29,7 @@ def test_a_fit_moves_with_its_reading():
     """The rule's MAX_POWER rises with the servo limit it is read at (a faster sinusoid at the
     same amplitude: at least ~f^3, more near the fin's resonance)."""
     powers = []
-    for rate in (1.97, 2.47, 2.96):
+    for rate in (1.26, 1.57, 1.89):
         with readings.use(servo_rate_limit=rate):
             powers.append(calibrate.max_power_mw())
     assert powers[0] < 0.6 * powers[1] and powers[2] > 1.4 * powers[1], powers

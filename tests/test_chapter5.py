@@ -32,7 +32,7 @@ CASES = [
     (4.0, 0.2, 3.4, 1.0, 5e-5),  # 11-15: duty checks
     (2.5, 0.6, 3.4, 1.0, 5e-5),
     (1.0, 0.9, 3.4, 1.0, 5e-5),
-    (4.5, 0.35, 3.4, 1.0, 5e-5),
+    (5.0, 0.4, 3.4, 1.0, 5e-5),  # 14: section 5.2's 40 ms activation (5 Hz, PWR 0.4)
     (3.0, 0.8, 3.4, 1.0, 5e-5),
 ]
 
@@ -90,6 +90,14 @@ def test_rise_faster_than_fall(swims):
     rise = t[on][np.argmax(h[on] >= 0.9 * peak)] - t[on][np.argmax(h[on] >= 0.1 * peak)]
     fall = t[off][np.argmax(h[off] <= 0.1 * peak)] - t[off][np.argmax(h[off] <= 0.9 * peak)]
     assert 0 < rise < fall, (rise, fall)
+
+
+def test_a_40_ms_pulse_does_not_complete_a_stroke(swims):
+    """Section 5.2: a 40 ms activation (5 Hz, PWR 0.4) "is not enough time to rotate the caudal
+    fin"; on the same fin, 133 ms pulses (3 Hz, PWR 0.8) reach the stop."""
+    hinge = np.degrees(np.abs(swims["record"]["hinge"]))
+    assert hinge[14].max() < 0.9 * LIMIT_DEG, hinge[14].max()
+    assert hinge[15].max() >= LIMIT_DEG - 1.0, hinge[15].max()
 
 
 def test_power_proportional_to_pwr(swims):

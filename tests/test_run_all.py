@@ -9,12 +9,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
 import run_all
 
 from fishjax import experiments
+from fishjax.revision import MODEL_REVISION, UNAFFECTED
 
 
 def _write(root, name, mode="full", overrides=None, mtime=None):
     d = root / name
     d.mkdir(parents=True, exist_ok=True)
-    (d / "summary.json").write_text(json.dumps(dict(id=name.split("-")[0], mode=mode, overrides=overrides or {})))
+    (d / "summary.json").write_text(json.dumps(dict(id=name.split("-")[0], mode=mode, overrides=overrides or {},
+                                                    model_revision=MODEL_REVISION)))
     if mtime is not None:
         os.utime(d / "summary.json", (mtime, mtime))
     return d
@@ -42,6 +44,25 @@ def test_status_done_stale_other_mode(tmp_path):
     assert run_all.status("6.2", tmp_path, "reduced", dict(runs=2, generations=150)) == "other settings"
     _write(tmp_path, "3.1-quick", mode="quick")
     assert run_all.status("3.1", tmp_path, "quick", {}) == "done"
+
+
+def test_a_run_on_an_older_model_is_moved_aside_and_rerun(tmp_path, monkeypatch):
+    old = MODEL_REVISION - 1
+    changed = next(e for e in run_all.ORDER if e not in UNAFFECTED.get(MODEL_REVISION, ()))
+    kept = next(iter(UNAFFECTED[MODEL_REVISION]))
+    for eid in (changed, kept):
+        d = _write(tmp_path, eid)
+        s = json.loads((d / "summary.json").read_text())
+        (d / "summary.json").write_text(json.dumps(dict(s, model_revision=old)))
+        (d / "checkpoint_x.npz").write_bytes(b"old")
+    assert run_all.status(changed, tmp_path, "full", {}) == "old model"
+    assert run_all.status(kept, tmp_path, "full", {}) == "done"  # the new revision leaves it unchanged
+    ran = []
+    monkeypatch.setattr(run_all.experiments, "run_experiment",
+                        lambda eid, out, **kw: ran.append((eid, sorted(p.name for p in Path(out).glob("*")))) or {})
+    run_all.main(["--only", changed, kept, "--out", str(tmp_path)])
+    assert ran == [(changed, [])]  # run afresh: no old checkpoint seeds it
+    assert (tmp_path / f"{changed}-revision{old}" / "checkpoint_x.npz").exists()
 
 
 def test_a_finished_run_is_skipped_and_list_prints_the_queue(tmp_path, capsys):

@@ -44,11 +44,11 @@ from ..validate import nonnegative, positive
 
 #: rad/s: the chapter-3 servo's angular-velocity limit. Section 3.1.2 names the limit without
 #: a number; section 3.3.1 brackets it: at 0.9 Hz and 30 deg the hinge cannot reach the
-#: amplitude (Fig. 3.9's triangle), so it is below that sinusoid's peak rate 2 pi 0.9 (pi/6) =
-#: 2.96 rad/s, and the 0.6 Hz run (1.97 rad/s) is not named as limited. Nothing in the text
-#: places it inside the bracket, so we take its midpoint (the least worst-case error);
-#: docs/sensitivity.md re-judges at both ends.
-SERVO_RATE_LIMIT = readings.PRIMARY["servo_rate_limit"]  # 2.47
+#: amplitude and moves as a triangle wave (Fig. 3.9), while the 0.6 Hz run reaches it. A
+#: position servo with a rate clip (``Servo``) misses amplitude A at f only when r < 4 A f, so
+#: 4 (pi/6) 0.6 = 1.26 < r < 4 (pi/6) 0.9 = 1.89 rad/s; we take the midpoint (the least
+#: worst-case error; docs/model.md, "Servo"; docs/sensitivity.md re-judges other values).
+SERVO_RATE_LIMIT = readings.PRIMARY["servo_rate_limit"]  # 1.57
 #: rad/s: a base with no rate limit. Chapters 4, 6 and 7 simulate Wang's model in Simulink,
 #: which "does not limit power supplied at the base of the caudal fin" (section 4.1.2); 1e3 rad/s
 #: is 100 x the fastest command of Table 4.1 (0.5 rad at 3 Hz: 9.4 rad/s), so it never binds.

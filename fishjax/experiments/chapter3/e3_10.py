@@ -121,7 +121,7 @@ def problem(name: str, cfg) -> Problem:
 # rate_limit (rad/s): the servo. Section 3.4 runs "a numerical simulation, in Simulink, based
 # on the dynamics described in Section 3.1", the model of which chapter 4 says "the dynamic
 # model itself does not limit power supplied at the base of the caudal fin": no rate limit,
-# as on chapters 4, 6 and 7 (docs/irregular_fins.md; the prototype's 2.47 is a sensitivity queue)
+# as on chapters 4, 6 and 7 (docs/irregular_fins.md; the prototype's limit is a sensitivity queue)
 IRREGULAR_FULL = dict(runs=40, population=100, generations=100, duration=10.0, window_start=5.0, dt=1e-3,
                       treatments=list(TREATMENTS), rate_limit=NO_RATE_LIMIT)
 IRREGULAR_QUICK = dict(IRREGULAR_FULL, runs=2, population=6, generations=2, duration=2.0, window_start=1.0, dt=2e-3)

@@ -53,7 +53,7 @@ TABLE_4_1 = GeneSpace.create({
 # amplitude, 0.5 rad, at the frequency where that sinusoid's peak rate reaches the servo's
 # angular-velocity limit (SERVO_RATE_LIMIT / (2 pi 0.5) = 0.79 Hz); 10 s swim, last 5 s,
 # dt 1 ms. Measured with ``reference_power()``; see docs/chapter4.md.
-MAX_POWER = readings.CALIBRATED["max_power_mw"] * MW  # 0.169 mW
+MAX_POWER = readings.CALIBRATED["max_power_mw"] * MW  # 0.0342 mW
 REFERENCE_DESIGN = dict(amplitude=0.5, length=8.0 * CM, height=2.5 * CM, modulus=1.9 * GPA)
 OBJECTIVES = ("speed", "efficiency")
 CONSTRAINTS = ("aspect", "power", "validity")
