@@ -35,8 +35,8 @@ CALIBRATED = dict(
     prototype_drag=0.788,  # C_D of the servo prototype: Table 3.1's 0.9 Hz speed, 3.02 cm/s
     mfac_drag=0.14,  # C_D of the chapter-6 fish: its 15 cm/s top speed at 20 deg
     chapter7_drag=0.171,  # C_D of the chapter-7 fish: 7.1's ~22 cm/s best gait (<= the loop amplitude)
-    electromagnetic_drag=0.11,  # C_D of the chapter-5 fish: Table 5.2 Best Speed's 8.6 cm/s
-    rotor_inertia=8.4e-7,  # kg m^2, the coil's rotor: section 5.2's 50 ms swing
+    electromagnetic_drag=0.0632,  # C_D of the chapter-5 fish: Table 5.2 Best Speed's 8.6 cm/s
+    rotor_inertia=2.27e-6,  # kg m^2, the coil's rotor: section 5.2's 50 ms shortest stroke at 5 Hz
     max_power_mw=0.0342,  # chapter 4's MAX_POWER by the rule of docs/chapter4.md
 )
 DEFAULTS = {**PRIMARY, **CALIBRATED}

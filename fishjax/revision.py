@@ -11,15 +11,16 @@ reader sees which rows still describe the old model. Free of JAX (the report imp
    MAX_POWER 0.169 mW, T_s >= the 2 ms step, chapter 7's loops at 55 deg, and every drag
    coefficient re-fitted by scripts/calibrate.py.
 3. Session 15: the chapter-3 servo's limit 2.47 -> 1.57 rad/s (the bracket of section 3.3.1
-   for a position servo, docs/model.md "Servo"), the prototype's C_D and MAX_POWER re-fitted.
-   Only the prototype's experiments (3.1-3.9) and chapter 4 (MAX_POWER's rule) change.
+   for a position servo, docs/model.md "Servo"), the prototype's C_D and MAX_POWER re-fitted;
+   the coil's rotor re-fitted on steady 5 Hz driving (8.4e-7 -> 2.27e-6 kg m^2, docs/chapter5.md)
+   and the chapter-5 C_D with it. Only 3.1-3.9, chapter 4 (MAX_POWER's rule) and chapter 5 change.
 """
 MODEL_REVISION = 3
 #: revision -> the experiments it does not change (7.7's aquatic robot has none of revision 2's
 #: changes: its physics, EEA and settings are as they were; its simulation became an
 #: ``engine.Loop`` then, which agrees with the old ``lax.scan`` to float32 rounding, 3e-6 m).
 UNAFFECTED = {2: frozenset({"7.7"}),
-              3: frozenset({"3.10", "5.1", "5.2", "5.3", "6.1", "6.2", "6.3", "6.4", "6.5", "6.6", "6.7",
+              3: frozenset({"3.10", "6.1", "6.2", "6.3", "6.4", "6.5", "6.6", "6.7",
                             "7.1", "7.2", "7.3", "7.4", "7.5", "7.6", "7.7", "8.1", "X.1"})}
 
 

@@ -98,15 +98,21 @@ def electromagnetic_speed(c_d):
     return best_speed([fish], [PWRSquareWave(d["frequency"], d["pwr"])], c_d, duration=10.0, window_start=5.0, dt=1e-3)
 
 
-def swing_ms(rotor_inertia, length=3.4 * CM, height=1.0 * CM, spring=5e-5):
-    """Full-voltage swing from rest to 95 % of the 38 deg stop (ms) of a chapter-5 fin (the
-    converged 3.4 x 1 cm one). Target: section 5.2's "lower limit of approximately 50 ms"."""
+def stroke_pulse_ms(rotor_inertia, length=3.4 * CM, height=1.0 * CM, spring=5e-5, frequency=5.0):
+    """The shortest coil activation (ms, to 1 ms) that completes a stroke, i.e. takes the
+    hinge to 95 % of the 38 deg stop, in steady driving at 5 Hz (PWR 0.20-1.00; 2 s swims,
+    last 1 s, 0.25 ms steps) of a chapter-5 fin (the converged 3.4 x 1 cm one). Target: section
+    5.2's "lower limit of approximately 50 ms", at the 5 Hz where the text says a 40 ms
+    activation (PWR 0.4) "is not enough time to rotate the caudal fin"."""
     act = ElectromagneticActuator(rotor_inertia=float(rotor_inertia))
-    fish = robots.electromagnetic_fish(length, height, spring, 3, actuator=act, min_aspect=0)
-    m = evaluate(fish, PWRSquareWave(0.5, 1.0), 0.3, dt=2.5e-4, record_dt=5e-4, window_start=0.0)
-    h, t = np.asarray(m["record"]["hinge"]), np.asarray(m["record"]["t"])
-    reached = h >= 0.95 * act.amplitude_limit
-    return float(t[np.argmax(reached)] * 1e3) if reached.any() else np.inf
+    pwr = np.round(np.arange(0.20, 1.0001, 0.005 * frequency / 2.5), 4)  # 1 ms steps of activation
+    n = len(pwr)
+    fish = robots.electromagnetic_fish(np.full(n, length), np.full(n, height), np.full(n, spring), 3, actuator=act,
+                                       min_aspect=0)
+    m = evaluate(fish, PWRSquareWave(np.full(n, frequency), pwr), 2.0, dt=2.5e-4, record_dt=5e-4, window_start=1.0)
+    h = np.abs(np.asarray(m["record"]["hinge"]))[:, np.asarray(m["record"]["t"][0]) >= 1.0].max(axis=1)
+    stroke = h >= 0.95 * act.amplitude_limit
+    return round(float(pwr[np.argmax(stroke)] / (2 * frequency) * 1e3), 3) if stroke.any() else np.inf
 
 
 def max_power_mw(_=None):
@@ -121,7 +127,7 @@ def max_power_mw(_=None):
 #: measure is the value), in dependency order: the rotor before the chapter-5 drag, the
 #: prototype drag before MAX_POWER (which swims the prototype body).
 FITS = {"prototype_drag": (prototype_speed, 3.02, (0.1, 5.0)),
-        "rotor_inertia": (lambda i: -swing_ms(i), -50.0, (1e-7, 3e-6)),
+        "rotor_inertia": (lambda i: -stroke_pulse_ms(i), -50.0, (1e-7, 1e-5)),
         "electromagnetic_drag": (electromagnetic_speed, 8.6, (0.01, 2.0)),
         "mfac_drag": (mfac_speed, 15.0, (0.01, 1.0)),
         "chapter7_drag": (chapter7_speed, 22.0, (0.005, 0.5)),

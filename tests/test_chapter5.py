@@ -94,9 +94,12 @@ def test_rise_faster_than_fall(swims):
 
 def test_a_40_ms_pulse_does_not_complete_a_stroke(swims):
     """Section 5.2: a 40 ms activation (5 Hz, PWR 0.4) "is not enough time to rotate the caudal
-    fin"; on the same fin, 133 ms pulses (3 Hz, PWR 0.8) reach the stop."""
-    hinge = np.degrees(np.abs(swims["record"]["hinge"]))
-    assert hinge[14].max() < 0.9 * LIMIT_DEG, hinge[14].max()
+    fin" (driven steadily: the record after the start's transient, in which the first pulse
+    coasts the fin from rest almost to the stop); on the same fin, 133 ms pulses (3 Hz, PWR 0.8)
+    reach the stop."""
+    steady = swims["record"]["t"][0] >= CFG["window_start"]
+    hinge = np.degrees(np.abs(swims["record"]["hinge"][:, steady]))
+    assert hinge[14].max() < 0.75 * LIMIT_DEG, hinge[14].max()  # ~23 deg
     assert hinge[15].max() >= LIMIT_DEG - 1.0, hinge[15].max()
 
 

@@ -206,14 +206,16 @@ def check_concrete(owner: str, checks):
 
 
 #: kg m^2, calibrated: the rotor's effective inertia (eq. 5.1's I_effective less the fin).
-#: Section 5.2: a 40 ms activation "is not enough time to rotate the caudal fin" and "there
-#: appears to be a lower limit of approximately 50 ms"; with the text's 500 uN m coil this
-#: inertia makes the full-voltage swing of the converged fin (3.4 x 1 cm, 5e-5 N m/rad) from
-#: rest to 95 % of the 38 deg stop take 50 ms (a 40 ms pulse reaches 24 deg; measured at
-#: 0.25 ms steps). A 35 mm^3 magnet alone would be ~1e-9 (18 ms): the fit lumps whatever
-#: slows the real coil (current rise, clamp, friction) into one number. Every other
-#: chapter-5 number is held out (docs/chapter5.md).
-ROTOR_INERTIA = readings.CALIBRATED["rotor_inertia"]  # 8.4e-7 (scripts/calibrate.py: 8.38e-7)
+#: Section 5.2: at 5 Hz a 40 ms activation (PWR 0.4) "is not enough time to rotate the caudal
+#: fin", and "there appears to be a lower limit of approximately 50 ms"; with the text's
+#: 500 uN m coil this inertia makes 50 ms (to 1 ms) the shortest activation that completes a
+#: stroke (95 % of the 38 deg stop) of the converged fin (3.4 x 1 cm, 5e-5 N m/rad) driven
+#: steadily at 5 Hz (a 40 ms one swings it to ~26 deg). Session 11 fitted a single swing from
+#: rest instead (8.4e-7): driven steadily, that rotor completed strokes with 24 ms pulses. A
+#: 35 mm^3 magnet alone would be ~1e-9: the fit lumps whatever slows the real coil (current
+#: rise, clamp, friction) into one number. Every other chapter-5 number is held out
+#: (docs/chapter5.md).
+ROTOR_INERTIA = readings.CALIBRATED["rotor_inertia"]  # 2.27e-6 (scripts/calibrate.py)
 
 
 @struct.dataclass

@@ -14,7 +14,8 @@ from . import SIM_QUICK, sinusoid
 
 MODEL_FULL = dict(points=101, e_max_gpa=5.0, duration=10.0, window_start=5.0, dt=1e-3, record_dt=0.05,
                   frequency_hz=0.9, amplitude_deg=30.0, segments=3)
-MODEL_QUICK = dict(MODEL_FULL, points=9, **{k: SIM_QUICK[k] for k in ("duration", "window_start", "dt")})
+MODEL_QUICK = dict(MODEL_FULL, points=41,  # the peak near 0.8 GPa is ~0.5 GPa wide
+                    **{k: SIM_QUICK[k] for k in ("duration", "window_start", "dt")})
 
 
 def thrust_speed(thrust, body):

@@ -60,7 +60,7 @@ CONSTRAINTS = ("aspect", "power", "validity")
 
 NSGA_FULL = dict(runs=20, population=200, generations=500, duration=10.0, window_start=5.0, dt=1e-3,
                  segments=3, max_power_mw=MAX_POWER / MW, checkpoint_every=10)
-NSGA_QUICK = dict(NSGA_FULL, runs=1, population=12, generations=3, duration=6.0, window_start=3.0)
+NSGA_QUICK = dict(NSGA_FULL, runs=1, population=24, generations=3, duration=6.0, window_start=3.0)  # ~4 % of the box is feasible
 
 
 def make_fish(params: dict, segments: int) -> Fish:
