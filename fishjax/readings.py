@@ -9,6 +9,7 @@ others docs/sensitivity.md re-judges beside it:
 | ``energy_consistent`` | 1 (passive reactive forces) | 0 (eqs. 3.1-3.2 as written) | docs/model.md, "Passivity" |
 | ``servo_rate_limit`` (rad/s) | 1.57 (midpoint of the text's bracket for our position servo, 1.26-1.89) | 1.97, 2.47, 2.96 (the bracket of a rate-clip law, its ends and midpoint) | docs/model.md, "Servo" |
 | ``chapter7_amplitude_deg`` | 55 (7.1's base system) | 20 (chapter 6's NCO) | docs/chapter7.md |
+| ``joints_in_series`` | 1 (eq. 3.3's s is the whole fin's: each of the N - 1 joints gets (N - 1) s) | 0 (each joint gets s) | docs/model.md, docs/sensitivity.md |
 
 ``CALIBRATED`` holds the constants fitted on one number of the text each (the drag
 coefficients, the coil's rotor inertia, chapter 4's MAX_POWER rule), under the primary
@@ -27,10 +28,12 @@ from __future__ import annotations
 import contextlib
 import os
 
-PRIMARY = dict(energy_consistent=1.0, servo_rate_limit=1.57, chapter7_amplitude_deg=55.0)
+PRIMARY = dict(energy_consistent=1.0, servo_rate_limit=1.57, chapter7_amplitude_deg=55.0, joints_in_series=1.0)
 #: The other readings docs/sensitivity.md re-judges.
-ALTERNATIVES = dict(energy_consistent=(0.0,), servo_rate_limit=(1.97, 2.47, 2.96), chapter7_amplitude_deg=(20.0,))
-#: Fitted under the primary readings by scripts/calibrate.py (session 11), rounded.
+ALTERNATIVES = dict(energy_consistent=(0.0,), servo_rate_limit=(1.97, 2.47, 2.96), chapter7_amplitude_deg=(20.0,),
+                    joints_in_series=(0.0,))
+#: Fitted under the primary readings by scripts/calibrate.py (session 11; the prototype's and the
+#: chapter-5 fish's C_D, the rotor and MAX_POWER again in session 15), rounded.
 CALIBRATED = dict(
     prototype_drag=0.788,  # C_D of the servo prototype: Table 3.1's 0.9 Hz speed, 3.02 cm/s
     mfac_drag=0.14,  # C_D of the chapter-6 fish: its 15 cm/s top speed at 20 deg
@@ -42,6 +45,7 @@ CALIBRATED = dict(
 DEFAULTS = {**PRIMARY, **CALIBRATED}
 #: Valid values (closed ranges).
 LIMITS = dict(energy_consistent=(0.0, 1.0), servo_rate_limit=(0.1, 1e3), chapter7_amplitude_deg=(1.0, 55.0),
+              joints_in_series=(0.0, 1.0),
               prototype_drag=(1e-4, 1e2), mfac_drag=(1e-4, 1e2), chapter7_drag=(1e-4, 1e2),
               electromagnetic_drag=(1e-4, 1e2), rotor_inertia=(0.0, 1e-3), max_power_mw=(1e-6, 1e6))
 

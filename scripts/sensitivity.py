@@ -66,6 +66,9 @@ QUEUES = {
     **{f"max-power-{r}": dict(choice=f"MAX_POWER by its rule at {r} rad/s (the bracket's {end}), all else primary",
                               max_power_at=r, ids=CH4)
        for r, end in ((1.26, "low end"), (1.89, "high end"))},
+    # eq. 3.3's s per joint: the rows that cannot be re-judged by relabelling (see the table)
+    "joints-s": dict(choice="each joint gets eq. 3.3's s (not (N - 1) s)", readings=dict(joints_in_series=0.0),
+                     ids=("3.2", "3.4", "3.6", "3.7", "3.8", "3.9")),
     "ch7-20deg": dict(choice="chapter-7 loops at 20 deg (chapter 6's NCO)", readings=dict(chapter7_amplitude_deg=20.0),
                       ids=CH7),
     "ts-20ms": dict(choice="T_s >= 20 ms", settings=dict(t_s_min=0.02), ids=CH6_EVOLVED),
@@ -75,6 +78,8 @@ QUEUES = {
 }
 #: The choices as the table groups them: (heading, primary reading, the queues of the others).
 CHOICES = [("Reactive forces (docs/model.md, \"Passivity\")", "energy-consistent", ("as-written",)),
+           ("Joint-stiffness convention, by runs (the rows the relabelling above cannot re-judge)",
+            "each of the N - 1 joints gets (N - 1) s", ("joints-s",)),
            ("The chapter-3 servo's angular-velocity limit (docs/model.md)", "1.57 rad/s (and MAX_POWER's rule at it)",
             ("servo-1.26", "servo-1.89", "servo-1.97", "servo-2.47", "servo-2.96")),
            ("MAX_POWER's rule (docs/chapter4.md)", "the servo's peak rate at 1.57 rad/s: 0.0342 mW",
@@ -304,8 +309,9 @@ def main(argv=None):
         "existed, and not changed after it). The other reading: each joint gets K = s, which makes",
         "the fin softer as it is cut into more segments. The physics depends only on K, so the other reading's",
         "optimum is ours times N - 1 (= 2 for the 3-segment fins of 3.2, 3.3 and 3.5), exactly, while",
-        "it stays inside that reading's search box; speeds do not change. 3.4 and 3.6-3.9 need runs",
-        "(3.4's relabelled E leaves its 10 GPa box; 3.6-3.9 press the spring on its bound).",
+        "it stays inside that reading's search box; speeds do not change. A relabelled optimum outside",
+        "the box, 3.4 (its relabelled E leaves its 10 GPa box) and 3.6-3.9 (they press the spring on its",
+        "bound) need runs: the `joints-s` queue (the `joints_in_series` reading), below.",
         "",
         *joint_stiffness_rows(docs / "results"),
         "",

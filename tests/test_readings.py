@@ -24,6 +24,10 @@ def test_other_readings_reach_the_robots_and_are_restored(monkeypatch):
     assert readings.differing() == {}
     monkeypatch.setenv("FISHJAX_READINGS", "servo_rate_limit=2.96")
     assert readings.get("servo_rate_limit") == 2.96 and readings.differing() == {"servo_rate_limit": 2.96}
+    # eq. 3.3's s per joint instead of (N - 1) s: the 3-segment prototype fin's joints halve
+    k = robots.servo_prototype().fin.joint_stiffness
+    with readings.use(joints_in_series=0.0):
+        assert float(robots.servo_prototype().fin.joint_stiffness[0]) == pytest.approx(0.5 * float(k[0]))
     # the Simulink robots have no rate limit under any reading
     assert robots.mfac_fish().actuator.rate_limit == robots.chapter7_fish().actuator.rate_limit == 1e3
 

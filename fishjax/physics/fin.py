@@ -137,7 +137,8 @@ def rectangular_fin(
     Flexibility from Young's ``modulus`` (Pa, via eq. 3.3; >= 0, 0 a free hinge; the default
     step of ``fishjax.evaluate`` follows stiff fins, tested on the prototype fin up to
     1e12 Pa, about diamond's) or directly from the spring coefficient ``stiffness`` s
-    (N m/rad, the chapter-3 gene); joints get (N-1) s each. Other keywords go to ``segment_fin``.
+    (N m/rad, the chapter-3 gene); joints get (N-1) s each (the ``joints_in_series`` reading; 0:
+    s each, docs/sensitivity.md). Other keywords go to ``segment_fin``.
     ``n_segments``: an integer 1..MAX_SEGMENTS (15).
     """
     n_segments = validate.count("n_segments", n_segments, 1, MAX_SEGMENTS)
@@ -155,7 +156,8 @@ def rectangular_fin(
     ones = jnp.ones(n_segments)
     seg_l = (length / n_segments)[..., None] * ones
     seg_d = depth[..., None] * ones
-    K = ((n_segments - 1) * stiffness)[..., None] * jnp.ones(n_segments - 1)
+    per_joint = n_segments - 1 if readings.get("joints_in_series") else 1
+    K = (per_joint * stiffness)[..., None] * jnp.ones(n_segments - 1)
     return segment_fin(seg_l, seg_d, K, **kwargs)
 
 
