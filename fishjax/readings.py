@@ -7,7 +7,7 @@ others docs/sensitivity.md re-judges beside it:
 | choice | primary | others | argued in |
 |---|---|---|---|
 | ``energy_consistent`` | 1 (passive reactive forces) | 0 (eqs. 3.1-3.2 as written) | docs/model.md, "Passivity" |
-| ``servo_rate_limit`` (rad/s) | 1.57 (midpoint of the text's bracket for our position servo, 1.26-1.89) | 1.97, 2.47, 2.96 (the bracket of a rate-clip law, its ends and midpoint) | docs/model.md, "Servo" |
+| ``servo_rate_limit`` (rad/s) | 1.79 (midpoint of the text's bracket for our position servo, 1.43-2.15) | 1.43, 2.15 (its ends); 1.57 (session 15's first, mis-computed midpoint); 1.97, 2.47, 2.96 (the bracket of a rate-clip law, its ends and midpoint) | docs/model.md, "Servo" |
 | ``chapter7_amplitude_deg`` | 55 (7.1's base system) | 20 (chapter 6's NCO) | docs/chapter7.md |
 | ``joints_in_series`` | 1 (eq. 3.3's s is the whole fin's: each of the N - 1 joints gets (N - 1) s) | 0 (each joint gets s) | docs/model.md, docs/sensitivity.md |
 
@@ -28,19 +28,19 @@ from __future__ import annotations
 import contextlib
 import os
 
-PRIMARY = dict(energy_consistent=1.0, servo_rate_limit=1.57, chapter7_amplitude_deg=55.0, joints_in_series=1.0)
+PRIMARY = dict(energy_consistent=1.0, servo_rate_limit=1.79, chapter7_amplitude_deg=55.0, joints_in_series=1.0)
 #: The other readings docs/sensitivity.md re-judges.
-ALTERNATIVES = dict(energy_consistent=(0.0,), servo_rate_limit=(1.97, 2.47, 2.96), chapter7_amplitude_deg=(20.0,),
+ALTERNATIVES = dict(energy_consistent=(0.0,), servo_rate_limit=(1.43, 2.15, 1.57, 1.97, 2.47, 2.96), chapter7_amplitude_deg=(20.0,),
                     joints_in_series=(0.0,))
 #: Fitted under the primary readings by scripts/calibrate.py (session 11; the prototype's and the
 #: chapter-5 fish's C_D, the rotor and MAX_POWER again in session 15), rounded.
 CALIBRATED = dict(
-    prototype_drag=0.788,  # C_D of the servo prototype: Table 3.1's 0.9 Hz speed, 3.02 cm/s
+    prototype_drag=0.922,  # C_D of the servo prototype: Table 3.1's 0.9 Hz speed, 3.02 cm/s
     mfac_drag=0.14,  # C_D of the chapter-6 fish: its 15 cm/s top speed at 20 deg
     chapter7_drag=0.171,  # C_D of the chapter-7 fish: 7.1's ~22 cm/s best gait (<= the loop amplitude)
     electromagnetic_drag=0.0632,  # C_D of the chapter-5 fish: Table 5.2 Best Speed's 8.6 cm/s
     rotor_inertia=2.27e-6,  # kg m^2, the coil's rotor: section 5.2's 50 ms shortest stroke at 5 Hz
-    max_power_mw=0.0342,  # chapter 4's MAX_POWER by the rule of docs/chapter4.md
+    max_power_mw=0.0509,  # chapter 4's MAX_POWER by the rule of docs/chapter4.md
 )
 DEFAULTS = {**PRIMARY, **CALIBRATED}
 #: Valid values (closed ranges).

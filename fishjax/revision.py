@@ -10,7 +10,7 @@ reader sees which rows still describe the old model. Free of JAX (the report imp
    servo's 2.47 rad/s (no rate limit in chapters 4, 6, 7), the calibrated 8.4e-7 kg m^2 rotor,
    MAX_POWER 0.169 mW, T_s >= the 2 ms step, chapter 7's loops at 55 deg, and every drag
    coefficient re-fitted by scripts/calibrate.py.
-3. Session 15: the chapter-3 servo's limit 2.47 -> 1.57 rad/s (the bracket of section 3.3.1
+3. Session 15: the chapter-3 servo's limit 2.47 -> 1.79 rad/s (the bracket of section 3.3.1
    for a position servo, docs/model.md "Servo"), the prototype's C_D and MAX_POWER re-fitted;
    the coil's rotor re-fitted on steady 5 Hz driving (8.4e-7 -> 2.27e-6 kg m^2, docs/chapter5.md)
    and the chapter-5 C_D with it. Only 3.1-3.9, chapter 4 (MAX_POWER's rule) and chapter 5 change.

@@ -47,7 +47,7 @@ def servo_prototype(n_segments: int = 3, modulus: float = 1.9 * GPA, **fin_kwarg
 
 def chapter3_servo() -> Servo:
     """The chapter-3 servo (section 3.1.2): +-55 deg and the reading ``servo_rate_limit``
-    (``fishjax.readings``; primary ``SERVO_RATE_LIMIT``, 1.57 rad/s)."""
+    (``fishjax.readings``; primary ``SERVO_RATE_LIMIT``, 1.79 rad/s)."""
     return Servo(rate_limit=readings.get("servo_rate_limit"))
 
 

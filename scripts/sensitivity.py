@@ -55,17 +55,18 @@ QUEUES = {
     # "Servo"), and the rate-clip law's bracket (its ends and session 11's midpoint, 2.47)
     **{f"servo-{r}": dict(choice=f"chapter-3 servo limit {r} rad/s ({why})", readings=dict(servo_rate_limit=r),
                           ids=CH3_PROTOTYPE + CH4)
-       for r, why in ((1.26, "the position servo's bracket, low end"), (1.89, "the position servo's bracket, high end"),
+       for r, why in ((1.43, "the position servo's bracket, low end"), (2.15, "the position servo's bracket, high end"),
+                      (1.57, "session 15's first midpoint, of a mis-computed bracket"),
                       (1.97, "the rate-clip bracket's low end"),
                       (2.47, "the rate-clip bracket's midpoint: session 11's primary"),
                       (2.96, "the rate-clip bracket's high end"))},
-    "3.10-servo-1.57": dict(choice="3.10 on the prototype's servo limit, 1.57 rad/s", settings=dict(rate_limit=1.57),
+    "3.10-servo-1.79": dict(choice="3.10 on the prototype's servo limit, 1.79 rad/s", settings=dict(rate_limit=1.79),
                             ids=("3.10",)),
     # MAX_POWER's rule alone: the same rule at the servo bracket's ends, every other constant
     # primary (the servo queues above also refit C_D, so their chapter-4 rows move by both)
     **{f"max-power-{r}": dict(choice=f"MAX_POWER by its rule at {r} rad/s (the bracket's {end}), all else primary",
                               max_power_at=r, ids=CH4)
-       for r, end in ((1.26, "low end"), (1.89, "high end"))},
+       for r, end in ((1.43, "low end"), (2.15, "high end"))},
     # eq. 3.3's s per joint: the rows that cannot be re-judged by relabelling (see the table)
     "joints-s": dict(choice="each joint gets eq. 3.3's s (not (N - 1) s)", readings=dict(joints_in_series=0.0),
                      ids=("3.2", "3.4", "3.6", "3.7", "3.8", "3.9")),
@@ -80,14 +81,14 @@ QUEUES = {
 CHOICES = [("Reactive forces (docs/model.md, \"Passivity\")", "energy-consistent", ("as-written",)),
            ("Joint-stiffness convention, by runs (the rows the relabelling above cannot re-judge)",
             "each of the N - 1 joints gets (N - 1) s", ("joints-s",)),
-           ("The chapter-3 servo's angular-velocity limit (docs/model.md)", "1.57 rad/s (and MAX_POWER's rule at it)",
-            ("servo-1.26", "servo-1.89", "servo-1.97", "servo-2.47", "servo-2.96")),
-           ("MAX_POWER's rule (docs/chapter4.md)", "the servo's peak rate at 1.57 rad/s: 0.0342 mW",
-            ("max-power-1.26", "max-power-1.89")),
+           ("The chapter-3 servo's angular-velocity limit (docs/model.md)", "1.79 rad/s (and MAX_POWER's rule at it)",
+            ("servo-1.43", "servo-2.15", "servo-1.57", "servo-1.97", "servo-2.47", "servo-2.96")),
+           ("MAX_POWER's rule (docs/chapter4.md)", "the servo's peak rate at 1.79 rad/s: 0.0509 mW",
+            ("max-power-1.43", "max-power-2.15")),
            ("Chapter 7's loop amplitude and the drag fitted at it (docs/chapter7.md)", "55 deg, C_D 0.171",
             ("ch7-20deg",)),
            ("Chapter 6's control-period floor", "T_s >= the 2 ms step", ("ts-20ms", "ts-50ms", "ts-100ms")),
-           ("3.10's servo (docs/irregular_fins.md)", "the Simulink model's: no rate limit", ("3.10-servo-1.57",))]
+           ("3.10's servo (docs/irregular_fins.md)", "the Simulink model's: no rate limit", ("3.10-servo-1.79",))]
 
 
 def queue_setup(tag: str, echo=print) -> tuple[dict, dict]:
@@ -323,7 +324,7 @@ def main(argv=None):
         "",
         *scoring_rows(docs / "results"),
         "",
-        "## The model's open choices (model revision 2, `fishjax/readings.py`)",
+        "## The model's open choices (model revision 3, `fishjax/readings.py`)",
         "",
         "Each other reading is run at the dissertation's settings with its own calibrated constants",
         "(scripts/calibrate.py refits every drag coefficient, the coil's rotor and MAX_POWER's rule",

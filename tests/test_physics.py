@@ -164,21 +164,21 @@ def test_servo_tracks_slow_command_and_rate_limits_fast_one():
 
 def test_servo_limit_lies_in_the_texts_bracket():
     """Section 3.3.1: at 30 degrees the 0.9 Hz hinge "is not able to reach the 30 degree
-    amplitude" and moves as a triangle wave (Fig. 3.9); the 0.6 Hz run reaches it. A position
-    servo with a rate clip r misses amplitude A at f only when r < 4 A f, and then swings a
-    triangle of amplitude r / (4 f) (docs/model.md, "Servo")."""
+    amplitude" (Fig. 3.9); the 0.6 Hz run reaches it. An ideal rate-limited follower reaches a
+    sinusoid's amplitude A at f exactly when r >= 4.553 A f (docs/model.md, "Servo"): that
+    bracket holds at the primary limit, and below 3.374 A f the hinge swings a pure triangle
+    of amplitude r / (4 f)."""
     amp = 30 * DEG
-    for f in (0.6, 0.9):
-        m = fj.evaluate(proto(), fj.Sinusoid(amp, f), 6.0, record_dt=0.01)
+    reach = {}
+    for f, r in ((0.6, SERVO_RATE_LIMIT), (0.9, SERVO_RATE_LIMIT), (0.9, 1.2)):
+        m = fj.evaluate(proto().replace(actuator=Servo(rate_limit=r)), fj.Sinusoid(amp, f), 6.0, record_dt=0.01)
         h = np.asarray(m["record"]["hinge"])[300:]
-        half_swing = 0.5 * np.ptp(h)
-        if f == 0.6:
-            assert half_swing > 0.99 * amp, half_swing / amp
-        else:
-            assert half_swing < 0.9 * amp, half_swing / amp
-            assert half_swing == pytest.approx(SERVO_RATE_LIMIT / (4 * f), rel=0.03)
-            crest = np.max(np.abs(h - h.mean())) / np.std(h)
-            assert abs(crest - np.sqrt(3)) < 0.12  # triangle wave: sqrt(3) (a sine: sqrt(2))
+        reach[f, r] = 0.5 * np.ptp(h) / amp, np.max(np.abs(h - h.mean())) / np.std(h)
+    assert reach[0.6, SERVO_RATE_LIMIT][0] > 0.99, reach
+    assert reach[0.9, SERVO_RATE_LIMIT][0] < 0.97, reach
+    assert 4.553 * amp * 0.6 < SERVO_RATE_LIMIT < 4.553 * amp * 0.9
+    swing, crest = reach[0.9, 1.2]  # 1.2 < 3.374 A f = 1.59 rad/s: a triangle
+    assert swing * amp == pytest.approx(1.2 / (4 * 0.9), rel=0.03) and abs(crest - np.sqrt(3)) < 0.12, reach
 
 
 def test_bias_turns_clockwise_for_positive_bias_and_radius_matches_geometry():

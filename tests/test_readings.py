@@ -7,7 +7,7 @@ from fishjax.modes.feasibility import loop_amplitude
 
 def test_primary_readings_are_the_defaults():
     assert readings.differing() == {}
-    assert robots.servo_prototype().actuator.rate_limit == pytest.approx(1.57)
+    assert robots.servo_prototype().actuator.rate_limit == pytest.approx(1.79)
     assert float(robots.servo_prototype().fin.energy_consistent) == 1.0
     assert robots.chapter7_fish().body.drag_coefficient == pytest.approx(readings.CALIBRATED["chapter7_drag"])
     assert robots.electromagnetic_fish().actuator.rotor_inertia == readings.CALIBRATED["rotor_inertia"]

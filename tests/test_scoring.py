@@ -286,8 +286,8 @@ def test_3_7_amplitude_gene_is_flat_where_the_runs_leave_it():
     params = dict(amplitude=amps, frequency=jnp.full(4, 6.23, jnp.float32), spring=jnp.full(4, 1.8e-2, jnp.float32))
     speed = np.asarray(fj.evaluate(prototype(params, 3), sinusoid(params), duration=4.0, dt=2e-3,
                                    window_start=2.0)["speed"])
-    assert np.ptp(speed[1:]) < 0.01 * speed[1]  # flat at the 1.57 rad/s limit
-    assert abs(speed[0] - speed[1]) > 0.2 * speed[1]  # 1 deg is below the 3.6 deg triangle: not flat
+    assert np.ptp(speed[1:]) < 0.01 * speed[1]  # flat at the rate limit
+    assert abs(speed[0] - speed[1]) > 0.2 * speed[1]  # 1 deg is below the ~4 deg triangle: not flat
 
 
 # -------------------------------------------------------------------------- provenance

@@ -45,10 +45,10 @@ from ..validate import nonnegative, positive
 #: rad/s: the chapter-3 servo's angular-velocity limit. Section 3.1.2 names the limit without
 #: a number; section 3.3.1 brackets it: at 0.9 Hz and 30 deg the hinge cannot reach the
 #: amplitude and moves as a triangle wave (Fig. 3.9), while the 0.6 Hz run reaches it. A
-#: position servo with a rate clip (``Servo``) misses amplitude A at f only when r < 4 A f, so
-#: 4 (pi/6) 0.6 = 1.26 < r < 4 (pi/6) 0.9 = 1.89 rad/s; we take the midpoint (the least
-#: worst-case error; docs/model.md, "Servo"; docs/sensitivity.md re-judges other values).
-SERVO_RATE_LIMIT = readings.PRIMARY["servo_rate_limit"]  # 1.57
+#: position servo with a rate clip (``Servo``) misses amplitude A at f only when r < 4.553 A f,
+#: so 1.43 < r < 2.15 rad/s; we take the midpoint (the least worst-case error; docs/model.md,
+#: "Servo"; docs/sensitivity.md re-judges other values).
+SERVO_RATE_LIMIT = readings.PRIMARY["servo_rate_limit"]  # 1.79
 #: rad/s: a base with no rate limit. Chapters 4, 6 and 7 simulate Wang's model in Simulink,
 #: which "does not limit power supplied at the base of the caudal fin" (section 4.1.2); 1e3 rad/s
 #: is 100 x the fastest command of Table 4.1 (0.5 rad at 3 Hz: 9.4 rad/s), so it never binds.
@@ -210,7 +210,7 @@ def check_concrete(owner: str, checks):
 #: fin", and "there appears to be a lower limit of approximately 50 ms"; with the text's
 #: 500 uN m coil this inertia makes 50 ms (to 1 ms) the shortest activation that completes a
 #: stroke (95 % of the 38 deg stop) of the converged fin (3.4 x 1 cm, 5e-5 N m/rad) driven
-#: steadily at 5 Hz (a 40 ms one swings it to ~26 deg). Session 11 fitted a single swing from
+#: steadily at 5 Hz (the fit gives 51 ms on its 1 ms grid; a 40 ms one swings it to ~23 deg). Session 11 fitted a single swing from
 #: rest instead (8.4e-7): driven steadily, that rotor completed strokes with 24 ms pulses. A
 #: 35 mm^3 magnet alone would be ~1e-9: the fit lumps whatever slows the real coil (current
 #: rise, clamp, friction) into one number. Every other chapter-5 number is held out

@@ -6,7 +6,7 @@ Matsuoka a, b, c in [0, 10] and tau, T in [0.01, 10] s (the printed lower bound 
 divide by zero; 0.01 s = 10 time steps keeps the oscillator resolvable, docs/chapter3.md);
 sinusoid amplitude and bias in [0, 720] degrees, frequency in [0, 20] Hz; spring
 coefficient s in [0, 1.8e-2] N m/rad. Commands beyond the servo's +/-55 degrees and
-1.57 rad/s (``SERVO_RATE_LIMIT``) are allowed: the servo model saturates them (section 3.1.2).
+1.79 rad/s (``SERVO_RATE_LIMIT``) are allowed: the servo model saturates them (section 3.1.2).
 """
 from __future__ import annotations
 

@@ -51,9 +51,9 @@ TABLE_4_1 = GeneSpace.create({
 # "determined experimentally"): the mean shaft power the chapter-3 servo can put into the
 # prototype's own 8.0 x 2.5 cm, 1.9 GPa fin (default damping) at the largest Table 4.1
 # amplitude, 0.5 rad, at the frequency where that sinusoid's peak rate reaches the servo's
-# angular-velocity limit (SERVO_RATE_LIMIT / (2 pi 0.5) = 0.79 Hz); 10 s swim, last 5 s,
+# angular-velocity limit (SERVO_RATE_LIMIT / (2 pi 0.5) = 0.57 Hz); 10 s swim, last 5 s,
 # dt 1 ms. Measured with ``reference_power()``; see docs/chapter4.md.
-MAX_POWER = readings.CALIBRATED["max_power_mw"] * MW  # 0.0342 mW
+MAX_POWER = readings.CALIBRATED["max_power_mw"] * MW  # 0.0509 mW
 REFERENCE_DESIGN = dict(amplitude=0.5, length=8.0 * CM, height=2.5 * CM, modulus=1.9 * GPA)
 OBJECTIVES = ("speed", "efficiency")
 CONSTRAINTS = ("aspect", "power", "validity")
