@@ -12,7 +12,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from . import readings, validate
-from .physics.fin import FIN_DENSITY, WATER_DENSITY, rectangular_fin
+from .physics.fin import FIN_DENSITY, WATER_DENSITY, joint_share, rectangular_fin
 from .physics.model import MAX_SEGMENTS, NO_RATE_LIMIT, Body, ElectromagneticActuator, Fish, Servo
 from .units import CM, GPA
 
@@ -146,11 +146,11 @@ def electromagnetic_fish(length=3.4e-2, height=1.0e-2, spring=5e-5, n_segments: 
     for name, value, unit in (("length", length, "m"), ("height", height, "m"), ("spring", spring, "N m/rad")):
         validate.check(name, value, validate.positive(unit))  # a traced value: left to validate.within
     length, height, spring = (jnp.asarray(v, float) for v in (length, height, spring))
-    if n_segments > 1:  # cap: (N-1) s <= I_seg (2 pi f_max)^2, I_seg of one segment about its joint
+    if n_segments > 1:  # cap: each joint's K <= I_seg (2 pi f_max)^2, I_seg of one segment about its joint
         thickness = fin_kwargs.get("thickness", 1e-3)
         line_mass = 0.25 * jnp.pi * WATER_DENSITY * height**2 + fin_kwargs.get("density", FIN_DENSITY) * height * thickness
         inertia = line_mass * (length / n_segments) ** 3 / 3.0
-        spring = jnp.minimum(spring, inertia * (2 * jnp.pi * max_joint_hz) ** 2 / (n_segments - 1))
+        spring = jnp.minimum(spring, inertia * (2 * jnp.pi * max_joint_hz) ** 2 / joint_share(n_segments))
     fin = rectangular_fin(length, height, n_segments, stiffness=spring, **fin_kwargs)
     if actuator is None:
         actuator = ElectromagneticActuator(rotor_inertia=readings.get("rotor_inertia"))

@@ -56,10 +56,11 @@ def main(argv=None):
     ap.add_argument("--rejudge", action="store_true", help="re-derive the published verdicts (no simulation)")
     args = ap.parse_args(argv)
     dest_root = Path(args.docs) / "results"
+    ids = {e.id for e in experiments.list_experiments()}
     refused = []
     for summary in sorted(Path(args.results).glob("*/summary.json"), key=lambda p: verdicts.id_order(p.parent.name)):
         src = summary.parent
-        if src.name.endswith("-quick"):
+        if src.name not in ids:  # <id>-quick, and runs moved aside (<id>-revision2, <id>-reduced, ...)
             continue
         problems = report.provenance_problems(json.loads(summary.read_text()), dest_root)
         if problems:  # sources first (id order), so a source published in this call counts

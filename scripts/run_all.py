@@ -172,7 +172,7 @@ def main(argv=None):
             continue
         if state in ("other mode", "old model"):  # kept aside; an old model's checkpoints must not seed the run
             old = _summary(out)["mode"] if state == "other mode" else f"revision{revision.revision_of(_summary(out))}"
-            aside = root / f"{eid}-{old}"
+            aside = root / f"{out.name}-{old}"
             if aside.exists():
                 sys.exit(f"[{eid}] {out} holds a {old} run and {aside} exists: move one of them away")
             shutil.move(str(out), str(aside))

@@ -63,6 +63,10 @@ def test_a_run_on_an_older_model_is_moved_aside_and_rerun(tmp_path, monkeypatch)
     run_all.main(["--only", changed, kept, "--out", str(tmp_path)])
     assert ran == [(changed, [])]  # run afresh: no old checkpoint seeds it
     assert (tmp_path / f"{changed}-revision{old}" / "checkpoint_x.npz").exists()
+    d = _write(tmp_path, f"{changed}-quick", mode="quick")  # a quick run moves aside under its own name
+    (d / "summary.json").write_text(json.dumps(dict(json.loads((d / "summary.json").read_text()), model_revision=old)))
+    run_all.main(["--quick", "--only", changed, "--out", str(tmp_path)])
+    assert (tmp_path / f"{changed}-quick-revision{old}").exists()
 
 
 def test_a_finished_run_is_skipped_and_list_prints_the_queue(tmp_path, capsys):

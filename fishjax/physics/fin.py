@@ -122,6 +122,14 @@ def segment_fin(
     )
 
 
+def joint_share(n_segments: int) -> int:
+    """Each of a uniform fin's N - 1 joints gets this many times eq. 3.3's s: N - 1 (the joints
+    in series have the fin's compliance; primary), or 1 under the ``joints_in_series = 0``
+    reading (docs/model.md). 3.10's irregular fins define each joint from its span and keep
+    the series form."""
+    return n_segments - 1 if readings.get("joints_in_series") else 1
+
+
 def rectangular_fin(
     length,
     depth,
@@ -156,8 +164,7 @@ def rectangular_fin(
     ones = jnp.ones(n_segments)
     seg_l = (length / n_segments)[..., None] * ones
     seg_d = depth[..., None] * ones
-    per_joint = n_segments - 1 if readings.get("joints_in_series") else 1
-    K = (per_joint * stiffness)[..., None] * jnp.ones(n_segments - 1)
+    K = (joint_share(n_segments) * stiffness)[..., None] * jnp.ones(n_segments - 1)
     return segment_fin(seg_l, seg_d, K, **kwargs)
 
 
