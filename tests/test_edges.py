@@ -98,7 +98,7 @@ def test_a_search_step_is_a_maximum_so_a_stiff_fin_cannot_swim_a_spurious_speed(
     n = 5
     fin = irregular_fin(jnp.full((2, n), 0.006841820199042559), jnp.full((2, n), 0.010419336147606373),
                         moduli=jnp.asarray([[2510224384.0] * (n - 1), [0.3e9] * (n - 1)]), min_aspect=0.0)
-    fish = Fish(robots.chapter7_fish_body(), fin, robots.chapter3_servo())
+    fish = Fish(robots.chapter7_fish_body(), fin, Servo(rate_limit=2.47))  # the servo 3.10 ran on then
     ctrl = fj.Sinusoid(0.31327545642852783, 2.145016670227051)  # the 3.10 baseline's run-best genes
     swim = dict(duration=10.0, window_start=5.0)  # 3.10's
     with pytest.warns(RuntimeWarning, match="max_dt"):

@@ -26,7 +26,9 @@ def chapter3(duration, remat=True, has_aux=True):
 def test_gradient_matches_central_differences_and_divergence_is_flagged():
     with jax.enable_x64(True):
         raw = jax.jit(jax.value_and_grad(chapter3(1.0), has_aux=True))  # plain JAX autodiff of metric_fn
-        th = {"e": jnp.float64(1.9), "a": jnp.float64(np.deg2rad(30.0)), "f": jnp.float64(0.9)}
+        # 15 deg at 0.9 Hz: peak rate 1.48 rad/s, below the servo's limit, so the swim is smooth
+        # in every parameter (a clipped rate makes the speed only piecewise smooth)
+        th = {"e": jnp.float64(1.9), "a": jnp.float64(np.deg2rad(15.0)), "f": jnp.float64(0.9)}
         (value, aux), grads = raw(th)
         assert bool(aux["feasible"]) and np.isfinite(float(value))
         # the same swim as the batch API (here the C kernel in float64, which reproduces JAX to 1e-9)
