@@ -35,7 +35,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from fishjax import readings, report, verdicts
+from fishjax import experiments, readings, report, revision, verdicts
 from fishjax.verdicts import rules
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -122,9 +122,14 @@ def run_queue(tag: str) -> None:
 
 
 def collect(docs: Path) -> None:
-    """Copy the summaries of finished queue runs into ``docs/sensitivity/<tag>/<id>/``."""
+    """Copy the summaries of finished queue runs into ``docs/sensitivity/<tag>/<id>/``: only
+    run directories named by an experiment id (not ``<id>-revision2`` kept aside), and only runs
+    on the current model (``fishjax.revision``; a stale one already collected stays as it is)."""
+    ids = {e.id for e in experiments.list_experiments()}
     for tag in QUEUES:
         for d in sorted((ROOT / "results" / "sensitivity" / tag).glob("*/summary.json")):
+            if d.parent.name not in ids or not revision.is_current(json.loads(d.read_text())):
+                continue
             dest = docs / "sensitivity" / tag / d.parent.name
             dest.mkdir(parents=True, exist_ok=True)
             shutil.copy2(d, dest / "summary.json")
