@@ -105,7 +105,7 @@ def stroke_pulse_ms(rotor_inertia, length=3.4 * CM, height=1.0 * CM, spring=5e-5
     5.2's "lower limit of approximately 50 ms", at the 5 Hz where the text says a 40 ms
     activation (PWR 0.4) "is not enough time to rotate the caudal fin"."""
     act = ElectromagneticActuator(rotor_inertia=float(rotor_inertia))
-    pwr = np.round(np.arange(0.20, 1.0001, 0.005 * frequency / 2.5), 4)  # 1 ms steps of activation
+    pwr = np.round(np.arange(0.20, 1.0001, 2e-3 * frequency), 4)  # activation pwr / (2 f) in 1 ms steps
     n = len(pwr)
     fish = robots.electromagnetic_fish(np.full(n, length), np.full(n, height), np.full(n, spring), 3, actuator=act,
                                        min_aspect=0)
