@@ -125,7 +125,7 @@ def test_resume_from_checkpoint_is_bit_identical(tmp_path, algo, problem):
     np.testing.assert_array_equal(full.best, resumed.best)
     np.testing.assert_array_equal(full.median, resumed.median)
     np.testing.assert_array_equal(full.history_genomes, resumed.history_genomes)
-    with pytest.raises(fs.CheckpointError, match="different run configuration or key"):
+    with pytest.raises(fs.CheckpointError, match="belongs to another run"):
         fs.run(algo, problem, jax.random.PRNGKey(0), 12, r, checkpoint_path=path, progress=False)
 
 

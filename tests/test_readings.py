@@ -50,3 +50,21 @@ def test_a_run_records_the_readings_it_used_and_they_change_its_fingerprint(tmp_
         other = run_experiment("3.1", tmp_path / "b", quick=True, progress=False)
     assert "readings" not in primary and other["readings"] == {"energy_consistent": 0.0}
     assert fingerprint(primary) != fingerprint(other)
+
+
+def test_a_search_checkpoint_is_resumed_only_on_its_own_model(tmp_path, monkeypatch):
+    """An unfinished search's checkpoint carries the model revision, readings and settings: a
+    run on another of them (a sensitivity reading, a newer revision, a --set) starts afresh
+    or refuses, never continues the old model's population."""
+    from fishjax import revision
+    from fishjax.experiments.common import checkpoint
+
+    cfg = dict(runs=2, generations=5, resume=True, progress=False)
+    ident = lambda **kw: checkpoint({**cfg, **kw}, tmp_path, "x")["identity"]
+    base = ident()
+    assert ident(resume=False, progress=True, checkpoint_every=3, generations=9) == base  # driven, extended: same run
+    assert ident(max_power_mw=0.03) != base
+    with readings.use(servo_rate_limit=2.15):
+        assert ident() != base
+    monkeypatch.setattr(revision, "MODEL_REVISION", revision.MODEL_REVISION + 1)
+    assert ident() != base

@@ -154,7 +154,7 @@ def test_resume_from_checkpoint_is_bit_identical(tmp_path, algo, problem):
     np.testing.assert_array_equal(full.history_genomes, resumed.history_genomes)
     if hv:
         np.testing.assert_array_equal(full.hypervolume, resumed.hypervolume)
-    with pytest.raises(ValueError, match="different run"):
+    with pytest.raises(ValueError, match="belongs to another run"):
         fs.run(algo, problem, jax.random.PRNGKey(0), 12, 2, hv_ref=hv, checkpoint_path=path, progress=False)
 
 
@@ -209,6 +209,17 @@ def test_not_a_checkpoint_and_wrong_state(tmp_path):
     like = fs.run(fs.GA(10, 5), SPHERE5, KEY, 1, 2, progress=False).state
     with pytest.raises(fs.CheckpointError, match="does not match this run"):
         fs.load_checkpoint(path, like)
+
+
+def test_a_checkpoint_of_another_identity_is_not_resumed(tmp_path):
+    """A run that depends on more than its algorithm and problem (the model's revision,
+    readings, settings: ``identity``) resumes only its own checkpoint."""
+    path = str(tmp_path / "ck.npz")
+    fs.run(DE5, SPHERE5, KEY, 4, 2, checkpoint_path=path, identity="model A", progress=False)
+    with pytest.raises(fs.CheckpointError, match="belongs to another run.*model A.*model B"):
+        fs.run(DE5, SPHERE5, KEY, 6, 2, checkpoint_path=path, identity="model B", progress=False)
+    resumed = fs.run(DE5, SPHERE5, KEY, 6, 2, checkpoint_path=path, identity="model A", progress=False)
+    np.testing.assert_array_equal(resumed.best, fs.run(DE5, SPHERE5, KEY, 6, 2, progress=False).best)
 
 
 def test_checkpoint_without_leaf_paths_or_a_later_hyper_parameter_still_loads(tmp_path):

@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import units, validate, verdicts
+from .. import readings, report, revision, units, validate, verdicts
 from ..control.signals import Sinusoid
 from ..genes import GeneSpace
 from ..loops.swim import evaluate
@@ -156,8 +156,13 @@ def plot_speed_vs_modulus(path, layers, reference, title, ylabel="mean speed (cm
 
 
 def checkpoint(cfg, out_dir: Path, tag: str):
-    """Keyword arguments of ``search.run`` for checkpoints ``out_dir/checkpoint_<tag>.npz``."""
+    """Keyword arguments of ``search.run`` for checkpoints ``out_dir/checkpoint_<tag>.npz``; a
+    checkpoint is resumed only by a run of the same model revision, readings and settings (how
+    long it searches aside: a resumed run may extend it)."""
+    settings = {k: v for k, v in cfg.items() if k not in ("checkpoint_every", "generations", "evaluations")}
+    identity = (f"model revision {revision.MODEL_REVISION}; settings "
+                f"{report.fingerprint(dict(config=settings, readings=readings.differing()))}")
     return dict(checkpoint_path=str(out_dir / f"checkpoint_{tag}.npz"), checkpoint_every=cfg.get("checkpoint_every", 10),
-                resume=bool(cfg.get("resume", False)), progress=bool(cfg.get("progress", True)))
+                resume=bool(cfg.get("resume", False)), identity=identity, progress=bool(cfg.get("progress", True)))
 
 

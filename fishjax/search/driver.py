@@ -420,8 +420,8 @@ def _history_mask(history, g_total):
     return mask
 
 
-def _fingerprint(algo, problem, r):
-    return f"{algo!r}|{problem.name}|{problem.num_dims}|R={r}"
+def _fingerprint(algo, problem, r, identity=""):
+    return f"{algo!r}|{problem.name}|{problem.num_dims}|R={r}" + (f"|{identity}" if identity else "")
 
 
 class CheckpointError(ValueError):
@@ -576,6 +576,7 @@ def run(
     checkpoint_path: str | None = None,
     checkpoint_every: int | None = None,
     resume: bool = True,
+    identity: str = "",
     progress: bool = True,
 ) -> RunResult:
     """Run ``num_generations`` generations (the first evaluates the initial population)
@@ -583,7 +584,9 @@ def run(
     ``[R, 2]`` replicate keys. ``history``: None, ``"all"``, every n-th generation (int)
     or a list of generations whose evaluated individuals are kept. With
     ``checkpoint_path`` the run is saved every ``checkpoint_every`` generations and at the
-    end, and (``resume=True``) continued from an existing checkpoint."""
+    end, and (``resume=True``) continued from an existing checkpoint -- only one of the same
+    algorithm, problem, replicates, keys and ``identity`` (what else the run depends on, e.g.
+    the model's revision and settings), else ``CheckpointError``."""
     from tqdm.auto import tqdm
 
     g_total = check_int("num_generations", num_generations, 1)
@@ -609,12 +612,14 @@ def run(
         "constraints": np.zeros((len(hgens), r, p, problem.num_constraints), np.float32),
     }
     slot = {g: i for i, g in enumerate(hgens)}
-    fp = _fingerprint(algo, problem, r)
+    fp = _fingerprint(algo, problem, r, identity)
     g0 = 0
     if checkpoint_path and resume and os.path.exists(checkpoint_path):
         states, g0, keys_saved, saved, fp_saved = load_checkpoint(checkpoint_path, states)
         if fp_saved != fp or not np.array_equal(keys_saved, np.asarray(run_keys)):
-            raise CheckpointError(f"checkpoint {checkpoint_path} belongs to a different run configuration or key")
+            raise CheckpointError(f"checkpoint {checkpoint_path} belongs to another run (its algorithm, problem, replicates, "
+                                  f"keys or identity differ: saved {fp_saved!r}, this run {fp!r}); remove it or pass "
+                                  "resume=False")
         g0 = min(g0, g_total)
         for k, v in saved.items():
             if k in recs:
