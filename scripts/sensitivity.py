@@ -22,6 +22,7 @@ every row of those experiments beside the primary published one.
 
     python scripts/sensitivity.py                  # regenerate docs/sensitivity.md
     python scripts/sensitivity.py --run ts-20ms    # run a queue (resumable; checkpoints as run_all's)
+    python scripts/sensitivity.py --run as-written --only 3.1 3.2   # part of a queue
     python scripts/sensitivity.py --collect        # copy finished queue runs into docs/sensitivity/
 """
 from __future__ import annotations
@@ -109,12 +110,16 @@ def queue_setup(tag: str, echo=print) -> tuple[dict, dict]:
     return chosen, settings
 
 
-def run_queue(tag: str) -> None:
-    """Run a queue's experiments at the dissertation's settings into results/sensitivity/<tag>
-    (scripts/run_all.py: resumable, ``--save-progress`` to commit its checkpoints)."""
+def run_queue(tag: str, only=None) -> None:
+    """Run a queue's experiments (or those of ``only`` among them) at the dissertation's settings
+    into results/sensitivity/<tag> (scripts/run_all.py: resumable, ``--save-progress`` to commit
+    its checkpoints)."""
+    ids = QUEUES[tag]["ids"]
+    if only and set(only) - set(ids):
+        raise SystemExit(f"--only {' '.join(sorted(set(only) - set(ids)))}: not in queue {tag}'s ids {' '.join(ids)}")
     chosen, settings = queue_setup(tag)
     cmd = [sys.executable, str(ROOT / "scripts" / "run_all.py"), "--out", str(ROOT / "results" / "sensitivity" / tag),
-           "--only", *QUEUES[tag]["ids"]]
+           "--only", *(only or ids)]
     if settings:
         cmd += ["--set", *(f"{k}={v}" for k, v in settings.items())]
     print(f"[{tag}] FISHJAX_READINGS={readings.as_text(chosen)} {' '.join(cmd[2:])}", flush=True)
@@ -143,6 +148,13 @@ def _rows(summary_path: Path) -> dict:
     return {r["quantity"]: r for r in s.get("rows", [])}
 
 
+def _stale_revision(docs: Path, tag: str, eid: str):
+    """The older model revision a collected queue run was computed on, or None (current or absent)."""
+    p = docs / "sensitivity" / tag / eid / "summary.json"
+    run = json.loads(p.read_text()) if p.exists() else None
+    return revision.revision_of(run) if run and not revision.is_current(run) else None
+
+
 def choice_rows(docs: Path, tags) -> list[str]:
     """Every row of the experiments a choice can move: the primary reading's value and verdict
     (docs/results) beside each other reading's (docs/sensitivity/<tag>), and how many scored
@@ -152,6 +164,7 @@ def choice_rows(docs: Path, tags) -> list[str]:
     lines = [head, "|---" * (4 + 2 * len(tags)) + "|"]
     kept = {t: [0, 0] for t in tags}
     missing = {t: [] for t in tags}
+    stale = {t: {} for t in tags}  # tag -> {revision: [ids run on that older model]}
     for eid in ids:
         primary = _rows(docs / "results" / eid / "summary.json")
         others = {t: _rows(docs / "sensitivity" / t / eid / "summary.json") if eid in QUEUES[t]["ids"] else None
@@ -159,6 +172,8 @@ def choice_rows(docs: Path, tags) -> list[str]:
         for t in tags:
             if others[t] == {}:
                 missing[t].append(eid)
+            elif others[t] and _stale_revision(docs, t, eid):
+                stale[t].setdefault(_stale_revision(docs, t, eid), []).append(eid)
         for q, r in primary.items():
             cells = []
             for t in tags:
@@ -180,7 +195,9 @@ def choice_rows(docs: Path, tags) -> list[str]:
     for t in tags:
         done = f"{kept[t][0]} of {kept[t][1]} scored dissertation rows keep their verdict kind"
         todo = f"; not run yet: {', '.join(missing[t])}" if missing[t] else ""
-        summary.append(f"- **{t}** ({QUEUES[t]['choice']}): {done}{todo}.")
+        old = "".join(f"; run on model revision {r}, not the current {revision.MODEL_REVISION} "
+                      f"(fishjax/revision.py): {', '.join(e)}" for r, e in sorted(stale[t].items()))
+        summary.append(f"- **{t}** ({QUEUES[t]['choice']}): {done}{todo}{old}.")
     return summary + [""] + lines
 
 
@@ -261,12 +278,16 @@ def model_choice_sections(docs: Path) -> list[str]:
 
 
 def robustness_rows(docs: Path) -> list[str]:
-    """Across every queue run so far: how many scored published rows keep their verdict kind
-    under every reading that ran them, and a table of the rows some reading moves."""
-    robust, untested, moved = 0, 0, []
+    """Across every queue run so far on the current model: how many scored published rows keep
+    their verdict kind under every reading that ran them, and a table of the rows some reading
+    moves (runs on an older model revision are shown in their choice's table, not counted here)."""
+    robust, untested, moved, stale = 0, 0, [], set()
     for p in sorted((docs / "results").glob("*/summary.json"), key=lambda p: verdicts.id_order(p.parent.name)):
         eid = p.parent.name
-        runs = {t: _rows(docs / "sensitivity" / t / eid / "summary.json") for t in QUEUES if eid in QUEUES[t]["ids"]}
+        queues = [t for t in QUEUES if eid in QUEUES[t]["ids"]]
+        stale |= {t for t in queues if _stale_revision(docs, t, eid)}
+        runs = {t: _rows(docs / "sensitivity" / t / eid / "summary.json") for t in queues
+                if not _stale_revision(docs, t, eid)}
         for q, r in _rows(p).items():
             k = verdicts.kind(r.get("verdict", ""))
             if k not in verdicts.SCORED or verdicts.beyond(eid, r):
@@ -280,7 +301,8 @@ def robustness_rows(docs: Path) -> list[str]:
                 moved.append((eid, r.get("quantity", ""), k, other))
     lines = [f"Of the scored rows that at least one other reading has run, {robust} keep their verdict kind "
              f"under every such reading and {len(moved)} change under at least one; {untested} scored rows "
-             "have no other reading run yet (or none that enters them).", "",
+             "have no other reading run yet (or none that enters them)."
+             + (f" Not counted: the runs of {', '.join(sorted(stale))} on an older model revision." if stale else ""), "",
              "| id | quantity | primary | moved by (reading: verdict) | kept by |", "|---|---|---|---|---|"]
     for eid, q, k, other in moved:
         by = "; ".join(f"{t}: {v}" for t, v in other.items() if v != k)
@@ -293,11 +315,12 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--docs", default="docs")
     ap.add_argument("--run", choices=sorted(QUEUES), help="run this queue, then exit")
+    ap.add_argument("--only", nargs="+", metavar="ID", help="with --run: only these of the queue's experiments")
     ap.add_argument("--collect", action="store_true", help="copy finished queue runs into docs/sensitivity/")
     args = ap.parse_args(argv)
     docs = Path(args.docs)
     if args.run:
-        return run_queue(args.run)
+        return run_queue(args.run, args.only)
     if args.collect:
         collect(docs)
     text = "\n".join([
@@ -329,7 +352,7 @@ def main(argv=None):
         "",
         *scoring_rows(docs / "results"),
         "",
-        "## The model's open choices (model revision 3, `fishjax/readings.py`)",
+        f"## The model's open choices (model revision {revision.MODEL_REVISION}, `fishjax/readings.py`)",
         "",
         "Each other reading is run at the dissertation's settings with its own calibrated constants",
         "(scripts/calibrate.py refits every drag coefficient, the coil's rotor and MAX_POWER's rule",

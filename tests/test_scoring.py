@@ -383,3 +383,27 @@ def test_the_summary_across_choices_tells_kept_rows_from_moved_ones(tmp_path):
     assert f"{len(scored) - 1} keep their verdict kind" in text and "1 change under at least one" in text
     line = next(ln for ln in text.splitlines() if ln.startswith(f"| 3.1 | {peak['quantity']} |"))
     assert "servo-1.97: " in line and line.endswith("| as-written |")
+
+
+def test_a_queue_run_on_an_older_model_is_labelled_and_not_counted(tmp_path):
+    """A collected run computed on an older model revision (3.1's physics changed since) is named
+    as such in its choice's summary line and left out of the count across the choices."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
+    import sensitivity
+
+    from fishjax import revision
+
+    primary = json.loads((PUBLISHED[0].parents[1] / "3.1" / "summary.json").read_text())
+    assert revision.is_current(primary)
+    old = dict(primary, model_revision=revision.MODEL_REVISION - 1, peak_modulus_gpa=3 * primary["peak_modulus_gpa"])
+    d = tmp_path / "sensitivity" / "servo-1.97" / "3.1"
+    d.mkdir(parents=True)
+    (d / "summary.json").write_text(json.dumps(old))
+    (tmp_path / "results" / "3.1").mkdir(parents=True)
+    (tmp_path / "results" / "3.1" / "summary.json").write_text(json.dumps(primary))
+    across = "\n".join(sensitivity.robustness_rows(tmp_path))
+    assert "0 change under at least one" in across and "Not counted: the runs of servo-1.97" in across
+    line = next(ln for ln in sensitivity.choice_rows(tmp_path, ["servo-1.97"]) if ln.startswith("- **servo-1.97**"))
+    assert f"run on model revision {revision.MODEL_REVISION - 1}" in line and line.endswith(": 3.1.")
