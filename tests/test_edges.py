@@ -89,10 +89,11 @@ def test_track_default_step_swims_a_stiff_fin_and_keeps_1_ms_for_the_others():
 
 def test_a_search_step_is_a_maximum_so_a_stiff_fin_cannot_swim_a_spurious_speed():
     """The 3.10 case (session 12): a 5-segment fin of 0.68 cm x 1.04 cm segments at 2.5 GPa
-    (fastest joint rate x 1 ms = 0.81) swims a bounded, spurious ~45 cm/s at a fixed 1 ms that
-    no divergence test catches, and ~1-2 cm/s at every step that resolves it; the 3.10 DE found
-    it in 2 of 40 runs. ``max_dt`` (what the searches pass) swims it at the finer step and a
-    softer fin at exactly ``max_dt``."""
+    (fastest joint rate x 1 ms = 0.81) is unresolved at a fixed 1 ms and ~1-2 cm/s at every step
+    that resolves it. What the fixed step returns depends on the CPU's rounding: on session 12's
+    machine a bounded, spurious ~45 cm/s that no divergence test catches (the 3.10 DE found it
+    in 2 of 40 runs), on session 16's a divergence, flagged infeasible. ``max_dt`` (what the
+    searches pass) swims it at the finer step and a softer fin at exactly ``max_dt``."""
     from fishjax.physics import irregular_fin
 
     n = 5
@@ -105,7 +106,8 @@ def test_a_search_step_is_a_maximum_so_a_stiff_fin_cannot_swim_a_spurious_speed(
         fixed = fj.evaluate(fish, ctrl, dt=1e-3, **swim)
     searched = fj.evaluate(fish, ctrl, max_dt=1e-3, **swim)
     fine = fj.evaluate(fish, ctrl, dt=1.25e-4, **swim)
-    assert fixed["speed"][0] > 5 * fine["speed"][0]  # the spurious swim the fixed step returns
+    assert not fixed["feasible"][0] or fixed["speed"][0] > 5 * fine["speed"][0]  # never the fine swim
+    assert searched["feasible"].all() and fine["feasible"].all()
     assert abs(searched["speed"][0] - fine["speed"][0]) < 0.05 * fine["speed"][0]
     assert searched["speed"][1] == fixed["speed"][1]  # the soft fin: exactly 1 ms
 
