@@ -172,8 +172,8 @@ def choice_rows(docs: Path, tags) -> list[str]:
         for t in tags:
             if others[t] == {}:
                 missing[t].append(eid)
-            elif others[t] and _stale_revision(docs, t, eid):
-                stale[t].setdefault(_stale_revision(docs, t, eid), []).append(eid)
+            elif others[t] and (old := _stale_revision(docs, t, eid)):
+                stale[t].setdefault(old, []).append(eid)
         for q, r in primary.items():
             cells = []
             for t in tags:
@@ -285,9 +285,9 @@ def robustness_rows(docs: Path) -> list[str]:
     for p in sorted((docs / "results").glob("*/summary.json"), key=lambda p: verdicts.id_order(p.parent.name)):
         eid = p.parent.name
         queues = [t for t in QUEUES if eid in QUEUES[t]["ids"]]
-        stale |= {t for t in queues if _stale_revision(docs, t, eid)}
-        runs = {t: _rows(docs / "sensitivity" / t / eid / "summary.json") for t in queues
-                if not _stale_revision(docs, t, eid)}
+        old = {t for t in queues if _stale_revision(docs, t, eid)}
+        stale |= old
+        runs = {t: _rows(docs / "sensitivity" / t / eid / "summary.json") for t in queues if t not in old}
         for q, r in _rows(p).items():
             k = verdicts.kind(r.get("verdict", ""))
             if k not in verdicts.SCORED or verdicts.beyond(eid, r):
