@@ -28,11 +28,16 @@ import numpy as np
 from scipy.stats import spearmanr
 
 from fishjax import robots
+from fishjax.design import evaluate_designs
 from fishjax.experiments import chapter3
 from fishjax.experiments.chapter3 import e3_3, e3_4, e3_5, e3_7, e3_8, e3_9
 from fishjax.experiments.chapter4 import e4_1
-from fishjax.experiments.common import evaluate_designs, speed, turning_rate
+from fishjax.experiments.common import turning_rate
 
+
+def speed(metrics, params=None):
+    """Fitness: mean speed over the window, m/s."""
+    return metrics["speed"]
 
 def families():
     """{name: (gene space, design, fitness, experiment config)} of the servo-fish searches."""
@@ -98,7 +103,8 @@ def main():
         g = genomes_for(space.size, args.genomes, seed=0)
         fit, seconds = {}, {}
         for dt in args.steps:
-            kw = dict(duration=float(cfg["duration"]), window_start=float(cfg["window_start"]), dt=dt, record_dt=0.05)
+            kw = dict(duration=float(cfg["duration"]), window_start=float(cfg["window_start"]), max_dt=dt,
+                      record_dt=0.05)
             evaluate_designs(space, design, g, **kw)  # compile outside the timing
             t = time.perf_counter()
             m = evaluate_designs(space, design, g, **kw)

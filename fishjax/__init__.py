@@ -8,6 +8,12 @@ kernels in ``~/.cache/fishjax/kernels`` (``fishjax.engine``).
 """
 import os as _os
 import sys as _sys
+from importlib import metadata as _metadata
+
+try:
+    __version__ = _metadata.version("fishjax")  # the installed distribution's (pyproject.toml)
+except _metadata.PackageNotFoundError:  # run from a source tree that is not installed
+    __version__ = "0+unknown"
 
 if "jax" not in _sys.modules and "xla_force_host_platform_device_count" not in _os.environ.get("XLA_FLAGS", ""):
     _n = _os.environ.get("FISHJAX_HOST_DEVICES") or str(_os.cpu_count() or 1)
@@ -24,6 +30,8 @@ if _os.environ.get("FISHJAX_XLA_CACHE", "1") != "0" and not _jax.config.jax_comp
 from . import control, loops, metrics, robots, search, units
 from .cluster import distributed
 from .control.signals import Matsuoka, PWRSquareWave, Sinusoid
+from .design import evaluate_designs, fish_problem
+from .genes import Gene, GeneSpace
 from .loops import broadcast_batch, evaluate, follow, simulate, track
 from .physics import (
     Body,
@@ -39,5 +47,5 @@ from .physics import (
 __all__ = [
     "Body", "Fin", "Fish", "Servo", "ElectromagneticActuator", "Sinusoid", "Matsuoka", "PWRSquareWave",
     "rectangular_fin", "segment_fin", "spring_coefficient", "simulate", "evaluate", "track", "follow",
-    "broadcast_batch", "control", "distributed", "loops", "metrics", "robots", "search", "units",
+    "broadcast_batch", "fish_problem", "evaluate_designs", "Gene", "GeneSpace", "control", "distributed", "loops", "metrics", "robots", "search", "units",
 ]

@@ -6,7 +6,9 @@
 
 Each chapter declares its table (e.g. Table 4.1) as one ``GeneSpace`` in its experiment
 module; ``scale="log"`` maps a gene geometrically (for ranges spanning decades),
-``integer=True`` rounds after the linear map (sizes such as MFAC's N).
+``integer=True`` rounds after the linear map (sizes such as MFAC's N); ``unit`` names the
+unit the bounds (and so the decoded values) are in, e.g. ``"Pa"``, ``"Hz"``, ``"deg"``:
+the search reports its answer in it (``RunResult.best_design``, :meth:`GeneSpace.format`).
 """
 from __future__ import annotations
 
@@ -22,6 +24,7 @@ class Gene:
     upper: float
     scale: str = "linear"  # "linear" | "log"
     integer: bool = False
+    unit: str = ""  # the unit of lower, upper and the decoded value ("" for a pure number)
 
     def __post_init__(self):
         if not self.upper > self.lower:
@@ -30,6 +33,8 @@ class Gene:
             raise ValueError(f"gene {self.name!r}: scale must be 'linear' or 'log', got {self.scale!r}")
         if self.scale == "log" and self.lower <= 0:
             raise ValueError(f"gene {self.name!r}: a log gene needs lower > 0, got {self.lower}")
+        if not isinstance(self.unit, str):
+            raise ValueError(f"gene {self.name!r}: unit must be a string such as 'Pa' or 'Hz', got {self.unit!r}")
 
     def decode(self, g):
         g = jnp.clip(g, 0.0, 1.0)
@@ -52,11 +57,14 @@ class GeneSpace:
 
     @classmethod
     def create(cls, table: dict, **options) -> "GeneSpace":
-        """``table``: name -> (lower, upper) or (lower, upper, dict of Gene options)."""
+        """``table``: name -> (lower, upper), (lower, upper, unit) or (lower, upper, dict of
+        Gene options such as ``{"scale": "log", "unit": "Pa"}``)."""
         genes = []
         for name, spec in table.items():
             lo, hi, *rest = spec
-            genes.append(Gene(name, float(lo), float(hi), **{**options, **(rest[0] if rest else {})}))
+            extra = rest[0] if rest else {}
+            extra = {"unit": extra} if isinstance(extra, str) else extra
+            genes.append(Gene(name, float(lo), float(hi), **{**options, **extra}))
         return cls(tuple(genes))
 
     @property
@@ -66,6 +74,23 @@ class GeneSpace:
     @property
     def size(self) -> int:
         return len(self.genes)
+
+    @property
+    def units(self) -> tuple[str, ...]:
+        return tuple(g.unit for g in self.genes)
+
+    def values(self, genomes):
+        """genomes [..., D] in [0, 1] -> the decoded values [..., D], each in its gene's unit."""
+        return jnp.stack(list(self.decode(genomes).values()), axis=-1)
+
+    def format(self, values) -> str:
+        """One line per gene of one design ``values [D]`` (decoded, e.g. a ``RunResult.X``
+        row): ``name = value unit``."""
+        values = [float(v) for v in jnp.asarray(values).reshape(-1)]
+        if len(values) != self.size:
+            raise ValueError(f"a design of this space has {self.size} values {self.names}, got {len(values)}")
+        width = max(len(n) for n in self.names)
+        return "\n".join(f"{g.name:<{width}} = {v:.4g} {g.unit}".rstrip() for g, v in zip(self.genes, values))
 
     def decode(self, genomes) -> dict:
         """genomes [..., D] in [0, 1] (clipped) -> {name: array [...]}."""

@@ -43,12 +43,9 @@ from . import validate
 from .engine import scan
 from .loops.clock import clock_leaves
 from .loops.swim import raw_result, swim_loop
-from .metrics import summarize
+from .metrics import METRICS, summarize
 from .physics.integrator import default_dt
 
-#: The scalar metrics of ``metrics.summarize`` (SI units; see fishjax/metrics.py).
-METRICS = ("speed", "path_speed", "heading", "angular_velocity", "turning_radius", "water_power",
-           "effective_power", "efficiency", "actuator_power", "actuator_abs_power", "thrust")
 
 
 def _positive_seconds(name, value):

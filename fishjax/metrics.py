@@ -16,6 +16,10 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+#: The scalar metrics of :func:`summarize` (SI units, see above), one value per swim.
+METRICS = ("speed", "path_speed", "heading", "angular_velocity", "turning_radius", "water_power",
+           "effective_power", "efficiency", "actuator_power", "actuator_abs_power", "thrust")
+
 
 def _sums0(*fs):
     """Each of ``fs`` summed along axis 0 in a fixed order (one row after another), all in

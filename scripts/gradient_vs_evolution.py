@@ -38,7 +38,7 @@ import optax
 
 from fishjax import gradients as G
 from fishjax.control.signals import Sinusoid
-from fishjax.experiments.common import pyplot, speed, swim_problem
+from fishjax.experiments.common import pyplot
 from fishjax.genes import GeneSpace
 from fishjax.search import GA, HillClimber, run
 
@@ -63,7 +63,7 @@ def evolution_problem(problem, duration):
     else:
         space = GeneSpace.create({"amplitude": (0.0, A_MAX), "frequency": (F_LO, F_LO + F_SPAN)})
         design = lambda p: (fj.robots.servo_prototype(3), Sinusoid(amplitude=p["amplitude"], frequency=p["frequency"]))
-    return swim_problem(problem, space, design, speed, duration=duration, window_start=0.0)
+    return fj.fish_problem(design, space, "speed", duration=duration, window_start=0.0, name=problem)
 
 
 def sweep(problem, duration, n):

@@ -9,8 +9,8 @@ import pytest
 from quick_runs import check_quick_outputs
 
 from fishjax import experiments
+from fishjax.design import evaluate_designs
 from fishjax.experiments import chapter3 as c3
-from fishjax.experiments.common import evaluate_designs
 from fishjax.search.operators import single_point_crossover
 
 IDS = ["3.1", "3.3", "3.4", "3.6", "3.7", "3.8", "3.9"]

@@ -43,8 +43,7 @@ import os
 import threading
 import zipfile
 import zlib
-from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Sequence
 
 import jax
 import jax.extend.core as jax_core
@@ -55,20 +54,7 @@ from . import prng
 from .hypervolume import hypervolume, hypervolume_2d, hypervolume_2d_np
 from .operators import check_int, sanitize
 from .problem import Problem
-
-
-@dataclass
-class RunResult:
-    best: np.ndarray  # [G, R, M] best member per objective (feasible ones when any)
-    median: np.ndarray  # [G, R, M] population median per objective
-    feasible_fraction: np.ndarray  # [G, R]
-    hypervolume: np.ndarray | None  # [G, R] of the feasible population, if hv_ref given
-    history_generations: np.ndarray  # [H]
-    history_genomes: np.ndarray | None  # [H, R, P, D] every individual evaluated at those gens
-    history_objectives: np.ndarray | None  # [H, R, P, M] problem sense
-    history_constraints: np.ndarray | None  # [H, R, P, C]
-    state: Any  # final algorithm state, leading axis R
-    num_generations: int
+from .result import RunResult
 
 
 def _raw_keys(key, num_replicates):
@@ -669,6 +655,7 @@ def run(
         history_constraints=hist["constraints"] if keep_hist else None,
         state=states,
         num_generations=g_total,
+        problem=problem,
     )
 
 
@@ -698,6 +685,7 @@ def run_scan(algo, problem: Problem, key, num_generations: int, num_replicates: 
         history_constraints=hist[2],
         state=states,
         num_generations=g_total,
+        problem=problem,
     )
 
 

@@ -7,6 +7,10 @@ Conventions
 * ``fn(x)`` takes the decoded batch ``[P, D]`` and returns objectives ``[P, M]`` (or
   ``[P]``), optionally with constraints ``[P, C]`` as a tuple ``(objectives, constraints)``.
 * Constraints: ``g <= 0`` is feasible; the violation is ``sum(max(0, g))``.
+* ``space`` (a :class:`fishjax.genes.GeneSpace`, optional) names the genes and their units
+  for a problem whose ``fn`` decodes genes itself (bounds 0..1, e.g.
+  :func:`fishjax.fish_problem`): :meth:`Problem.values` and a ``RunResult``'s answer are then
+  in the space's units.
 * ``maximize`` (bool or one bool per objective) states the sense of each objective.
   Algorithms always minimise: :meth:`Problem.fitness` negates maximised objectives and
   maps NaN to +inf (the worst value).
@@ -18,8 +22,10 @@ import inspect
 from dataclasses import dataclass, field
 from typing import Callable
 
+import jax
 import jax.numpy as jnp
 
+from ..genes import GeneSpace
 from .operators import check_int, sanitize
 
 
@@ -36,6 +42,7 @@ class Problem:
     upper: float | tuple = 1.0
     maximize: bool | tuple = False
     info: dict = field(default_factory=dict)
+    space: GeneSpace | None = None
 
     def __post_init__(self):
         check_int("num_dims", self.num_dims, 1)
@@ -53,6 +60,27 @@ class Problem:
         object.__setattr__(self, "_hi", hi)
         object.__setattr__(self, "_sign", jnp.asarray([-1.0 if m else 1.0 for m in mx], jnp.float32))
         object.__setattr__(self, "maximize_flags", mx)
+        if self.space is not None:
+            if not isinstance(self.space, GeneSpace) or self.space.size != self.num_dims:
+                raise ValueError(f"space of {self.name} must be a GeneSpace of num_dims={self.num_dims} genes, "
+                                 f"got {self.space!r}")
+            if not (bool(jnp.all(lo == 0.0)) and bool(jnp.all(hi == 1.0))):
+                raise ValueError(f"{self.name}: a problem with a space decodes its genes itself, so lower and upper "
+                                 "must stay 0 and 1")
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The design variables' names (the space's genes, else ``x0, x1, ...``)."""
+        return self.space.names if self.space is not None else tuple(f"x{i}" for i in range(self.num_dims))
+
+    @property
+    def units(self) -> tuple[str, ...]:
+        return self.space.units if self.space is not None else ("",) * self.num_dims
+
+    def values(self, genomes) -> jax.Array:
+        """[P, D] genes in [0, 1] -> the design values ``[P, D]`` in the problem's units (the
+        space's decode if it has one, else :meth:`decode`)."""
+        return self.space.values(genomes) if self.space is not None else self.decode(genomes)
 
     def decode(self, genomes):
         """[P, D] genes in [0, 1] -> physical values in [lower, upper]."""

@@ -19,11 +19,12 @@ import numpy as np
 
 from ... import robots
 from ...control.signals import Matsuoka, Sinusoid
+from ...design import evaluate_designs, fish_problem
 from ...genes import GeneSpace
 from ...physics import DEFAULT_DT
 from ...search import GA, Problem, run
 from ...units import DEG
-from ..common import checkpoint, evaluate_designs, speed, swim_problem
+from ..common import checkpoint
 
 TIME_CONSTANT_MIN = 0.01  # s, lower end of the Matsuoka tau and T genes (ours; printed: 0)
 SPRING_MAX = 1.8e-2  # N m/rad (section 3.1.3)
@@ -94,9 +95,10 @@ def prototype(params: dict, segments: int = 3, spring=PROTOTYPE_SPRING):
 
 
 def sim(cfg) -> dict:
-    """Simulation keywords of ``swim_problem`` / ``evaluate_designs`` from a config."""
+    """Simulation keywords of ``fish_problem`` / ``evaluate_designs`` from a config (its
+    ``dt`` setting is the largest step, ``max_dt``)."""
     return dict(duration=float(cfg["duration"]), window_start=float(cfg["window_start"]),
-                dt=float(cfg.get("dt", DEFAULT_DT)), record_dt=float(cfg.get("record_dt", RECORD_DT)))
+                max_dt=float(cfg.get("dt", DEFAULT_DT)), record_dt=float(cfg.get("record_dt", RECORD_DT)))
 
 
 @dataclass
@@ -122,15 +124,15 @@ class Evolved:
     def swim(self, genomes=None):
         """Re-swim genomes (default: every run's best) with the search's own settings and
         compiled batch shape; metrics with ``record`` (trajectory, command, hinge)."""
-        space, design = self.problem.info["space"], self.problem.info["design"]
+        space, design = self.problem.space, self.problem.info["design"]
         g = self.genomes if genomes is None else genomes
         return evaluate_designs(space, design, g, pad_to=self.batch, **sim(self.cfg))
 
 
-def evolve(cfg, out_dir, key, tag: str, space: GeneSpace, design, objective=speed, history=None) -> Evolved:
+def evolve(cfg, out_dir, key, tag: str, space: GeneSpace, design, objective="speed", history=None) -> Evolved:
     """GA (fishjax.search.GA defaults: tournament 3, elitism 1, single-point crossover 0.75,
     mutation sd 0.1 clipped) maximising ``objective`` of ``design(decoded genes)``."""
-    prob = swim_problem(tag, space, design, objective, **sim(cfg))
+    prob = fish_problem(design, space, objective, name=tag, **sim(cfg))
     algo = GA(int(cfg["population"]), space.size)
     res = run(algo, prob, key, int(cfg["generations"]), int(cfg["runs"]), history=history,
               **checkpoint(cfg, out_dir, tag))

@@ -28,6 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ...control.signals import Sinusoid
+from ...design import fish_problem
 from ...genes import GeneSpace
 from ...physics import DEFAULT_DT, Fish, aspect_margin, irregular_fin
 from ...physics.model import NO_RATE_LIMIT, Servo
@@ -36,7 +37,7 @@ from ...search import DE, Problem, run
 from ...units import CM, GPA, to_deg
 from ...verdicts import TABLE_3_2  # cm/s
 from .. import draw, figures, register
-from ..common import checkpoint, pyplot, speed, swim_problem
+from ..common import checkpoint, pyplot
 
 N_SEGMENTS = 5  # section 3.4: five segments in every experiment
 MIN_ASPECT = 3.0  # fin length >= 3 x height (section 3.4, eq. 4.1)
@@ -109,11 +110,12 @@ def problem(name: str, cfg) -> Problem:
     rate_limit = float(cfg.get("rate_limit", NO_RATE_LIMIT))
     if not 0.0 < rate_limit <= NO_RATE_LIMIT:
         raise ValueError(f"rate_limit must lie in (0, {NO_RATE_LIMIT:g}] rad/s, got {rate_limit!r}")
-    swim = swim_problem(f"3.10-{name}", space, lambda p: design(p, rate_limit), speed, duration=float(cfg["duration"]),
-                        window_start=float(cfg["window_start"]), dt=float(cfg.get("dt", DEFAULT_DT)))
+    swim = fish_problem(lambda p: design(p, rate_limit), space, "speed", name=f"3.10-{name}",
+                        duration=float(cfg["duration"]), window_start=float(cfg["window_start"]),
+                        max_dt=float(cfg.get("dt", DEFAULT_DT)))
     g = elongation_constraint(space)
     return Problem(swim.name, swim.num_dims, lambda x: (swim.fn(x), g(x)), num_constraints=1,
-                   maximize=True, info=swim.info)
+                   maximize=True, info=swim.info, space=space)
 
 
 # dt: 1 ms (the simulator default); 2 ms lets ~1 % of feasible length-treatment fins (short,

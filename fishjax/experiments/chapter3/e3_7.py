@@ -5,8 +5,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ...design import evaluate_designs
 from .. import draw, figures, register
-from ..common import evaluate_designs, pyplot
+from ..common import pyplot
 from . import (
     EVOLVED_GAIT_DT,
     GA_FULL,

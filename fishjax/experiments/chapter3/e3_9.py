@@ -7,7 +7,7 @@ import numpy as np
 
 from ...units import to_deg
 from .. import draw, figures, register
-from ..common import pyplot, speed, turning_rate
+from ..common import pyplot
 from . import (
     EVOLVED_GAIT_DT,
     GA_FULL,
@@ -35,10 +35,10 @@ def dual_design(segs: int):
                       "turn": (prototype(p, segs), sinusoid(p, "turn_"))}
 
 
-def speed_times_turning(m):
+def speed_times_turning(m, params=None):
     """Scalar fitness of the two behaviours: speed (m/s) x |angular velocity| (rad/s) --
     scale-free, and zero unless the fin does both (the chapter does not give its weighting)."""
-    return speed(m["swim"]) * turning_rate(m["turn"])
+    return m["swim"]["speed"] * np.abs(m["turn"]["angular_velocity"])
 
 
 @register("3.9", "velocity and turning: two sinusoids, one spring (Fig. 3.14)", full=DUAL_FULL, quick=DUAL_QUICK)

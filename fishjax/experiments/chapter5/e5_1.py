@@ -18,6 +18,7 @@ import numpy as np
 
 from ... import robots
 from ...control.signals import PWRSquareWave
+from ...design import evaluate_designs
 from ...genes import GeneSpace
 from ...physics import ElectromagneticActuator
 from ...search import NSGA2, Problem, run
@@ -25,7 +26,7 @@ from ...search.nsga2 import rank_and_crowd
 from ...search.operators import lex_order, sanitize, violation
 from ...units import CM
 from .. import draw, figures, note_source, register
-from ..common import checkpoint, evaluate_designs, pyplot
+from ..common import checkpoint, pyplot
 
 # Table 5.1 in SI units. The spring gene is log-scaled: the range spans 3.3 decades, the
 # joint's natural frequency goes as sqrt(spring), and on a linear scale 99 % of the gene
@@ -58,7 +59,7 @@ def swim(genomes, cfg):
     """Metrics (with ``record``) of the designs ``genomes [N, 5]`` under the settings of ``cfg``."""
     return evaluate_designs(TABLE_5_1, lambda p: design(p, int(cfg["segments"])), genomes,
                             duration=float(cfg["duration"]), window_start=float(cfg["window_start"]),
-                            dt=float(cfg["dt"]), record_dt=float(cfg["record_dt"]), pad_to=cfg.get("chunk"))
+                            max_dt=float(cfg["dt"]), record_dt=float(cfg["record_dt"]), pad_to=cfg.get("chunk"))
 
 
 def chapter5_problem(cfg) -> Problem:
@@ -79,7 +80,7 @@ def chapter5_problem(cfg) -> Problem:
         return jnp.stack([speed, power], -1), g[..., None]
 
     return Problem("em_fish_speed_power", TABLE_5_1.size, fn, num_objectives=2, num_constraints=1,
-                   maximize=(True, False), info=dict(space=TABLE_5_1))
+                   maximize=(True, False), space=TABLE_5_1)
 
 
 def run_nsga(cfg, out_dir: Path, key):
