@@ -84,6 +84,21 @@ def test_a_single_objective_answer_matches_the_known_optimum():
     assert np.all(np.abs(res.X) < 1e-2)  # the sphere's optimum is 0
 
 
+@pytest.mark.parametrize("make", [lambda d: fs.GA(20, d), lambda d: fs.HillClimber(4, d),
+                                  lambda d: fs.EvosaxStrategy("SimpleES", 16, d)], ids=["GA", "HillClimber", "evosax"])
+def test_every_single_objective_search_returns_its_answer(make):
+    try:
+        algo = make(3)
+    except ImportError as e:  # evosax is an extra
+        pytest.skip(str(e))
+    problem = fs.sphere(3)
+    res = fs.run_scan(algo, problem, jax.random.key(2), 20, 2)
+    assert res.X.shape == (2, 3) and res.F.shape == (2, 1) and res.CV.shape == (2,)
+    np.testing.assert_allclose(res.F[:, 0], np.sum(res.X**2, axis=1), rtol=1e-4, atol=1e-7)
+    # the answer is the best the run recorded: no member of any generation beats it
+    np.testing.assert_allclose(res.F[:, 0], np.min(res.best[:, :, 0], axis=0), rtol=1e-6)
+
+
 def test_bad_input_is_named():
     with pytest.raises(ValueError, match="'sped' is not a metric of fishjax.evaluate; metrics: speed, "):
         fj.fish_problem(design, SPACE, "sped", duration=1.0)
