@@ -5,7 +5,7 @@ estimation 25 x 100), on both plants:
   every 35 generations), on both of its backends side by side: the host path that 7.7 uses
   (``AQUATIC``, backend "auto": every batch through ``fishjax.engine.run``, the C kernel here)
   and the pure-JAX plant the EEA jits whole (``AquaticPlant(backend="jax")``, 7.7 before
-  session 12);
+  fishjax 0.6);
 - the chapter-7 fin of 8.1 (8 experiments per run).
 
 Every round simulates the same fixed batch (experiments live in [max_experiments] arrays,

@@ -12,7 +12,7 @@ Every ratio below is measured in this one run, alternating the backends (medians
   chapter-6 reference), 5 s loops at dt 2 ms, batch 450 (a DE population of 50 x 9 fins).
 - ``search``: a chapter-6 DE generation (the 6.3 objective: pop 50 x 9 fins, 5 s) through
   ``fishjax.search.run`` vs the same batch through ``track`` directly.
-- ``build_flags``: the kernel built with session 5's gcc flags vs the current ones,
+- ``build_flags``: the kernel built with its first gcc flags (fishjax 0.2) vs the current ones,
   evaluate (1024) and track (450), alternating.
 - ``first_call``: a fresh process with an empty kernel cache (trace, lower, gcc, run) and a
   second fresh process with the cache warm.
@@ -85,13 +85,13 @@ def evaluate_entries(results):
             entry(results, "evaluate", backend, B, duration if backend == "cpu-kernel" else jax_duration, seconds)
 
 
-#: the kernel's gcc flags of session 5, before the pre-RA scheduling and 512-bit preference
-SESSION5_FLAGS = ["-O3", "-march=native", "-fopenmp", "-fno-math-errno", "-fno-trapping-math", "-freciprocal-math",
+#: the kernel's first gcc flags (fishjax 0.2), before the pre-RA scheduling and 512-bit preference
+FIRST_FLAGS = ["-O3", "-march=native", "-fopenmp", "-fno-math-errno", "-fno-trapping-math", "-freciprocal-math",
                   "-fPIC", "-shared", "-w"]
 
 
 def build_flags_entry(results):
-    """The kernel built with session 5's flags vs the current ``build.FLAGS``: evaluate
+    """The kernel built with its first flags vs the current ``build.FLAGS``: evaluate
     (B = 1024, 5 s) and track (B = 450, 5 s), the two builds alternating in this process."""
     from fishjax import engine
     from fishjax.engine import build
@@ -102,7 +102,7 @@ def build_flags_entry(results):
     runs = {"evaluate": (1024, lambda: fj.evaluate(f, CTRL, 5.0, dt=DT, backend="cpu-kernel")),
             "track": (450, lambda: track(tf, tp, ts, REFERENCES["ch6"], 5.0, dt=DT, backend="cpu-kernel"))}
     current, kernels = engine._kernels, {}
-    for name, flags in (("session-5 flags", SESSION5_FLAGS), ("current flags", build.FLAGS)):
+    for name, flags in (("first flags", FIRST_FLAGS), ("current flags", build.FLAGS)):
         saved, build.FLAGS, engine._kernels = build.FLAGS, flags, {}
         try:
             for _, fn in runs.values():
@@ -115,14 +115,14 @@ def build_flags_entry(results):
         engine._kernels = k
         return fn()
 
-    out = results["build_flags"] = dict(session5_flags=SESSION5_FLAGS, current_flags=build.FLAGS,
+    out = results["build_flags"] = dict(first_flags=FIRST_FLAGS, current_flags=build.FLAGS,
                                         load_average_at_start=os.getloadavg()[0])
     try:
         for kind, (B, fn) in runs.items():
             times = median_times({name: lambda k=k, fn=fn: using(k, fn) for name, k in kernels.items()}, repeats=5)
             out[kind] = {name: dict(wall_s=t, fish_seconds_per_second=B * 5.0 / t) for name, t in times.items()}
-            out[kind]["speedup"] = times["session-5 flags"] / times["current flags"]
-            print(f"{kind}: current flags {out[kind]['speedup']:.2f}x session 5's")
+            out[kind]["speedup"] = times["first flags"] / times["current flags"]
+            print(f"{kind}: current flags {out[kind]['speedup']:.2f}x the first flags")
     finally:
         engine._kernels = current
     out["load_average_at_end"] = os.getloadavg()[0]

@@ -1,4 +1,4 @@
-"""Issue 11, item 3: do the 6.4 adaptation limits measure the controller or the plant?
+"""Do the 6.4 adaptation limits measure the controller or the plant?
 
 For every fin of the 6.4 sweeps (length 40-180 % at the default flexibility, flexibility
 40-300 % at the default length; the chapter-6 fish, 3 segments, dt 2 ms) the plant's top

@@ -10,10 +10,10 @@
    - ``aquatic``: the pectoral-flipper robot, 625 members (one EEA generation) x 4 s at 20 ms.
 
 2. **Work**: every published run's ``member_steps`` by loop kind, which ``engine.run`` counts
-   and each ``summary.json`` records since session 12 (for its own invocation: a run that
+   and each ``summary.json`` records since fishjax 0.6 (for its own invocation: a run that
    resumed from checkpoints records only what it ran and says ``resumed_from_checkpoints``;
-   the session-12 re-derivations from published final checkpoints -- 6.2-6.7, 7.2, 7.5, 8.1,
-   X.1 -- predate that flag and are listed in ``RESUMED_IN_SESSION_12``). Resumed runs are kept
+   the re-derivations from published final checkpoints that fishjax 0.6 published -- 6.2-6.7,
+   7.2, 7.5, 8.1, X.1 -- predate that flag and are listed in ``RESUMED_BEFORE_THE_FLAG``). Resumed runs are kept
    out of the total. A run published before the counter has none yet; it is listed with its
    recorded wall time only, so the total covers the experiments re-run in full since.
 
@@ -48,7 +48,7 @@ from fishjax.verdicts import id_order
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "benchmarks" / "results" / "reproduction_cost.json"
-RESUMED_IN_SESSION_12 = ("6.2", "6.3", "6.4", "6.5", "6.7", "7.2", "7.5", "8.1", "X.1")
+RESUMED_BEFORE_THE_FLAG = ("6.2", "6.3", "6.4", "6.5", "6.7", "7.2", "7.5", "8.1", "X.1")
 
 
 def _swim():
@@ -105,7 +105,7 @@ def published() -> list[dict]:
         s = json.loads(path.read_text())
         eid = s.get("id", path.parent.name)
         rows.append(dict(id=eid, mode=s.get("mode"), wall_s=s.get("wall_s"), member_steps=s.get("member_steps"),
-                         resumed=bool(s.get("resumed_from_checkpoints")) or eid in RESUMED_IN_SESSION_12,
+                         resumed=bool(s.get("resumed_from_checkpoints")) or eid in RESUMED_BEFORE_THE_FLAG,
                          commit=s.get("commit")))
     return rows
 
@@ -124,7 +124,7 @@ def main():
     res["total"] = dict(experiments=len(rows), run_in_full_with_member_steps=len(counted),
                         estimated_simulation_s=sum(r["estimated_simulation_s"] for r in counted),
                         recorded_wall_s_of_those=sum(r["wall_s"] or 0.0 for r in counted),
-                        note="experiments published before session 12's counter have no member_steps yet")
+                        note="experiments published before the member-steps counter (fishjax 0.6) have none yet")
     res["load_average_at_end"] = os.getloadavg()[0]
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(json.dumps(res, indent=1, default=float))

@@ -1,4 +1,4 @@
-"""Issue 11, item 3: does the chapter-6 MFAC's evolved sampling period T_s (0.7-0.9 ms, below
+"""Does the chapter-6 MFAC's evolved sampling period T_s (0.7-0.9 ms, below
 the 2 ms RK4 step) make the controller depend on the integrator's rate?
 
 The published best controllers of 6.2 and 6.3 (``docs/results/6.x/controller.json``) track the

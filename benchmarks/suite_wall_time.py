@@ -6,8 +6,8 @@ test compile cache: a fresh machine, where compiling dominates) and **warm** rig
 the same ``$HOME`` (a developer's second run). Records wall times, test counts and the ten
 slowest tests. Writes benchmarks/results/suite_wall_time.json.
 
-``python benchmarks/suite_wall_time.py [REV]`` (default bc87bdb, main when issue 26 was
-filed). Run it on an idle machine: it takes about 12 minutes.
+``python benchmarks/suite_wall_time.py [REV]`` (default bc87bdb, the last commit of
+fishjax 0.3). Run it on an idle machine: it takes about 12 minutes.
 """
 import datetime
 import json

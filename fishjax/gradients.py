@@ -47,7 +47,6 @@ from .metrics import METRICS, summarize
 from .physics.integrator import default_dt
 
 
-
 def _positive_seconds(name, value):
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
             or not math.isfinite(float(value)) or float(value) <= 0:

@@ -7,7 +7,7 @@ others docs/sensitivity.md re-judges beside it:
 | choice | primary | others | argued in |
 |---|---|---|---|
 | ``energy_consistent`` | 1 (passive reactive forces) | 0 (eqs. 3.1-3.2 as written) | docs/model.md, "Passivity" |
-| ``servo_rate_limit`` (rad/s) | 1.79 (midpoint of the text's bracket for our position servo, 1.43-2.15) | 1.43, 2.15 (its ends); 1.57 (session 15's first, mis-computed midpoint); 1.97, 2.47, 2.96 (the bracket of a rate-clip law, its ends and midpoint) | docs/model.md, "Servo" |
+| ``servo_rate_limit`` (rad/s) | 1.79 (midpoint of the text's bracket for our position servo, 1.43-2.15) | 1.43, 2.15 (its ends); 1.57 (the midpoint of a mis-computed bracket, revision 3's first); 1.97, 2.47, 2.96 (the bracket of a rate-clip law, its ends and midpoint) | docs/model.md, "Servo" |
 | ``chapter7_amplitude_deg`` | 55 (7.1's base system) | 20 (chapter 6's NCO) | docs/chapter7.md |
 | ``joints_in_series`` | 1 (eq. 3.3's s is the whole fin's: each of the N - 1 joints gets (N - 1) s) | 0 (each joint gets s) | docs/model.md, docs/sensitivity.md |
 
@@ -32,8 +32,8 @@ PRIMARY = dict(energy_consistent=1.0, servo_rate_limit=1.79, chapter7_amplitude_
 #: The other readings docs/sensitivity.md re-judges.
 ALTERNATIVES = dict(energy_consistent=(0.0,), servo_rate_limit=(1.43, 2.15, 1.57, 1.97, 2.47, 2.96), chapter7_amplitude_deg=(20.0,),
                     joints_in_series=(0.0,))
-#: Fitted under the primary readings by scripts/calibrate.py (session 11; the prototype's and the
-#: chapter-5 fish's C_D, the rotor and MAX_POWER again in session 15), rounded.
+#: Fitted under the primary readings by scripts/calibrate.py (model revision 2; the prototype's
+#: and the chapter-5 fish's C_D, the rotor and MAX_POWER again for revision 3), rounded.
 CALIBRATED = dict(
     prototype_drag=0.922,  # C_D of the servo prototype: Table 3.1's 0.9 Hz speed, 3.02 cm/s
     mfac_drag=0.14,  # C_D of the chapter-6 fish: its 15 cm/s top speed at 20 deg

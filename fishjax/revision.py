@@ -4,13 +4,16 @@ Every run records it (``summary["model_revision"]``; runs from before it was rec
 revision 1), and the report marks published results computed on an earlier revision, so a
 reader sees which rows still describe the old model. Free of JAX (the report imports it).
 
-1. Through session 10: eqs. 3.1-3.2 segment by segment, the servo's 1 rev/s rate limit on
-   every robot, the 1e-9 kg m^2 coil rotor, MAX_POWER 9.86 mW, chapter-6 T_s down to 0.
-2. Session 11 (issue 23): passive reactive forces (``Fin.energy_consistent``), the chapter-3
+Revisions (named in CHANGELOG.md, with the version that introduced each):
+
+1. The first model (fishjax 0.1-0.4): eqs. 3.1-3.2 segment by segment, the servo's 1 rev/s
+   rate limit on every robot, the 1e-9 kg m^2 coil rotor, MAX_POWER 9.86 mW, chapter-6 T_s
+   down to 0.
+2. Passive fin (0.5): passive reactive forces (``Fin.energy_consistent``), the chapter-3
    servo's 2.47 rad/s (no rate limit in chapters 4, 6, 7), the calibrated 8.4e-7 kg m^2 rotor,
    MAX_POWER 0.169 mW, T_s >= the 2 ms step, chapter 7's loops at 55 deg, and every drag
    coefficient re-fitted by scripts/calibrate.py.
-3. Session 15: the chapter-3 servo's limit 2.47 -> 1.79 rad/s (the bracket of section 3.3.1
+3. Position-servo bracket (0.7): the chapter-3 servo's limit 2.47 -> 1.79 rad/s (the bracket of section 3.3.1
    for a position servo, docs/model.md "Servo"), the prototype's C_D and MAX_POWER re-fitted;
    the coil's rotor re-fitted on steady 5 Hz driving (8.4e-7 -> 2.27e-6 kg m^2, docs/chapter5.md)
    and the chapter-5 C_D with it. Only 3.1-3.9, chapter 4 (MAX_POWER's rule) and chapter 5 change.

@@ -1,8 +1,8 @@
 """Copy the small outputs of full / reduced runs (summary.json, controller.json, figures)
 from results/<id>/ into docs/results/<id>/ and regenerate the generated block of
 docs/REPRODUCTION.md (verdict counts per chapter and every row, from the published
-summaries only). Bulky raw data (data.npz) stays in results/ (except the figure data of an experiment drawn from it, ``fishjax plot``); the small search checkpoints
-are copied so a later session can resume, and chapter 7's modes, limits and sweep (its data
+summaries only) and the cost table of docs/runs.md. Bulky raw data (data.npz) stays in results/ (except the figure data of an experiment drawn from it, ``fishjax plot``); the small search checkpoints
+are copied so a fresh clone can resume, and chapter 7's modes, limits and sweep (its data
 product, ~2 MB compressed) are copied whole.
 
 A derived run (one that read another's output) records the summary it read (``sources``: id,
@@ -85,6 +85,8 @@ def main(argv=None):
     if args.rejudge:
         print(f"re-judged: {rejudge(dest_root)} summaries changed")
     report.publish(report.report(dest_root, write=False, figures="results/"), Path(args.docs) / "REPRODUCTION.md")
+    report.write_block(report.cost_table(report.load_summaries(dest_root), report.load_measured(dest_root)),
+                       Path(args.docs) / "runs.md")
     if refused:
         raise SystemExit(f"{len(refused)} derived run(s) not published: their sources differ from the published ones")
 

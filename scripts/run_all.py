@@ -4,7 +4,8 @@
     python scripts/run_all.py --chapter 6 --reduced  # chapter 6 at the reduced scale below
     python scripts/run_all.py --only 5.1 5.2 --publish
     python scripts/run_all.py --quick                # every experiment, smoke settings
-    python scripts/run_all.py --list                 # the queue and what is done
+    python scripts/run_all.py --list                 # the queue, what is done here and what is published
+    python scripts/run_all.py --costs                # docs/runs.md's table from the published summaries
 
 Each experiment writes to ``<out>/<id>`` (``<id>-quick`` with --quick) and checkpoints its
 searches there, so rerunning the same command resumes where it stopped. An experiment is
@@ -18,7 +19,7 @@ an earlier model revision that changes the experiment (``fishjax.revision``) is 
 full / reduced run into docs/results and regenerates docs/REPRODUCTION.md
 (``scripts/publish_results.py``).
 
-Runs outlive a session through git: ``--save-progress`` copies the search checkpoints of
+Runs outlive a machine through git: ``--save-progress`` copies the search checkpoints of
 every unfinished run in the queue into ``checkpoints/<id>-<mode>/`` (a few MB; commit
 them), and a later run of that experiment whose directory holds no checkpoint starts from
 them, so a fresh clone resumes where the last machine stopped. Publishing a finished run
@@ -35,15 +36,18 @@ from pathlib import Path
 
 from fishjax import experiments, revision
 
-#: Cheapest first (estimated full-scale hours on an idle 2-core machine in
-#: docs/runs.md); every experiment after the ones it requires.
+#: Cheapest first (by the full runs' recorded costs, docs/runs.md); every experiment after the
+#: ones it requires.
 ORDER = ["3.1", "5.3", "6.6", "6.1", "3.2", "5.1", "5.2", "6.2", "3.3", "3.4", "3.6", "3.7", "3.8", "3.9",
          "3.5", "4.1", "4.2", "4.3", "3.10", "7.1", "7.3", "6.3", "6.4", "6.7", "6.5", "7.2", "7.4", "7.5",
          "7.6", "7.7", "8.1", "X.1"]
 #: Committed search checkpoints of unfinished runs (``--save-progress``).
 SAVED = Path(__file__).resolve().parents[1] / "checkpoints"
-#: The reduced scale: a quick look at chapter 6 (the committed chapter-6 results are full);
-#: the committed chapter-7/8 results that are not yet full (docs/runs.md).
+#: The published runs (``scripts/publish_results.py``) and the page of their costs.
+PUBLISHED = Path(__file__).resolve().parents[1] / "docs" / "results"
+RUNS_PAGE = PUBLISHED.parent / "runs.md"
+#: The reduced scale (``--reduced``): a look at chapters 6-8 in a fraction of the full runs'
+#: time (the published results are all full; docs/runs.md gives their costs).
 REDUCED = {"6.2": dict(runs=2, generations=100), "6.3": dict(runs=1, generations=40),
            "6.5": dict(runs=1, generations=6), **{e: dict(runs=4) for e in ("7.2", "7.4", "7.5", "7.6")},
            # ~30 min (docs/aquatic.md): 5 runs x 8 rounds, 10 x 10 exploration, 12 x 40 estimation
@@ -79,6 +83,17 @@ def status(eid: str, root: Path, mode: str, overrides: dict) -> str:
         if (rd / "summary.json").exists() and (rd / "summary.json").stat().st_mtime > mine:
             return "stale"
     return "done"
+
+
+def published_status(eid: str, mode: str, published: Path = PUBLISHED) -> str:
+    """What ``published`` holds of ``eid`` for a queue of ``mode``: 'published (rev N)' (a run of
+    that mode, or a full one for a reduced queue, on a model revision that leaves the experiment as
+    it is now: ``fishjax.revision``), 'stale (rev N)' (computed on a revision that changes it) or
+    'to do'. A quick queue has no published runs."""
+    s = _summary(published / eid)
+    if s is None or mode == "quick" or s.get("mode") not in (mode, "full"):
+        return "to do"
+    return f"{'published' if revision.is_current(s) else 'stale'} (rev {revision.revision_of(s)})"
 
 
 def saved_dir(eid: str, mode: str, root: Path | None = None) -> Path:
@@ -130,14 +145,19 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     mode_group = ap.add_mutually_exclusive_group()
     mode_group.add_argument("--quick", action="store_true")
-    mode_group.add_argument("--reduced", action="store_true", help="chapter 6 at the REDUCED scale")
+    mode_group.add_argument("--reduced", action="store_true", help="chapters 6-8 at the REDUCED scale")
     ap.add_argument("--chapter", type=int, help="only this chapter's experiments")
     ap.add_argument("--only", nargs="*", help="only these ids (still in queue order)")
     ap.add_argument("--out", default="results")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--force", action="store_true", help="rerun experiments that are done")
     ap.add_argument("--publish", action="store_true", help="publish each finished run to docs/")
-    ap.add_argument("--list", action="store_true", help="print the queue and exit")
+    ap.add_argument("--list", action="store_true",
+                    help="print the queue and exit: each experiment's state in --out, or, when it has no run "
+                         "there, in --published: 'published (rev N)', 'stale (rev N)' (an older model) or 'to do'")
+    ap.add_argument("--published", default=str(PUBLISHED), help="the published runs (default docs/results)")
+    ap.add_argument("--costs", action="store_true",
+                    help=f"write the cost table of the published runs into {RUNS_PAGE.name} beside them and exit")
     ap.add_argument("--set", nargs="*", metavar="NAME=VALUE",
                     help="setting overrides for the experiments that have the setting (a sensitivity run)")
     ap.add_argument("--cluster", default=None, metavar="ADDRESS",
@@ -146,6 +166,8 @@ def main(argv=None):
     ap.add_argument("--save-progress", action="store_true",
                     help=f"copy the checkpoints of unfinished runs to {SAVED.name}/ (commit them) and exit")
     args = ap.parse_args(argv)
+    if args.costs:
+        return write_costs(Path(args.published))
     missing = set(e.id for e in experiments.list_experiments()) ^ set(ORDER)
     assert not missing, f"ORDER and the registry disagree on {sorted(missing)}"
     root = Path(args.out)
@@ -165,7 +187,8 @@ def main(argv=None):
                 print(f"[{eid}] saved {n} checkpoint(s) of the unfinished {mode} run to {saved_dir(eid, mode, root)}")
             continue
         if args.list:
-            print(f"{eid:5s} {mode:8s} {state:10s} {experiments.get(eid).description}")
+            shown = published_status(eid, mode, Path(args.published)) if state == "to do" else state
+            print(f"{eid:5s} {mode:8s} {shown:17s} {experiments.get(eid).description}")
             continue
         if state == "done" and not args.force:
             print(f"[{eid}] done, skipped ({root / eid})", flush=True)
@@ -200,6 +223,16 @@ def main(argv=None):
         t0 = time.time()
         s = experiments.run_experiment(eid, out, quick=args.quick, seed=args.seed, resume=True, **over)
         finished(eid, out, mode, s, time.time() - t0)
+
+
+def write_costs(published: Path = PUBLISHED) -> None:
+    """The generated block of ``runs.md`` beside ``published``: every published run's size,
+    member-steps and recorded wall, with the rates of benchmarks/results/reproduction_cost.json."""
+    from fishjax import report
+
+    page = published.parent / "runs.md"
+    report.write_block(report.cost_table(report.load_summaries(published), report.load_measured(published)), page)
+    print(f"wrote the cost table of {published} into {page}")
 
 
 def run_on_cluster(todo, args, finished):

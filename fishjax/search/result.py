@@ -109,14 +109,13 @@ class RunResult:
     @functools.cached_property
     def _answers(self) -> tuple:
         prob = self._problem()
-        out = []
-        for r in range(self.num_replicates):
-            genomes, fit, cv = self._answer_genomes(r)
-            f = np.asarray(prob.from_minimization(fit), np.float32)
-            x = np.asarray(prob.values(genomes), np.float64)
-            out.append(Designs(X=x, F=f, G=None, CV=cv.astype(np.float32), genomes=genomes, names=prob.names,
-                               units=prob.units))
-        return tuple(out)
+        parts = [self._answer_genomes(r) for r in range(self.num_replicates)]
+        # every replicate's designs decoded in one call
+        values = np.asarray(prob.values(np.concatenate([g for g, _, _ in parts])), np.float64)
+        rows = np.split(values, np.cumsum([len(g) for g, _, _ in parts])[:-1])
+        return tuple(Designs(X=x, F=np.asarray(prob.from_minimization(fit), np.float32), G=None,
+                             CV=cv.astype(np.float32), genomes=g, names=prob.names, units=prob.units)
+                     for x, (g, fit, cv) in zip(rows, parts))
 
     @functools.cached_property
     def _constraints(self) -> tuple:

@@ -136,11 +136,10 @@ def evolve(cfg, out_dir, key, tag: str, space: GeneSpace, design, objective="spe
     algo = GA(int(cfg["population"]), space.size)
     res = run(algo, prob, key, int(cfg["generations"]), int(cfg["runs"]), history=history,
               **checkpoint(cfg, out_dir, tag))
-    genomes = np.asarray(res.state.best_genome, np.float32)
-    fitness = -np.asarray(res.state.best_fitness, np.float64)
-    fitness = np.where(np.isfinite(fitness), fitness, np.nan)
-    params = {k: np.asarray(v, np.float64) for k, v in space.decode(jnp.asarray(genomes)).items()}
-    return Evolved(prob, res, genomes, fitness, params, dict(cfg))
+    fitness = np.asarray(res.F[:, 0], np.float64)
+    params = {k: np.asarray(v, np.float64) for k, v in zip(space.names, res.X.T)}
+    return Evolved(prob, res, np.asarray(res.state.best_genome, np.float32), np.where(np.isfinite(fitness), fitness,
+                   np.nan), params, dict(cfg))
 
 
 def spectrum(signal, dt: float, pad: int = 8):
