@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import operator
+from typing import dataclass_transform
 
 import jax
 
@@ -28,6 +29,7 @@ def _getter(names):
     return operator.attrgetter(*names) if names else (lambda obj: ())
 
 
+@dataclass_transform(frozen_default=True, field_specifiers=(field, dataclasses.field))  # for type checkers
 def dataclass(cls=None, **kwargs):
     """A frozen dataclass registered as a JAX pytree (``flax.struct.dataclass``).
 

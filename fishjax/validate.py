@@ -9,7 +9,15 @@ rejected at once, with an error naming the parameter, its unit and the range:
 A value of the wrong kind (string, complex, bool, None, an arbitrary object, a ragged list)
 raises :class:`ParameterTypeError` (a ``TypeError`` that is also a ``ValueError``, so either
 ``except`` catches it) naming the parameter; a complex value is never silently cast to its
-real part. Out-of-range values raise :class:`ParameterError` (a ``ValueError``).
+real part. Out-of-range values raise :class:`ParameterError` (a ``ValueError``); an angle
+that is out of range in radians but would be in range in degrees says so.
+
+A valid value that is implausible in its unit (``Sinusoid(amplitude=30)``: 30 rad, 1719
+degrees, where degrees were meant) is accepted with a ``UserWarning`` naming the
+parameter, the value, the unit and the fix (:func:`warn_implausible`, thresholds given and
+argued by each class: :class:`Plausible`). Only concrete values are looked at, as for the
+checks: never a tracer under ``jit``, and a batch warns only if one of its members is
+implausible.
 
 Left alone, because they are not user input:
 
@@ -18,13 +26,14 @@ Left alone, because they are not user input:
   simulator can flag such members infeasible;
 - instances that JAX or flax *rebuild* (``tree_unflatten`` behind ``jax.tree.map``, ``jit``
   outputs, ``grad`` cotangents, ``eval_shape`` and ``ShapeDtypeStruct`` leaves, placeholder
-  ``object()`` leaves, rank trees of ``fishjax.loops.batch``), so a gradient or a tree of shapes
-  with "bad" numbers is still a valid pytree: ``fishjax.struct`` rebuilds pytrees without
-  calling the constructor (the same on a jit's first and its cached calls: a fin built with
-  a NaN modulus inside a user's ``jit`` is flagged infeasible by the simulator on every
-  call), and :func:`rebuilt` recognises the other rebuilds from the caller;
+  ``object()`` leaves), so a gradient or a tree of shapes with "bad" numbers is still a
+  valid pytree: ``fishjax.struct`` rebuilds pytrees without calling the constructor (the
+  same on a jit's first and its cached calls: a fin built with a NaN modulus inside a user's
+  ``jit`` is flagged infeasible by the simulator on every call), and :func:`rebuilt`
+  recognises the other rebuilds from the caller;
 - anything built inside ``with unchecked():`` -- for deliberate out-of-model cases such as
-  a vacuum (``water_density = 0``) energy-conservation check.
+  a vacuum (``water_density = 0``) energy-conservation check, and trees that hold no
+  parameter values (the core ranks of ``loops.batch.leaf_ranks``).
 """
 from __future__ import annotations
 
@@ -34,6 +43,8 @@ import dataclasses
 import math
 import operator
 import sys
+import types
+import warnings
 from typing import NamedTuple
 
 import jax
@@ -116,9 +127,9 @@ def unchecked():
 # __init__/__post_init__.
 _THROUGH_MODULES = {__name__, "dataclasses", "flax.struct", "fishjax.struct"}
 _THROUGH_FUNCTIONS = {"__init__", "__post_init__", "replace"}
-# Callers that rebuild pytrees rather than take user input. ``fishjax.loops.batch`` builds trees
-# of core ranks (ints, e.g. 0 for a mass) with ``.replace`` in ``leaf_ranks``.
-_REBUILDERS = ("jax", "jaxlib", "flax", "fishjax.loops.batch")
+# Callers that rebuild pytrees rather than take user input (fishjax's own builders of trees that
+# hold no parameter values, such as ``loops.batch.leaf_ranks``, build them ``unchecked()``).
+_REBUILDERS = ("jax", "jaxlib", "flax")
 
 
 def rebuilt() -> bool:
@@ -205,7 +216,11 @@ def check(label: str, value, rng: Range, *, scalar: bool = False):
     bad = ~rng.holds(arr)
     if np.any(bad):
         kind = "an integer" if rng.integer else "finite"
-        raise ParameterError(f"{name} must be {kind} and in {rng.text()}, got {_show(value, arr, bad)}")
+        hint = ""
+        if rng.unit == "rad" and np.all(rng.holds(arr * (math.pi / 180.0))):
+            shown = f"{float(arr.reshape(-1)[0]):g}" if arr.size == 1 else "..."
+            hint = f" (in degrees? pass fishjax.units.deg({shown}))"
+        raise ParameterError(f"{name} must be {kind} and in {rng.text()}, got {_show(value, arr, bad)}{hint}")
     return arr
 
 
@@ -224,14 +239,80 @@ def count(label: str, value, low: int = 1, high: int = sys.maxsize) -> int:
     return n
 
 
-def check_fields(obj, limits: dict) -> None:
+def check_fields(obj, limits: dict, plausible: dict | None = None) -> None:
     """``__post_init__`` helper: check every field of ``obj`` named in ``limits``
-    ({field: Range}); skipped when JAX rebuilds the object (see :func:`rebuilt`)."""
+    ({field: Range}), then warn about the implausible ones of ``plausible``
+    ({field: Plausible}, :func:`warn_implausible`); skipped when JAX rebuilds the object
+    (see :func:`rebuilt`)."""
     if rebuilt():
         return
     owner = type(obj).__name__
+    plausible = plausible or {}
     for name, rng in limits.items():
-        check(f"{owner}.{name}", getattr(obj, name), rng)
+        value = getattr(obj, name)
+        if check(f"{owner}.{name}", value, rng) is not None and name in plausible:
+            warn_implausible(f"{owner}.{name}", value, rng.unit, plausible[name])
+
+
+# ------------------------------------------------------------------ plausibility warnings
+
+
+class Plausible(NamedTuple):
+    """Where a valid value stops being plausible in its unit: ``|value| > limit`` most
+    likely means the value was given in ``meant`` (another unit); ``fix`` is the call that
+    converts it, formatted with ``value``. The class that uses it argues its ``limit``."""
+
+    limit: float
+    meant: str
+    fix: str
+
+
+def degrees_meant(limit: float) -> Plausible:
+    """An angle (rad) past ``limit`` rad: most likely degrees (``fishjax.units.deg``)."""
+    return Plausible(limit, "degrees", "fishjax.units.deg({value:g})")
+
+
+def angular_frequency_meant(limit: float) -> Plausible:
+    """A frequency (Hz) past ``limit`` Hz: most likely an angular frequency (rad/s)."""
+    return Plausible(limit, "rad/s (an angular frequency)", "{value:g} / (2 * math.pi)")
+
+
+def _caller_level() -> int:
+    """``stacklevel`` of the first frame outside the construction (the user's call):
+    past this module, dataclass-generated ``__init__``, ``dataclasses.replace`` and
+    fishjax's ``__init__`` / ``__post_init__`` / ``replace``."""
+    level = 1
+    frame: types.FrameType | None = sys._getframe(1)
+    while frame is not None:
+        module = frame.f_globals.get("__name__", "")
+        code = frame.f_code
+        through = (module in _THROUGH_MODULES or code.co_filename.startswith("<")
+                   or (code.co_name in _THROUGH_FUNCTIONS and module.startswith("fishjax.")))
+        if not through:
+            return level
+        level, frame = level + 1, frame.f_back
+    return level
+
+
+def warn_implausible(label: str, value, unit: str, plausible: Plausible) -> bool:
+    """Warn (``UserWarning``) when a concrete ``value`` (or any member of a batch) has
+    ``|value| > plausible.limit``: the message names the parameter ``label``, the value,
+    its ``unit`` and the fix. Never raises for a real value, never looks at a tracer or
+    abstract value (``jit``, ``vmap``), changes nothing; True when it warned."""
+    arr = as_real(label, value, unit)
+    if arr is None or arr.size == 0:
+        return False
+    # a relative margin: a float32 gene at the limit itself (float32(4 pi) > 4 pi) is plausible
+    high = np.abs(arr) > plausible.limit * (1.0 + 1e-6)
+    if not np.any(high):
+        return False
+    x = float(arr.item() if arr.ndim == 0 else arr[tuple(np.argwhere(high)[0])])
+    name = f"{label} ({unit})" if unit else label
+    fix = plausible.fix.format(value=x)
+    warnings.warn(f"{name} = {_show(value, arr, high)} is implausible in {unit or 'its unit'} (|value| > "
+                  f"{plausible.limit:g}); if it is in {plausible.meant}, pass {fix} instead (accepted as "
+                  "it is: the value is valid)", UserWarning, stacklevel=_caller_level())
+    return True
 
 
 # ------------------------------------------------------------------ traced checks

@@ -1,6 +1,9 @@
 """State shared by the single-objective algorithms and its bookkeeping."""
 from __future__ import annotations
 
+from collections.abc import Hashable
+from typing import Any, Protocol
+
 import jax
 import jax.numpy as jnp
 
@@ -20,6 +23,27 @@ class SOState:
     best_cv: jax.Array  # []
     generation: jax.Array  # [] int32, number of tells so far
     params: object
+
+
+class Algorithm(Hashable, Protocol):
+    """What :func:`fishjax.search.run` drives: pure ``init`` / ``ask`` / ``tell`` over a
+    pytree state (DE, GA, HillClimber, NSGA2, EvosaxStrategy, or a user's own).
+    Multi-objective algorithms also have ``num_objectives`` (their ``tell`` takes fitness
+    ``[P, M]``, else ``[P]``). Hashable: the driver caches its compiled generations per
+    algorithm (equal settings, equal hash)."""
+
+    @property
+    def population_size(self) -> int: ...
+
+    @property
+    def num_dims(self) -> int: ...
+
+    def init(self, key: jax.Array, params: Any = None) -> Any: ...
+
+    def ask(self, key: jax.Array, state: Any) -> tuple[jax.Array, Any]: ...
+
+    def tell(self, state: Any, genomes: jax.Array, fitness: jax.Array,
+             constraints: jax.Array | None = None) -> Any: ...
 
 
 def so_init(key, population_size: int, num_dims: int, params) -> SOState:

@@ -29,7 +29,7 @@ class DEParams:
     crossover_rate: float = 0.7  # CR, ch. 6.1
 
 
-def sample_distinct(key, population_size: int, k: int, u=None) -> jax.Array:
+def sample_distinct(key: jax.Array | None, population_size: int, k: int, u: jax.Array | None = None) -> jax.Array:
     """[P, k] indices; row i holds k pairwise-distinct indices, none equal to i.
     (``u`` [P, k] uniforms may be given instead of drawing them from ``key``.)"""
     p = population_size
@@ -55,16 +55,16 @@ class DE:
         if self.bound_handling not in BOUND_HANDLING:
             raise ValueError(f"bound_handling must be one of {BOUND_HANDLING}, got {self.bound_handling!r}")
 
-    def default_params(self, differential_weight=0.8, crossover_rate=0.7) -> DEParams:
+    def default_params(self, differential_weight: float = 0.8, crossover_rate: float = 0.7) -> DEParams:
         return DEParams(
             differential_weight=check_float("differential_weight", differential_weight, 0.0, 2.0, low_open=True),
             crossover_rate=check_float("crossover_rate", crossover_rate, 0.0, 1.0),
         )
 
-    def init(self, key, params: DEParams | None = None) -> SOState:
+    def init(self, key: jax.Array, params: DEParams | None = None) -> SOState:
         return so_init(key, self.population_size, self.num_dims, params or self.default_params())
 
-    def ask(self, key, state: SOState):
+    def ask(self, key: jax.Array, state: SOState) -> tuple[jax.Array, SOState]:
         p, d = self.population_size, self.num_dims
         u_r, u_cr, u_j, u_b = uniforms(key, (p, 4), (p, d), (p, 1), (p, d))
         x = state.population
@@ -83,5 +83,6 @@ class DE:
             u = jnp.where(out, u_b, u)
         return first_ask(state, u), state
 
-    def tell(self, state: SOState, genomes, fitness, constraints=None) -> SOState:
+    def tell(self, state: SOState, genomes: jax.Array, fitness: jax.Array,
+             constraints: jax.Array | None = None) -> SOState:
         return greedy_tell(state, genomes, fitness, constraints)

@@ -57,11 +57,13 @@ evosax's ``init(k_tell, population, fitness, params)``; later generations ask / 
 The state is :class:`EvosaxState`, a :class:`~fishjax.search.SOState` (population =
 last evaluated genomes, fitness, cv, best-ever genome by Deb's rule, generation, params
 = evosax's params) plus evosax's own state. evosax is imported when an adapter is built,
-not with ``fishjax.search`` (it pulls in flax and optax).
+not with ``fishjax.search`` (it pulls in flax, orbax and google-cloud-storage): it is the
+optional extra ``pip install "fishjax[evosax]"``, and without it building an adapter
+raises an ImportError saying so.
 """
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Sequence
 
 import jax
 import jax.numpy as jnp
@@ -84,7 +86,7 @@ class EvosaxState(SOState):
     tell_key: jax.Array  # [2] uint32
 
 
-def reflect(x):
+def reflect(x: jax.Array) -> jax.Array:
     """Mirror ``x`` into [0, 1] at both bounds (period 2); values in [0, 1] unchanged."""
     y = jnp.mod(x, 2.0)
     y = jnp.clip(jnp.where(y > 1.0, 2.0 - y, y), 0.0, 1.0)
@@ -101,8 +103,24 @@ def _describe(v):
     return repr(v)
 
 
+#: how to install the optional dependency (evosax pulls in flax, orbax, tensorstore, ...)
+EXTRA = 'pip install "fishjax[evosax]"'
+
+
+def _evosax_algorithms():
+    """``evosax.algorithms`` (imported here, when an adapter is built, never with
+    ``fishjax.search``); an ImportError naming the extra when evosax is not installed."""
+    try:
+        import evosax.algorithms
+        import evosax.algorithms.population_based.base
+    except ImportError as e:
+        raise ImportError(f"fishjax.search.EvosaxStrategy needs evosax, an optional dependency: {EXTRA} "
+                          f"(or pip install evosax); importing it failed: {e}", name="evosax") from e
+    return evosax.algorithms
+
+
 def _strategy_class(strategy):
-    from evosax.algorithms import algorithms
+    algorithms = _evosax_algorithms().algorithms
 
     if isinstance(strategy, str):
         if strategy not in algorithms:
@@ -123,8 +141,22 @@ class EvosaxStrategy:
     :meth:`default_params`. Immutable; equal (and sharing the driver's compile cache) when
     built from equal arguments."""
 
-    def __init__(self, strategy, population_size: int, num_dims: int, *, bounds: str = "clip",
-                 std_init: float | None = 0.3, mean_init="random", **strategy_kwargs):
+    # set once in __init__ (the instance is immutable); declared for type checkers
+    strategy_class: type
+    population_size: int
+    num_dims: int
+    bounds: str
+    std_init: float | None
+    mean_init: str | tuple[float, ...]
+    strategy_kwargs: dict[str, Any]
+    strategy: Any
+    population_based: bool
+    _default_params: Any
+    _config: tuple
+
+    def __init__(self, strategy: str | type, population_size: int, num_dims: int, *, bounds: str = "clip",
+                 std_init: float | None = 0.3, mean_init: str | Sequence[float] | np.ndarray = "random",
+                 **strategy_kwargs: Any) -> None:
         cls = _strategy_class(strategy)
         p, d = check_int("population_size", population_size, 1), check_int("num_dims", num_dims, 1)
         if bounds not in BOUNDS:
@@ -143,7 +175,7 @@ class EvosaxStrategy:
             es = cls(population_size=p, solution=jnp.zeros((d,), jnp.float32), **strategy_kwargs)
         except AssertionError as e:  # evosax validates with assert (e.g. an even population)
             raise ValueError(f"evosax {cls.__name__}: {e or 'invalid arguments'}") from None
-        from evosax.algorithms.population_based.base import PopulationBasedAlgorithm
+        PopulationBasedAlgorithm = _evosax_algorithms().population_based.base.PopulationBasedAlgorithm
 
         d_ = self.__dict__
         d_.update(strategy_class=cls, population_size=p, num_dims=d, bounds=bounds, std_init=std_init,
@@ -180,7 +212,7 @@ class EvosaxStrategy:
 
     # ------------------------------------------------------------------ protocol
 
-    def default_params(self, **overrides):
+    def default_params(self, **overrides: Any) -> Any:
         """evosax's default params of the strategy, ``std_init`` set to the adapter's (if
         the params have one), then ``overrides`` (params field names)."""
         p = self._default_params
@@ -190,7 +222,7 @@ class EvosaxStrategy:
                           jnp.asarray(self.std_init, jnp.asarray(old).dtype))
         return p.replace(**overrides) if overrides else p
 
-    def start(self, key):
+    def start(self, key: jax.Array) -> jax.Array:
         """The genomes drawn from ``key`` (the first half of init's split): the start mean
         ``[D]``, or the initial population ``[P, D]`` of a population-based strategy."""
         p, d = self.population_size, self.num_dims
@@ -202,7 +234,7 @@ class EvosaxStrategy:
             return jnp.full((d,), 0.5, jnp.float32)
         return jnp.asarray(self.mean_init, jnp.float32)
 
-    def init(self, key, params=None) -> EvosaxState:
+    def init(self, key: jax.Array, params: Any = None) -> EvosaxState:
         p, d = self.population_size, self.num_dims
         params = self.default_params() if params is None else params
         k_start, k_init = jax.random.split(key)
@@ -220,12 +252,12 @@ class EvosaxStrategy:
             strategy_state=es_state, samples=pop, tell_key=jnp.zeros((2,), jnp.uint32),
         )
 
-    def to_genomes(self, x):
+    def to_genomes(self, x: jax.Array) -> jax.Array:
         """evosax points ``[..., D]`` -> genomes in [0, 1] (the ``bounds`` map)."""
         x = jnp.where(jnp.isfinite(x), x, 0.5)
         return reflect(x) if self.bounds == "reflect" else jnp.clip(x, 0.0, 1.0)
 
-    def ask(self, key, state: EvosaxState):
+    def ask(self, key: jax.Array, state: EvosaxState) -> tuple[jax.Array, EvosaxState]:
         k_ask, k_tell = jax.random.split(key)
 
         def asked():
@@ -240,7 +272,8 @@ class EvosaxStrategy:
         told = x if self.bounds == "reflect" else genomes
         return genomes, state.replace(strategy_state=es_state, samples=told, tell_key=k_tell)
 
-    def tell(self, state: EvosaxState, genomes, fitness, constraints=None) -> EvosaxState:
+    def tell(self, state: EvosaxState, genomes: jax.Array, fitness: jax.Array,
+             constraints: jax.Array | None = None) -> EvosaxState:
         x, f, cv = evaluated(genomes, fitness, constraints)
         told = _told_fitness(f, cv)
         es = self.strategy
@@ -255,7 +288,7 @@ class EvosaxStrategy:
 
     # ------------------------------------------------------------------ helpers
 
-    def mean(self, state: EvosaxState):
+    def mean(self, state: EvosaxState) -> jax.Array:
         """Genome of the distribution's mean (distribution-based strategies), any leading
         axes (e.g. ``RunResult.state``'s replicate axis)."""
         if self.population_based:

@@ -52,7 +52,8 @@ class GA:
         check_int("tournament_size", self.tournament_size, 1, 2 * self.radius + 1)
         check_int("num_elites", self.num_elites, 0, p - 1)
 
-    def default_params(self, crossover_rate=0.75, mutation_rate=None, mutation_sigma=0.1) -> GAParams:
+    def default_params(self, crossover_rate: float = 0.75, mutation_rate: float | None = None,
+                       mutation_sigma: float = 0.1) -> GAParams:
         mr = 1.0 / self.num_dims if mutation_rate is None else mutation_rate
         return GAParams(
             crossover_rate=check_float("crossover_rate", crossover_rate, 0.0, 1.0),
@@ -60,10 +61,10 @@ class GA:
             mutation_sigma=check_float("mutation_sigma", mutation_sigma, 0.0, 1e3),
         )
 
-    def init(self, key, params: GAParams | None = None) -> SOState:
+    def init(self, key: jax.Array, params: GAParams | None = None) -> SOState:
         return so_init(key, self.population_size, self.num_dims, params or self.default_params())
 
-    def ask(self, key, state: SOState):
+    def ask(self, key: jax.Array, state: SOState) -> tuple[jax.Array, SOState]:
         p, k, r = self.population_size, self.tournament_size, self.radius
         k_sel, k_x, k_m = jax.random.split(key, 3)
         offsets = randint_from(uniforms(k_sel, (2 * p, k))[0], -r, r + 1)
@@ -78,6 +79,7 @@ class GA:
             child = child.at[elite].set(state.population[elite])
         return first_ask(state, child), state
 
-    def tell(self, state: SOState, genomes, fitness, constraints=None) -> SOState:
+    def tell(self, state: SOState, genomes: jax.Array, fitness: jax.Array,
+             constraints: jax.Array | None = None) -> SOState:
         x, f, cv = evaluated(genomes, fitness, constraints)
         return so_finish(state, x, f, cv)

@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import jax
 import jax.numpy as jnp
 
 from .. import struct
@@ -32,12 +33,13 @@ class HillClimber:
     def default_params(self, sigma: float = HillClimberParams.sigma) -> HillClimberParams:
         return HillClimberParams(sigma=check_float("sigma", sigma, 0.0, 1e3, low_open=True))
 
-    def init(self, key, params: HillClimberParams | None = None) -> SOState:
+    def init(self, key: jax.Array, params: HillClimberParams | None = None) -> SOState:
         return so_init(key, self.population_size, self.num_dims, params or self.default_params())
 
-    def ask(self, key, state: SOState):
+    def ask(self, key: jax.Array, state: SOState) -> tuple[jax.Array, SOState]:
         step = state.params.sigma * normal_from(uniforms(key, state.population.shape)[0])
         return first_ask(state, jnp.clip(state.population + step, 0.0, 1.0)), state
 
-    def tell(self, state: SOState, genomes, fitness, constraints=None) -> SOState:
+    def tell(self, state: SOState, genomes: jax.Array, fitness: jax.Array,
+             constraints: jax.Array | None = None) -> SOState:
         return greedy_tell(state, genomes, fitness, constraints)

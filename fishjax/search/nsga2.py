@@ -20,7 +20,7 @@ Defaults (:meth:`NSGA2.default_params`) and their sources:
 - distribution indices eta_c = eta_m = 10: the dissertation's ch. 4 settings (pymoo uses
   15 / 20, see :meth:`NSGA2.pymoo_params`).
 
-Before issue 13 the default mutation probability was the dissertation's ch. 4 value 0.33 per
+Before fishjax 0.2 the default mutation probability was the dissertation's ch. 4 value 0.33 per
 variable (about 10 mutated genes of a 30-variable child); :meth:`NSGA2.chapter4_params`
 keeps it."""
 from __future__ import annotations
@@ -74,7 +74,7 @@ class NSGA2State:
     params: NSGA2Params
 
 
-def constrained_dominance(fitness, cv):
+def constrained_dominance(fitness: jax.Array, cv: jax.Array) -> jax.Array:
     """[N, N] bool, entry (i, j) true when i constraint-dominates j."""
     f, cv = sanitize(fitness), jnp.asarray(cv, jnp.float32)
     le = jnp.all(f[:, None, :] <= f[None, :, :], axis=-1)
@@ -84,7 +84,8 @@ def constrained_dominance(fitness, cv):
     return (fi & ~fj) | (~fi & ~fj & (cv[:, None] < cv[None, :])) | (fi & fj & le & lt)
 
 
-def nondominated_rank(fitness, cv=None, n_stop: int | None = None, present=None):
+def nondominated_rank(fitness: jax.Array, cv: jax.Array | None = None, n_stop: int | None = None,
+                      present: jax.Array | None = None) -> jax.Array:
     """Front index of each row (0 = non-dominated). Peeling stops once at least
     ``n_stop`` rows are ranked; the rest get rank N. Rows with ``present`` false (bool
     [N]) take no part: they dominate nobody and keep rank N."""
@@ -114,7 +115,7 @@ def nondominated_rank(fitness, cv=None, n_stop: int | None = None, present=None)
     return jax.lax.while_loop(cond, body, init)[1]
 
 
-def crowding_distance(fitness, rank):
+def crowding_distance(fitness: jax.Array, rank: jax.Array) -> jax.Array:
     """Crowding distance within each front (rows sharing a rank). Per objective, rows
     are sorted by (value, index); the ends get +inf, the others the gap between their
     neighbours over the front's range (0 where the range is 0)."""
@@ -162,8 +163,9 @@ class NSGA2:
         """Per-variable mutation probability ``min(0.5, 1/num_dims)`` (pymoo's ``PM``)."""
         return min(0.5, 1.0 / self.num_dims)
 
-    def default_params(self, crossover_prob=0.9, mutation_prob=None, eta_c=10.0, eta_m=10.0, sbx_prob_var=0.5,
-                       mutation_prob_individual=1.0):
+    def default_params(self, crossover_prob: float = 0.9, mutation_prob: float | None = None, eta_c: float = 10.0,
+                       eta_m: float = 10.0, sbx_prob_var: float = 0.5,
+                       mutation_prob_individual: float = 1.0) -> NSGA2Params:
         """Hyper-parameters, validated. Defaults: crossover 0.9 per pair, mutation
         ``min(0.5, 1/num_dims)`` per variable (``mutation_prob=None``) applied to every child
         (``mutation_prob_individual=1``), eta_c = eta_m = 10, SBX per-variable probability
@@ -178,22 +180,22 @@ class NSGA2:
             mutation_prob_individual=check_float("mutation_prob_individual", mutation_prob_individual, 0.0, 1.0),
         )
 
-    def pymoo_params(self):
+    def pymoo_params(self) -> NSGA2Params:
         """pymoo 0.6.2's NSGA-II operators: ``SBX(eta=15, prob=0.9, prob_var=0.5)`` and
         ``PM(eta=20, prob=0.9)`` — each child mutated with probability 0.9, then each of its
         variables with ``min(0.5, 1/n)``."""
         return self.default_params(0.9, None, 15.0, 20.0, 0.5, mutation_prob_individual=0.9)
 
-    def chapter4_params(self):
+    def chapter4_params(self) -> NSGA2Params:
         """Dissertation ch. 4: crossover 0.9, mutation 0.33 per variable, eta_c = eta_m = 10
         (the library default before the default mutation became ``min(0.5, 1/n)``)."""
         return self.default_params(0.9, 0.33, 10.0, 10.0)
 
-    def chapter5_params(self):
+    def chapter5_params(self) -> NSGA2Params:
         """Dissertation ch. 5.1.7: 0.9 / 0.2 / 20 / 20."""
         return self.default_params(0.9, 0.2, 20.0, 20.0)
 
-    def init(self, key, params: NSGA2Params | None = None) -> NSGA2State:
+    def init(self, key: jax.Array, params: NSGA2Params | None = None) -> NSGA2State:
         p, m = self.population_size, self.num_objectives
         params = params or self.default_params()
         if params.mutation_prob is None:
@@ -208,7 +210,7 @@ class NSGA2:
             params=params,
         )
 
-    def ask(self, key, state: NSGA2State):
+    def ask(self, key: jax.Array, state: NSGA2State) -> tuple[jax.Array, NSGA2State]:
         p, d = self.population_size, self.num_dims
         # every uniform of the generation from one threefry call (each separate call
         # costs compile time): tournament, SBX, polynomial mutation
@@ -222,7 +224,8 @@ class NSGA2:
                                    prm.mutation_prob_individual, u=u[5:])
         return first_ask(state, kids), state
 
-    def tell(self, state: NSGA2State, genomes, fitness, constraints=None) -> NSGA2State:
+    def tell(self, state: NSGA2State, genomes: jax.Array, fitness: jax.Array,
+             constraints: jax.Array | None = None) -> NSGA2State:
         """Survival: rank and crowd the previous population and the offspring together
         and keep the best P by (rank, -crowding), ties by position (previous population
         first). In generation 0 there is no previous population: its slots take no part

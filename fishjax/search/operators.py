@@ -45,7 +45,7 @@ def check_even(name: str, value: int) -> int:
 # ------------------------------------------------------------ fitness helpers
 
 
-def sanitize(fitness: jax.Array) -> jax.Array:
+def sanitize(fitness: jax.typing.ArrayLike) -> jax.Array:
     """float32 copy with NaN (and -inf is kept) replaced by +inf: NaN is the worst."""
     f = jnp.asarray(fitness, jnp.float32)
     return jnp.where(jnp.isnan(f), jnp.inf, f)

@@ -20,7 +20,7 @@ from __future__ import annotations
 import functools
 import inspect
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, TypeVar, cast
 
 import jax
 import jax.numpy as jnp
@@ -82,11 +82,11 @@ class Problem:
         space's decode if it has one, else :meth:`decode`)."""
         return self.space.values(genomes) if self.space is not None else self.decode(genomes)
 
-    def decode(self, genomes):
+    def decode(self, genomes: jax.typing.ArrayLike) -> jax.Array:
         """[P, D] genes in [0, 1] -> physical values in [lower, upper]."""
         return self._lo + jnp.asarray(genomes, jnp.float32) * (self._hi - self._lo)
 
-    def evaluate(self, genomes):
+    def evaluate(self, genomes: jax.typing.ArrayLike) -> tuple[jax.Array, jax.Array]:
         """Objectives ``[P, M]`` (problem's own sense) and constraints ``[P, C]``."""
         genomes = jnp.asarray(genomes, jnp.float32)
         if genomes.ndim != 2 or genomes.shape[1] != self.num_dims:
@@ -98,14 +98,14 @@ class Problem:
         g = jnp.zeros((p, 0), jnp.float32) if g is None else jnp.asarray(g, jnp.float32).reshape(p, self.num_constraints)
         return f, g
 
-    def to_minimization(self, objectives):
+    def to_minimization(self, objectives: jax.typing.ArrayLike) -> jax.Array:
         """Problem-sense objectives -> minimisation form (maximised ones negated)."""
         return objectives * self._sign
 
-    def from_minimization(self, fitness):
+    def from_minimization(self, fitness: jax.typing.ArrayLike) -> jax.Array:
         return fitness * self._sign
 
-    def fitness(self, genomes):
+    def fitness(self, genomes: jax.typing.ArrayLike) -> tuple[jax.Array, jax.Array]:
         """Minimisation-form fitness ``[P, M]`` (NaN -> +inf) and constraints ``[P, C]``."""
         f, g = self.evaluate(genomes)
         return sanitize(self.to_minimization(f)), g
@@ -116,7 +116,10 @@ class Problem:
 # ``run(algo, fs.zdt1(), ...)`` calls hit the driver's compile cache.
 
 
-def _shared(factory):
+_Factory = TypeVar("_Factory", bound=Callable[..., Problem])
+
+
+def _shared(factory: _Factory) -> _Factory:
     """Memoise a problem factory on its bound arguments (``zdt1()`` is ``zdt1(30)``)."""
     sig = inspect.signature(factory)
     cached = functools.lru_cache(maxsize=None)(factory)
@@ -131,7 +134,7 @@ def _shared(factory):
             return factory(*bound.args)
         return cached(*bound.args)
 
-    return make
+    return cast(_Factory, make)
 
 
 
