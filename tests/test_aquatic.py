@@ -10,7 +10,7 @@ import pytest
 from fishjax.loops import aquatic as aquatic_loop
 from fishjax.modes.aquatic import AQUATIC, AquaticPlant, decode_model, encode_model
 from fishjax.physics import aquatic as aq
-from fishjax.search import eea
+from fishjax.search import CheckpointError, eea, load_checkpoint
 
 CLOCK = dict(duration=3.0, dt=0.05, n_samples=6)
 FULL = aq.Morphology()
@@ -204,10 +204,32 @@ def test_eea_is_reproducible_and_resumes_bit_identically(known_run, tmp_path):
     for a, b in zip(jax.tree.leaves(resumed), jax.tree.leaves(known_run)):
         a, b = (jax.random.key_data(x) if jnp.issubdtype(x.dtype, jax.dtypes.prng_key) else x for x in (a, b))
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
-    with pytest.raises(ValueError, match="another key or target"):
+    with pytest.raises(CheckpointError, match=r"eea\.npz belongs to another run \(target: saved 'Morphology\("):
         QUICK.run(jax.random.key(1), FULL, 3, checkpoint=path)
+    with pytest.raises(CheckpointError, match="keys differ"):
+        QUICK.run(jax.random.key(2), HALF, 3, checkpoint=path)
     other = QUICK.run(jax.random.key(2), HALF, 1)
     assert not np.array_equal(np.asarray(other.actions[0]), np.asarray(known_run.actions[0]))
+
+
+def test_eea_refuses_a_checkpoint_of_another_model_or_an_older_format(tmp_path):
+    """An EEA checkpoint records the run's identity (model revision, readings, settings) and
+    its settings: a run of another is refused, naming the file and what differs; so is the
+    format of an older fishjax, which recorded neither."""
+    tiny = dataclasses.replace(QUICK, action_population=3, action_generations=1, model_population=3,
+                               model_generations=1, max_experiments=2, duration=0.5, n_samples=2)
+    path = str(tmp_path / "eea.npz")
+    tiny.run(jax.random.key(1), HALF, 1, checkpoint=path, identity="model revision 3")
+    with pytest.raises(CheckpointError, match=r"eea\.npz belongs to another run \(identity: saved 'model "
+                                                  r"revision 3', this run 'model revision 4'\)"):
+        tiny.run(jax.random.key(1), HALF, 2, checkpoint=path, identity="model revision 4")
+    with pytest.raises(CheckpointError, match=r"eea\.npz belongs to another run \(settings: .*model_population=4"):
+        dataclasses.replace(tiny, model_population=4).run(jax.random.key(1), HALF, 2, checkpoint=path,
+                                                          identity="model revision 3")
+    with np.load(path) as z:  # the format before: the state's leaves only
+        np.savez(path, **{k: z[k] for k in z.files if k.startswith("leaf_") and k != "leaf_paths"})
+    with pytest.raises(CheckpointError, match="eea.npz is not a fishjax.search checkpoint.*older fishjax"):
+        tiny.run(jax.random.key(1), HALF, 2, checkpoint=path, identity="model revision 3")
 
 
 def test_position_inference_improves_the_fit_of_the_true_model():
@@ -249,7 +271,7 @@ def test_7_7_quick_experiment_end_to_end(tmp_path):
     rows = {r["quantity"].split(":")[0] for r in s["rows"]}
     assert {"known beats unknown positions", "inference positions"} <= rows
     ee = e7_7.eea_settings(q, "inference")
-    st = eea.load_state(str(d / "checkpoint_inference_1.npz"), ee.init(jax.random.key(0), e7_7.TARGET))
+    st = load_checkpoint(str(d / "checkpoint_inference_1.npz"), ee.init(jax.random.key(0), e7_7.TARGET))[0]
     assert int(st.round) == q["rounds"]
     np.testing.assert_allclose(np.asarray(st.models.population[np.argmin(st.models.fitness)]),
                                z["best_genes_inference"][1])

@@ -11,6 +11,7 @@ from quick_runs import check_quick_outputs, run_quick
 from fishjax import modes
 from fishjax import verdicts as v
 from fishjax.modes import open_loop_speed
+from fishjax.search import CheckpointError
 from fishjax.units import CM, GPA
 
 R, P, N, C, D = v.REPRODUCED, v.PARTLY, v.NOT, v.CALIBRATED, v.DEFINITION
@@ -108,11 +109,29 @@ def test_discovery_is_reproducible_across_runs_and_resumes(tmp_path):
     np.testing.assert_array_equal(resumed.best_per_generation, two.best_per_generation)
     for a, b in zip(resumed.tested, two.tested):
         np.testing.assert_array_equal(a, b)
-    with pytest.raises(ValueError, match="other settings"):
+    with pytest.raises(CheckpointError, match=r"ck\.npz belongs to another run \(population: saved '5', this run '7'"):
         modes.discover(key, iterations=3, runs=2, checkpoint=ck, **(kw | dict(population=7)))
     (tmp_path / "bad.npz").write_bytes(b"not a checkpoint")
-    with pytest.raises(ValueError, match="bad.npz"):
+    with pytest.raises(CheckpointError, match="bad.npz is corrupt"):
         modes.discover(key, iterations=1, runs=1, checkpoint=str(tmp_path / "bad.npz"), **kw)
+
+
+def test_discovery_refuses_a_checkpoint_of_another_model_or_an_older_format(tmp_path):
+    """A checkpoint records the run's identity (model revision, readings, settings): another
+    one is refused, naming the file and what differs; so is the format of an older fishjax,
+    which recorded none."""
+    kw = dict(space=modes.CHAPTER7, selection=modes.VolumeSelection(4), cost=modes.Chapter7Tracking(duration=2.0),
+              feasible=lambda rows: rows[:, 0] >= 3 * rows[:, 1], population=5, generations=1, iterations=1)
+    key, ck = jax.random.key(5), str(tmp_path / "ck.npz")
+    modes.discover(key, checkpoint=ck, identity="model revision 3", **kw)
+    with pytest.raises(CheckpointError, match=r"ck\.npz belongs to another run \(identity: saved 'model revision 3', "
+                                              r"this run 'model revision 4'\)"):
+        modes.discover(key, checkpoint=ck, identity="model revision 4", **kw)
+    with pytest.raises(CheckpointError, match="keys differ"):
+        modes.discover(jax.random.key(6), checkpoint=ck, identity="model revision 3", **kw)
+    np.savez(ck, meta=np.asarray(json.dumps(dict(it=1, gen=0))), state_0=np.zeros((1, 5, 9)))
+    with pytest.raises(CheckpointError, match="ck.npz is not a fishjax.search checkpoint.*older fishjax"):
+        modes.discover(key, checkpoint=ck, identity="model revision 3", **kw)
 
 
 def test_discovery_checkpoint_survives_a_cost_field_added_at_its_default(tmp_path):
@@ -128,16 +147,15 @@ def test_discovery_checkpoint_survives_a_cost_field_added_at_its_default(tmp_pat
     def rewrite_cost(text):
         with np.load(ck) as z:
             d = {k: z[k] for k in z.files}
-        meta = json.loads(str(d["meta"]))
-        meta["settings"]["cost"] = text
-        np.savez(ck, **(d | dict(meta=np.asarray(json.dumps(meta)))))
+        parts = json.loads(str(d["fingerprint_parts"])) | dict(cost=text)
+        np.savez(ck, **(d | dict(fingerprint_parts=np.asarray(json.dumps(parts)))))
 
     assert repr(cost).endswith(", amplitude_range=None)")
     rewrite_cost(repr(cost).replace(", amplitude_range=None)", ")"))  # as written before the field existed
     resumed = modes.discover(key, iterations=2, checkpoint=str(ck), **kw)
     np.testing.assert_array_equal(resumed.best_genes, modes.discover(key, iterations=2, **kw).best_genes)
     rewrite_cost(repr(cost).replace("duration=2.0", "duration=3.0").replace(", amplitude_range=None)", ")"))
-    with pytest.raises(ValueError, match=r"other settings \(cost\)"):
+    with pytest.raises(CheckpointError, match=r"another run \(cost: saved 'Chapter7Tracking\(.*duration=3\.0"):
         modes.discover(key, iterations=3, checkpoint=str(ck), **kw)
 
 
@@ -184,7 +202,7 @@ def test_bad_scenarios_name_the_parameter():
 
 CASES = {
     "7.1": (dict(best_speed_cm_s=[22.0], mean_best_per_generation_cm_s=[20, 21.5] + [22.0] * 20,
-                 median_design=dict(length_cm=8.2, depth_cm=2.6, modulus_gpa=2.95)),
+                 median_design=dict(length_cm=8.2, depth_cm=2.6, modulus_gpa=3.0)),
             dict(best_speed_cm_s=[22.0], mean_best_per_generation_cm_s=list(np.linspace(5, 22, 30)),
                  median_design=dict(length_cm=18.0, depth_cm=4.0, modulus_gpa=1.0)),
             [("best speed", C, C), ("converged within 10", R, N), ("evolved fin length", R, N),
@@ -212,7 +230,7 @@ CASES = {
             dict(battery_error=dict(known=list(np.linspace(1.0, 2.0, 12)), unknown=list(np.linspace(0.5, 1.5, 12)),
                                     inference=list(np.linspace(1.2, 2.5, 12))), intact_error=5.0,
                  score_pct=dict(known=[70.0], unknown=[80.0], inference=[60.0])),
-            [("known beats unknown", R, N), ("inference beats unknown", R, N), ("known / unknown", R, N),
+            [("known beats unknown", v.SAME, v.SAME), ("inference beats unknown", R, N), ("known / unknown", R, N),
              ("inference / unknown", R, N), ("known positions: median", v.INFO, v.INFO)]),
 }
 

@@ -82,14 +82,23 @@ def plot_speed_vs_modulus(path, layers, reference, title, ylabel="mean speed (cm
     plt.close(fig)
 
 
+#: Settings that say how long a search runs or how often it is saved: a resumed run may change them.
+EXTENDABLE = ("checkpoint_every", "generations", "evaluations", "iterations")
+
+
+def identity(cfg) -> str:
+    """The ``identity`` every resumable search of an experiment passes (``search.run``,
+    ``EEA.run``, ``modes.discover``): a checkpoint is resumed only by a run of the same model
+    revision, readings and settings (how long it searches aside: a resumed run may extend it)."""
+    settings = {k: v for k, v in cfg.items() if k not in EXTENDABLE}
+    return (f"model revision {revision.MODEL_REVISION}; settings "
+            f"{report.fingerprint(dict(config=settings, readings=readings.differing()))}")
+
+
 def checkpoint(cfg, out_dir: Path, tag: str):
-    """Keyword arguments of ``search.run`` for checkpoints ``out_dir/checkpoint_<tag>.npz``; a
-    checkpoint is resumed only by a run of the same model revision, readings and settings (how
-    long it searches aside: a resumed run may extend it)."""
-    settings = {k: v for k, v in cfg.items() if k not in ("checkpoint_every", "generations", "evaluations")}
-    identity = (f"model revision {revision.MODEL_REVISION}; settings "
-                f"{report.fingerprint(dict(config=settings, readings=readings.differing()))}")
+    """Keyword arguments of ``search.run`` for checkpoints ``out_dir/checkpoint_<tag>.npz``
+    (resumed only by a run of the same :func:`identity`)."""
     return dict(checkpoint_path=str(out_dir / f"checkpoint_{tag}.npz"), checkpoint_every=cfg.get("checkpoint_every", 10),
-                resume=bool(cfg.get("resume", False)), identity=identity, progress=bool(cfg.get("progress", True)))
+                resume=bool(cfg.get("resume", False)), identity=identity(cfg), progress=bool(cfg.get("progress", True)))
 
 

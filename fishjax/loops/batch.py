@@ -3,15 +3,19 @@ the batch-last layout the physics sees."""
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import validate
+
 
 def leaf_ranks(tree):
     """Pytree of core (unbatched) ranks: fields declared ``struct.field(metadata={'rank': k})``
-    have rank k, every other array field rank 0."""
+    have rank k, every other array field rank 0 (a tree of ints, e.g. 0 for a mass: built
+    ``validate.unchecked()``, since ranks are not parameter values)."""
     if dataclasses.is_dataclass(tree):
         changes = {}
         for f in dataclasses.fields(tree):
@@ -19,12 +23,14 @@ def leaf_ranks(tree):
                 continue
             value = getattr(tree, f.name)
             changes[f.name] = leaf_ranks(value) if dataclasses.is_dataclass(value) else f.metadata.get("rank", 0)
-        return tree.replace(**changes)
+        with validate.unchecked():
+            return tree.replace(**changes)
     return 0
 
 
-def broadcast_batch(*trees):
-    """Broadcast all leaves to one leading batch axis. Returns (trees, batch_size).
+def broadcast_batch(*trees: Any) -> tuple[tuple[Any, ...], int, bool]:
+    """Broadcast all leaves to one leading batch axis. Returns (trees, batch_size,
+    unbatched): ``unbatched`` when no leaf had a batch axis (``batch_size`` is then 1).
 
     A leaf is batched when its rank is its core rank + 1; all batched leaves must agree on
     the batch size. Raises ValueError naming the offending field otherwise.

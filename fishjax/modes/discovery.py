@@ -16,13 +16,11 @@ All replicate runs advance together: each generation's (run, member, scenario) t
 one ``cost`` call. When S changes, the population is re-scored on the new S before the next
 generation (fitness values on different sets are not comparable). Run r uses only keys and
 NumPy generators derived from ``fold_in(key, r)``, so it is the same whatever the number of
-runs; a checkpoint (``checkpoint=path``) is written after every generation and a run
-resumed from it continues bit-identically.
+runs; a checkpoint (``checkpoint=path``, ``fishjax.search.checkpoint``) is written after every
+generation and a run resumed from it continues bit-identically.
 """
 from __future__ import annotations
 
-import dataclasses
-import json
 import math
 import os
 from dataclasses import dataclass, field
@@ -35,6 +33,7 @@ from ..control.mfac import decode_ch7, mfac_init
 from ..control.references import FourSegment, four_segment_reference
 from ..loops.speed import track
 from ..search import DE
+from ..search.checkpoint import reprs, restore, save_checkpoint
 from ..units import CM
 from .feasibility import SEGMENTS, loop_amplitude, scenario_feasibility
 from .space import CHAPTER7, ScenarioSpace, contiguous_span, reference_args
@@ -223,11 +222,13 @@ class Discovery:
 def discover(key, *, space: ScenarioSpace, selection, cost, feasible=None, num_dims: int = 9,
              population: int = 90, iterations: int = 10, generations: int = 10, runs: int = 1,
              max_scenarios: int | None = None, differential_weight=0.8, crossover_rate=0.7,
-             checkpoint: str | None = None, progress: bool = False) -> Discovery:
+             checkpoint: str | None = None, identity: str = "", progress: bool = False) -> Discovery:
     """Run the Mode Discovery Algorithm ``runs`` times (module docstring). ``feasible``
     defaults to the chapter-7 fin test on ``space``; ``max_scenarios``: at most this many
     scenarios of S (a random subset per iteration) in each fitness evaluation (volume
-    selection: 5)."""
+    selection: 5). A ``checkpoint`` is resumed only by a run of the same settings, key and
+    ``identity`` (what else the run depends on, e.g. the model's revision and settings; more
+    ``iterations`` may extend it), else ``CheckpointError``."""
     from tqdm.auto import tqdm
 
     if feasible is None:
@@ -240,14 +241,13 @@ def discover(key, *, space: ScenarioSpace, selection, cost, feasible=None, num_d
     st = dict(it=0, gen=0, sets=[base.copy() for _ in range(R)], tested=[np.zeros((0, k)) for _ in range(R)],
               tested_ok=[np.zeros(0, bool) for _ in range(R)], history=[], subsets=None,
               states=[algo.init(jax.random.fold_in(_run_key(key, r), 0), params) for r in range(R)])
-    accepted = dict(selection=_settings_accepted(selection), cost=_settings_accepted(cost))
-    settings = dict(selection=accepted["selection"][0], cost=accepted["cost"][0], population=population,
-                    generations=generations, runs=runs, max_scenarios=max_scenarios, num_dims=num_dims,
-                    differential_weight=float(differential_weight), crossover_rate=float(crossover_rate),
-                    space=list(space.names), key=np.asarray(jax.random.key_data(key)).tolist())
-    st["settings"] = settings
+    fingerprint = dict(selection=reprs(selection), cost=reprs(cost), population=str(population),
+                       generations=str(generations), runs=str(runs), max_scenarios=str(max_scenarios),
+                       num_dims=str(num_dims), differential_weight=repr(float(differential_weight)),
+                       crossover_rate=repr(float(crossover_rate)), space=repr(list(space.names)), identity=identity)
+    run_keys = np.asarray(jax.random.key_data(key))
     if checkpoint and os.path.exists(checkpoint):
-        st = _load(checkpoint, st, algo, params, accepted)
+        st = _restore(checkpoint, st, fingerprint, run_keys, generations)
 
     def fitness(genomes, subsets):
         """Mean cost of each run's genomes [P, D] over its subset [s_r, k]: one cost call."""
@@ -300,7 +300,7 @@ def discover(key, *, space: ScenarioSpace, selection, cost, feasible=None, num_d
         if st["gen"] == generations:
             st["it"], st["gen"] = it + 1, 0
         if checkpoint:
-            _save(checkpoint, st)
+            _save(checkpoint, st, generations, fingerprint, run_keys)
         bar.update(1)
     bar.close()
     best_idx = [int(np.argmin(np.where(np.isfinite(np.asarray(s.fitness)), s.fitness, np.inf))) for s in st["states"]]
@@ -325,65 +325,26 @@ def _ragged(arrays):
     return np.concatenate(arrays) if arrays else np.zeros((0,)), np.asarray([len(a) for a in arrays])
 
 
-def _save(path, st):
-    leaves = [jax.tree.leaves(s) for s in st["states"]]
-    arrays = {f"state_{j}": np.stack([np.asarray(lv[j]) for lv in leaves]) for j in range(len(leaves[0]))}
-    for name in ("sets", "tested", "tested_ok"):
-        arrays[name], arrays[name + "_n"] = _ragged(st[name])
-    arrays["history"] = np.asarray(st["history"], float).reshape(len(st["history"]), len(st["states"]))
-    meta = dict(it=st["it"], gen=st["gen"], n_subsets=[len(s) for s in st["subsets"]], settings=st["settings"])
-    arrays["subsets"], _ = _ragged(st["subsets"])
-    tmp = f"{path}.tmp.npz"
-    np.savez(tmp, meta=np.asarray(json.dumps(meta)), **arrays)
-    os.replace(tmp, path)
-
-
 def _split(flat, counts):
     return list(np.split(flat, np.cumsum(counts)[:-1])) if len(counts) else []
 
 
-def _settings_accepted(obj) -> tuple[str, ...]:
-    """The settings strings a checkpoint may hold for ``obj``: its repr, and for a dataclass the
-    reprs without trailing fields left at their defaults (fields added after the checkpoint was
-    written, which do not change what it computed). The first is what a new checkpoint holds."""
-    out = [repr(obj)[:2000]]
-    if dataclasses.is_dataclass(obj):
-        shown = [f for f in dataclasses.fields(obj) if f.repr]
-        for n in range(len(shown) - 1, -1, -1):
-            f = shown[n]
-            if f.default is dataclasses.MISSING or getattr(obj, f.name) != f.default:
-                break
-            kept = ", ".join(f"{g.name}={getattr(obj, g.name)!r}" for g in shown[:n])
-            out.append(f"{type(obj).__qualname__}({kept})"[:2000])
-    return tuple(out)
+def _save(path, st, generations, fingerprint, run_keys):
+    """A checkpoint (``fishjax.search.checkpoint``): the runs' DE states as the state, the
+    scenario sets, tested scenarios, subsets and history as records."""
+    rec = {}
+    for name in ("sets", "tested", "tested_ok", "subsets"):
+        rec[name], rec[name + "_n"] = _ragged(st[name])
+    rec["history"] = np.asarray(st["history"], float).reshape(len(st["history"]), len(st["states"]))
+    save_checkpoint(path, st["states"], st["it"] * generations + st["gen"], run_keys, rec, fingerprint)
 
 
-def _load(path, st, algo, params, accepted):
-    try:
-        with np.load(path) as z:
-            d = {k: z[k] for k in z.files}
-        meta = json.loads(str(d["meta"]))
-    except Exception as e:
-        raise ValueError(f"cannot read the mode-discovery checkpoint {path}: {e}; delete it to start afresh") from e
-    R = len(st["states"])
-    saved = meta.get("settings", {})
-    diff = sorted(k for k in set(saved) | set(st["settings"])
-                  if saved.get(k) not in accepted.get(k, (st["settings"].get(k),)))
-    if diff:
-        raise ValueError(f"checkpoint {path} was written with other settings ({', '.join(diff)}); delete it to "
-                         "start afresh or use the same settings")
-    treedef = jax.tree.structure(st["states"][0])
-    n_leaves = treedef.num_leaves
-    if any(d[f"state_{j}"].shape[0] != R for j in range(n_leaves)):
-        raise ValueError(f"checkpoint {path} holds another number of runs than {R}; delete it or match runs")
-    st = dict(st)
-    st["states"] = [jax.tree.unflatten(treedef, [jnp.asarray(d[f"state_{j}"][r]) for j in range(n_leaves)])
-                    for r in range(R)]
+def _restore(path, st, fingerprint, run_keys, generations):
+    """``st`` continued from the checkpoint at ``path`` (refused unless it is this run's)."""
+    states, done, rec = restore(path, st["states"], fingerprint, run_keys)
     k = st["sets"][0].shape[1]
-    for name in ("sets", "tested"):
-        st[name] = [x.reshape(-1, k) for x in _split(d[name], d[name + "_n"])]
-    st["tested_ok"] = [x.astype(bool) for x in _split(d["tested_ok"], d["tested_ok_n"])]
-    st["history"] = d["history"].tolist()
-    st["subsets"] = [x.reshape(-1, k) for x in _split(d["subsets"], np.asarray(meta["n_subsets"]))]
-    st["it"], st["gen"] = int(meta["it"]), int(meta["gen"])
+    st = dict(st, states=states, history=rec["history"].tolist(), it=done // generations, gen=done % generations)
+    for name in ("sets", "tested", "subsets"):
+        st[name] = [x.reshape(-1, k) for x in _split(rec[name], rec[name + "_n"])]
+    st["tested_ok"] = [x.astype(bool) for x in _split(rec["tested_ok"], rec["tested_ok_n"])]
     return st

@@ -162,13 +162,14 @@ class Recovery:
                     cost=float(run.best_cost[0]))
 
     def mission(self, key, library: list[Mode], current: int, healthy_fin, damaged_fin, *,
-                checkpoint: str | None = None) -> dict:
+                checkpoint: str | None = None, identity: str = "") -> dict:
         """One mission (phases A-C) of the fish flying the controller of ``library[current]``
         with ``healthy_fin`` damaged to ``damaged_fin`` at ``switch_time``. Returns dict with
         ``detected_at`` (s or None), ``self_model`` [3], ``choice`` / ``oracle`` (see
         :meth:`choose`), ``mae`` {no_recovery, recovery, oracle} (m/s over phase C),
         ``records`` (phase A and the three phase-C runs: t, r, y, u) and ``eea`` (its state;
-        checkpointed every round at ``checkpoint``, from which a rerun resumes)."""
+        checkpointed every round at ``checkpoint``, from which a rerun of the same ``identity``
+        resumes: ``EEA.run``)."""
         if not 0 <= current < len(library):
             raise ValueError(f"current must index the library of {len(library)} modes, got {current!r}")
         mode = library[current]
@@ -185,7 +186,7 @@ class Recovery:
         if detected is None:
             return out
         state = self.eea.run(jax.random.fold_in(key, 1), FinModel(*(float(x) for x in damaged[:3])), self.rounds,
-                             checkpoint=checkpoint)
+                             checkpoint=checkpoint, identity=identity)
         self_model = self.eea.best(state).row()
         choice = self.choose(jax.random.fold_in(key, 2), library, self_model)
         oracle = self.choose(jax.random.fold_in(key, 2), library, damaged[:3])  # same DE key: only the fin differs

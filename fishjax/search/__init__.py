@@ -1,8 +1,9 @@
 """Search machinery: problems, optimisers (init / ask / tell over fishjax.struct states),
 hypervolume and the run driver. All optimisers minimise; genomes live in [0, 1]."""
 from .base import SOState
+from .checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from .de import DE, DEParams, sample_distinct
-from .driver import CheckpointError, load_checkpoint, make_step, run, run_scan, save_checkpoint
+from .driver import make_step, run, run_scan
 from .eea import EEA, EEAState
 from .evosax_strategy import EvosaxState, EvosaxStrategy
 from .ga import GA, GAParams

@@ -41,9 +41,7 @@ import contextlib
 import functools
 import os
 import threading
-import zipfile
-import zlib
-from typing import Sequence
+from typing import Any, Callable, Sequence
 
 import jax
 import jax.extend.core as jax_core
@@ -51,6 +49,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import prng
+from .base import Algorithm
+from .checkpoint import restore, save_checkpoint
 from .hypervolume import hypervolume, hypervolume_2d, hypervolume_2d_np
 from .operators import check_int, sanitize
 from .problem import Problem
@@ -145,7 +145,8 @@ def _phases(algo, problem: Problem):
     return ask, problem.evaluate, tell
 
 
-def make_step(algo, problem: Problem, hv_ref=None):
+def make_step(algo: Algorithm, problem: Problem,
+              hv_ref: Sequence[float] | None = None) -> Callable[[Any, jax.Array], tuple]:
     """Single-replicate generation: ``step(state, key) -> (state, metrics, batch)``, the
     metrics (best, median, feasible fraction, hypervolume if ``hv_ref``) computed in JAX.
     (The driver records the same metrics on the host instead.)"""
@@ -407,92 +408,9 @@ def _history_mask(history, g_total):
 
 
 def _fingerprint(algo, problem, r, identity=""):
-    return f"{algo!r}|{problem.name}|{problem.num_dims}|R={r}" + (f"|{identity}" if identity else "")
-
-
-class CheckpointError(ValueError):
-    """A checkpoint file that cannot be read (corrupt, truncated, not a checkpoint) or
-    that belongs to another run; the message names the file."""
-
-
-def _leaf_paths(state):
-    return [jax.tree_util.keystr(path) for path, _ in jax.tree_util.tree_flatten_with_path(state)[0]]
-
-
-def save_checkpoint(path, state, generation, run_keys, extra: dict, fingerprint: str):
-    """Atomic .npz write of the state pytree leaves (with their paths) + generation +
-    keys + records."""
-    leaves = jax.tree_util.tree_leaves(state)
-    arrays = {f"leaf_{i}": np.asarray(x) for i, x in enumerate(leaves)}
-    arrays.update({f"rec_{k}": np.asarray(v) for k, v in extra.items()})
-    tmp = f"{path}.tmp{os.getpid()}"
-    with open(tmp, "wb") as fh:
-        np.savez(fh, generation=np.int64(generation), keys=np.asarray(run_keys), fingerprint=np.str_(fingerprint),
-                 leaf_paths=np.asarray(_leaf_paths(state), dtype=np.str_), **arrays)
-    os.replace(tmp, path)
-
-
-_UNREADABLE = (zipfile.BadZipFile, zlib.error, EOFError, ValueError, KeyError, OSError)
-_NOT_DAMAGE = (FileNotFoundError, IsADirectoryError, PermissionError)  # already name the file
-
-
-def _read_npz(path) -> dict:
-    """Every array of the .npz at ``path`` (all read, so damage anywhere shows here)."""
-    try:
-        z = np.load(path, allow_pickle=False)
-        if not isinstance(z, np.lib.npyio.NpzFile):
-            raise ValueError("a .npy array, not an .npz archive")
-        with z:
-            return {k: z[k] for k in z.files}
-    except _NOT_DAMAGE:
-        raise
-    except _UNREADABLE as e:
-        # numpy's own message for a non-zip file is a hint about allow_pickle: not relevant
-        why = "not an .npz (zip) archive" if "pickle" in str(e) else (str(e) or type(e).__name__)
-        raise CheckpointError(f"checkpoint {path} is corrupt or truncated and cannot be read ({why}); "
-                              "delete it, or run without resuming, to start afresh") from None
-
-
-def load_checkpoint(path, like_state):
-    """Return (state, generation, keys, records, fingerprint) with ``like_state``'s structure.
-
-    Leaves are matched by their path in the state (positionally for checkpoints written
-    before paths were stored). A state field the checkpoint lacks is taken from
-    ``like_state`` only if it is a hyper-parameter (under ``.params``) added after the
-    checkpoint was written (e.g. ``NSGA2Params.mutation_prob_individual``): the run's own
-    value. Raises :class:`CheckpointError` naming the file if it is unreadable or does not
-    fit this run."""
-    z = _read_npz(path)
-    missing = [k for k in ("generation", "keys", "fingerprint") if k not in z]
-    if missing:
-        raise CheckpointError(f"checkpoint {path} is not a fishjax.search checkpoint (no {', '.join(missing)})")
-    leaves, treedef = jax.tree_util.tree_flatten(like_state)
-    paths = _leaf_paths(like_state)
-    n_saved = sum(1 for k in z if k.startswith("leaf_") and k[5:].isdigit())
-    if "leaf_paths" in z:
-        saved = {str(pth): i for i, pth in enumerate(z["leaf_paths"].tolist())}
-    else:  # written before leaf paths were stored: the first n_saved leaves, in order
-        saved = {pth: i for i, pth in enumerate(paths[:n_saved])}
-    unknown = set(saved) - set(paths)
-    if unknown or len(saved) != n_saved:
-        raise CheckpointError(f"checkpoint {path} does not match this run's state (fields {sorted(unknown)})")
-    new = []
-    for pth, ref in zip(paths, leaves):
-        if pth not in saved:
-            if ".params" not in pth:
-                raise CheckpointError(f"checkpoint {path} does not match this run (no state field {pth})")
-            new.append(jnp.asarray(ref))
-            continue
-        arr = z[f"leaf_{saved[pth]}"]
-        if arr.shape != np.shape(ref):
-            raise CheckpointError(f"checkpoint {path} does not match this run ({pth}: {arr.shape} vs {np.shape(ref)})")
-        new.append(jnp.asarray(arr, dtype=jnp.asarray(ref).dtype))
-    rec = {k[4:]: v for k, v in z.items() if k.startswith("rec_")}
-    try:
-        generation, fingerprint = int(z["generation"]), str(z["fingerprint"])
-    except (TypeError, ValueError) as e:
-        raise CheckpointError(f"checkpoint {path} is corrupt ({e})") from None
-    return jax.tree_util.tree_unflatten(treedef, new), generation, z["keys"], rec, fingerprint
+    """The run's checkpoint fingerprint parts (joined: the string checkpoints held before)."""
+    parts = dict(algorithm=repr(algo), problem=problem.name, dimensions=str(problem.num_dims), replicates=f"R={r}")
+    return parts | ({"identity": identity} if identity else {})
 
 
 def _generation_keys(run_keys, generations):
@@ -550,14 +468,14 @@ def _compile_quietly(jitted, args):
 
 
 def run(
-    algo,
+    algo: Algorithm,
     problem: Problem,
-    key,
+    key: jax.Array,
     num_generations: int,
     num_replicates: int = 1,
     *,
-    params=None,
-    history=None,
+    params: Any = None,
+    history: str | int | Sequence[int] | None = None,
     hv_ref: Sequence[float] | None = None,
     checkpoint_path: str | None = None,
     checkpoint_every: int | None = None,
@@ -572,7 +490,7 @@ def run(
     ``checkpoint_path`` the run is saved every ``checkpoint_every`` generations and at the
     end, and (``resume=True``) continued from an existing checkpoint -- only one of the same
     algorithm, problem, replicates, keys and ``identity`` (what else the run depends on, e.g.
-    the model's revision and settings), else ``CheckpointError``."""
+    the model's revision and settings), else ``CheckpointError`` (:mod:`.checkpoint`)."""
     from tqdm.auto import tqdm
 
     g_total = check_int("num_generations", num_generations, 1)
@@ -601,11 +519,7 @@ def run(
     fp = _fingerprint(algo, problem, r, identity)
     g0 = 0
     if checkpoint_path and resume and os.path.exists(checkpoint_path):
-        states, g0, keys_saved, saved, fp_saved = load_checkpoint(checkpoint_path, states)
-        if fp_saved != fp or not np.array_equal(keys_saved, np.asarray(run_keys)):
-            raise CheckpointError(f"checkpoint {checkpoint_path} belongs to another run (its algorithm, problem, replicates, "
-                                  f"keys or identity differ: saved {fp_saved!r}, this run {fp!r}); remove it or pass "
-                                  "resume=False")
+        states, g0, saved = restore(checkpoint_path, states, fp, run_keys)
         g0 = min(g0, g_total)
         for k, v in saved.items():
             if k in recs:
@@ -659,8 +573,8 @@ def run(
     )
 
 
-def run_scan(algo, problem: Problem, key, num_generations: int, num_replicates: int = 1, *, params=None,
-             hv_ref=None, history_all: bool = False) -> RunResult:
+def run_scan(algo: Algorithm, problem: Problem, key: jax.Array, num_generations: int, num_replicates: int = 1, *,
+             params: Any = None, hv_ref: Sequence[float] | None = None, history_all: bool = False) -> RunResult:
     """Whole run as one jitted loop over generations (replicates in turn inside each
     generation, as in :func:`run`). Same keys and generation function as :func:`run`,
     hence bit-identical results (compiled once per number of generations).

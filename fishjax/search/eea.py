@@ -41,9 +41,9 @@ positions, ``positions`` (plants with hidden values only; a plant without them i
 
 Pure and resumable: everything a round needs is in :class:`EEAState` (a pytree), every
 random draw comes from ``fold_in(state.key, round, ...)``, and ``EEA.run`` checkpoints the
-state after every round (a resumed run is bit-identical). All simulations of a call go to
-one simulation of a fixed batch (padded; one compilation for a jittable plant);
-the host loops over generations (as ``fishjax.modes.discovery`` does).
+state after every round (``fishjax.search.checkpoint``; a resumed run is bit-identical). All
+simulations of a call go to one simulation of a fixed batch (padded; one compilation for a
+jittable plant); the host loops over generations (as ``fishjax.modes.discovery`` does).
 """
 from __future__ import annotations
 
@@ -52,6 +52,7 @@ import dataclasses
 import functools
 import os
 from dataclasses import dataclass
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -59,6 +60,7 @@ import numpy as np
 
 from .. import struct
 from .base import SOState
+from .checkpoint import reprs, restore, save_checkpoint
 from .ga import GA
 from .operators import check_float, check_int
 
@@ -305,7 +307,7 @@ class EEA:
 
     # ------------------------------------------------------------------ phases
 
-    def init(self, key, target) -> EEAState:
+    def init(self, key: jax.Array, target: Any) -> EEAState:
         """A fresh run on ``target`` (one concrete model of the plant, e.g. a ``Morphology``)."""
         f = self._fn
         E, S = self.max_experiments, self.n_samples
@@ -321,7 +323,7 @@ class EEA:
             assumed_angles=jnp.zeros((E, Hd)), observed=jnp.zeros((E, S, C)), best_error=jnp.full(E, jnp.nan),
             best_model=jnp.full((E, Dm), jnp.nan))
 
-    def explore(self, key, state: EEAState, angles):
+    def explore(self, key: jax.Array, state: EEAState, angles: jax.typing.ArrayLike) -> jax.Array:
         """The action genes [Da] that most divide the current models (``angles`` [H] rad:
         the hidden initial values the models assume)."""
         f = self._fn
@@ -341,7 +343,7 @@ class EEA:
         obs = f["sim"](*f["model_layout"](m.population, state.actions, state.assumed_angles, state.headings))
         return state.replace(models=f["rescore"](m, obs, state.observed, self._mask(state)))
 
-    def infer_positions(self, key, state: EEAState, model=None) -> EEAState:
+    def infer_positions(self, key: jax.Array, state: EEAState, model: Any = None) -> EEAState:
         """Section 7.4.3: evolve each recorded experiment's initial flipper angles for the
         current best model (or ``model`` genes [Dm]); keep the best pair per experiment,
         then re-score the models."""
@@ -355,7 +357,7 @@ class EEA:
         assumed = jnp.where(self._mask(state)[:, None], 2 * jnp.pi * st.best_genome, state.assumed_angles)
         return self.rescore(state.replace(assumed_angles=assumed))
 
-    def estimate(self, key, state: EEAState) -> EEAState:
+    def estimate(self, key: jax.Array, state: EEAState) -> EEAState:
         """``model_generations`` of the model GA on the recorded experiments (with the
         position inference every ``inference_every`` generations when enabled)."""
         f = self._fn
@@ -395,24 +397,30 @@ class EEA:
         return state.replace(best_error=state.best_error.at[r].set(m.fitness[i]),
                              best_model=state.best_model.at[r].set(m.population[i]))
 
-    def run(self, key, target, rounds: int, *, checkpoint: str | None = None) -> EEAState:
-        """``rounds`` rounds from a fresh state (or from ``checkpoint`` if it exists; the
-        state is saved there after every round)."""
+    def run(self, key: jax.Array, target: Any, rounds: int, *, checkpoint: str | None = None,
+            identity: str = "") -> EEAState:
+        """``rounds`` rounds from a fresh state, or from ``checkpoint`` if it exists (the state is
+        saved there after every round; :mod:`.checkpoint`) -- only one of the same settings, key,
+        target and ``identity`` (what else the run depends on, e.g. the model's revision and
+        settings), else ``CheckpointError``."""
         rounds = check_int("rounds", rounds, 1, self.max_experiments)
         state = self.init(key, target)
+        fingerprint = self._fingerprint(state, identity)
         if checkpoint and os.path.exists(checkpoint):
-            fresh, state = state, load_state(checkpoint, state)
-            same = lambda a, b: all(np.array_equal(_raw(x), _raw(y)) for x, y in
-                                    zip(jax.tree.leaves(a), jax.tree.leaves(b)))
-            if not (same(fresh.target, state.target) and same(fresh.key, state.key)):
-                raise ValueError(f"checkpoint {checkpoint} belongs to another key or target; delete it or match them")
+            state = restore(checkpoint, state, fingerprint, state.key)[0]
         while int(state.round) < rounds:
             state = self.round(state)
             if checkpoint:
-                save_state(checkpoint, state)
+                save_checkpoint(checkpoint, state, int(state.round), state.key, {}, fingerprint)
         return state
 
-    def best(self, state: EEAState):
+    def _fingerprint(self, state: EEAState, identity: str) -> dict:
+        """Checkpoint fingerprint parts: these settings, the target and ``identity``."""
+        fields = jax.tree_util.tree_flatten_with_path(state.target)[0]
+        target = ", ".join(f"{jax.tree_util.keystr(p).lstrip('.')}={np.float32(v)}" for p, v in fields)
+        return dict(settings=reprs(self), target=f"{type(state.target).__name__}({target})", identity=identity)
+
+    def best(self, state: EEAState) -> Any:
         """The best model of the current population (the plant's model, e.g. ``Morphology``, m)."""
         return self.plant.decode_model(state.models.population[jnp.argmin(state.models.fitness)])
 
@@ -420,40 +428,3 @@ class EEA:
 @functools.lru_cache(maxsize=16)
 def _compiled(cfg: EEA):
     return cfg._build()
-
-
-def _raw(x):
-    """A leaf as a NumPy array (a typed PRNG key as its key data)."""
-    if jnp.issubdtype(getattr(x, "dtype", float), jax.dtypes.prng_key):
-        x = jax.random.key_data(x)
-    return np.asarray(x)
-
-
-def save_state(path: str, state: EEAState) -> None:
-    """Write ``state`` atomically to ``path`` (npz of its leaves)."""
-    leaves = jax.tree.leaves(state)
-    arrays = {f"leaf_{i}": _raw(x) for i, x in enumerate(leaves)}
-    tmp = f"{path}.tmp.npz"
-    np.savez(tmp, **arrays)
-    os.replace(tmp, path)
-
-
-def load_state(path: str, like: EEAState) -> EEAState:
-    """The state saved at ``path``, structured like ``like`` (a fresh ``EEA.init``)."""
-    leaves, treedef = jax.tree.flatten(like)
-    try:
-        with np.load(path) as z:
-            arrays = [z[f"leaf_{i}"] for i in range(len(leaves))]
-    except Exception as e:
-        raise ValueError(f"cannot read the EEA checkpoint {path}: {e}; delete it to start afresh") from e
-    out = []
-    for a, x in zip(arrays, leaves):
-        if not hasattr(x, "dtype"):  # a Python number (the GA settings)
-            out.append(type(x)(a))
-        elif jnp.issubdtype(x.dtype, jax.dtypes.prng_key):
-            out.append(jax.random.wrap_key_data(jnp.asarray(a), impl=jax.random.key_impl(x)))
-        elif a.shape != x.shape:
-            raise ValueError(f"checkpoint {path} does not match these EEA settings (shape {a.shape} != {x.shape})")
-        else:
-            out.append(jnp.asarray(a, x.dtype))
-    return jax.tree.unflatten(treedef, out)

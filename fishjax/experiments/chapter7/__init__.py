@@ -12,6 +12,7 @@ import numpy as np
 
 from ... import modes
 from ...units import CM, GPA
+from ..common import identity
 
 #: Boundary-selection steps (section 7.3.1): 1 mm for length and depth, 0.5 MPa for the modulus.
 BOUNDARY_STEPS = {"length": 1e-3, "depth": 1e-3, "modulus": 0.5e6}
@@ -61,7 +62,7 @@ def run_discovery(cfg, out_dir: Path, key, selection, max_scenarios=None) -> mod
                           feasible=feasible_fn(cfg), population=int(cfg["population"]),
                           iterations=int(cfg["iterations"]), generations=int(cfg["generations"]),
                           runs=int(cfg["runs"]), max_scenarios=max_scenarios,
-                          checkpoint=str(out_dir / f"checkpoint_{selection.name}.npz"),
+                          checkpoint=str(out_dir / f"checkpoint_{selection.name}.npz"), identity=identity(cfg),
                           progress=bool(cfg.get("progress", True)))
 
 

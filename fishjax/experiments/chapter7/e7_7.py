@@ -36,8 +36,8 @@ import numpy as np
 from ...modes.aquatic import AQUATIC, AquaticPlant, decode_model, encode_model
 from ...physics import aquatic
 from ...search import eea
-from .. import draw, figures, register
-from ..common import pyplot
+from .. import draw, figures, register, swims
+from ..common import identity, pyplot
 
 TREATMENTS = ("known", "unknown", "inference")
 TARGET = aquatic.Morphology(left_flipper_length=0.04)  # Fig. 7.12 (a): left flipper half length
@@ -57,7 +57,7 @@ QUICK = dict(runs=2, rounds=2, action_population=4, action_generations=2, model_
 def eea_settings(cfg, positions: str) -> eea.EEA:
     """The EEA of one treatment with ``cfg``'s sizes (``max_experiments`` = rounds) on the
     aquatic robot simulated by ``cfg["backend"]`` ("auto": the host path, the C kernel on a
-    CPU; "jax": the pure-JAX plant jitted whole, as 7.7 ran before session 12)."""
+    CPU; "jax": the pure-JAX plant jitted whole, as 7.7 ran before fishjax 0.6)."""
     kw = {k: cfg[k] for k in GA_KEYS}
     kw.update({k: int(kw[k]) for k in GA_KEYS if k not in ("duration", "dt")})
     plant = AquaticPlant(backend=str(cfg.get("backend", AQUATIC.backend)))
@@ -91,6 +91,22 @@ def paths(models, test, cfg, n_show):
     obs = ee.predict(jnp.repeat(models, n_show, 0), jnp.tile(actions, (m, 1)), jnp.tile(angles, (m, 1)),
                      jnp.tile(headings, m))
     return np.asarray(obs[..., :2]).reshape(m, n_show, -1, 2)
+
+
+@swims("7.7", duration=4.0, record_dt=0.04)
+def damaged_robot_swim(data, cfg, directory, duration, record_dt):
+    """The damaged target (left flipper at half length) on the first held-out test action,
+    from that test's true initial flipper angles and heading, for ``duration`` s (the
+    episode: ``cfg["duration"]``)."""
+    from ...plot import aquatic as aquatic_swim
+
+    action = AQUATIC.decode_action(jnp.asarray(data["test_actions"][0]))
+    a = {k: float(getattr(action, k)) for k in ("left_speed", "right_speed", "caudal_amplitude", "caudal_frequency")}
+    title = (f"7.7 damaged robot (left flipper {100 * TARGET.left_flipper_length:g} cm), test action 0: flippers "
+             f"{a['left_speed']:+.1f}/{a['right_speed']:+.1f} rad/s, caudal {np.degrees(a['caudal_amplitude']):.0f} deg "
+             f"{a['caudal_frequency']:.1f} Hz")
+    return aquatic_swim(TARGET, action, data["test_angles"][0], float(data["test_headings"][0]), duration, record_dt,
+                        dt=float(cfg["dt"]), backend=str(cfg.get("backend", "auto")), title=title)
 
 
 @figures("7.7")
@@ -132,19 +148,19 @@ def self_modelling_figures(data, cfg, out_dir: Path):
 
 
 @register("7.7", "self-modelling (EEA) of the damaged aquatic robot: known / unknown / inferred flipper positions "
-          "(Fig. 7.12)", full=FULL, quick=QUICK)
+          "(Fig. 7.12)", full=FULL, quick=QUICK, model=("aquatic",), cost_rank=250)
 def self_modelling(cfg, out_dir: Path, key):
     runs, rounds = int(cfg["runs"]), int(cfg["rounds"])
     if not cfg.get("resume", False):
         for f in out_dir.glob("checkpoint_*.npz"):
             f.unlink()
-    genes, inrun = {}, {}
+    genes, inrun, ident = {}, {}, identity(cfg)
     for ti, t in enumerate(TREATMENTS):
         ee = eea_settings(cfg, t)
         g, e = [], []
         for r in range(runs):
             k = jax.random.fold_in(jax.random.fold_in(key, r), ti)
-            st = ee.run(k, TARGET, rounds, checkpoint=str(out_dir / f"checkpoint_{t}_{r}.npz"))
+            st = ee.run(k, TARGET, rounds, checkpoint=str(out_dir / f"checkpoint_{t}_{r}.npz"), identity=ident)
             g.append(np.asarray(st.models.population[jnp.argmin(st.models.fitness)]))
             e.append(np.asarray(st.best_error))
             if cfg.get("progress", True):

@@ -40,7 +40,7 @@ from ...modes import recovery, selfmodel
 from ...units import CM, GPA
 from .. import draw, figures, register
 from ..chapter7 import DAMAGED_FIN, sibling
-from ..common import pyplot
+from ..common import identity, pyplot
 
 BASE_FIN = tuple(np.asarray(modes.CHAPTER7.base[:3], float))
 DAMAGE = {"softened": (8.0 * CM, 2.6 * CM, 1.5 * GPA), "torn short": (4.0 * CM, 1.3 * CM, 2.0 * GPA),
@@ -116,7 +116,8 @@ def plot(path, case, m, switch_time, damaged):
 
 
 @register("8.1", "the recovery loop: detect leaving the mode, self-model the damaged fin (EEA), choose or evolve "
-          "a controller, carry on (chapter 8)", full=FULL, quick=QUICK, requires=("7.4",))
+          "a controller, carry on (chapter 8)", full=FULL, quick=QUICK, requires=("7.4",),
+          model=("fin", "chapter7_fish_body", "simulink_servo", "chapter7_loops", "mfac"), cost_rank=260)
 def recovery_loop(cfg, out_dir: Path, key):
     mode = modes.Mode.load(sibling(out_dir, "7.4", cfg, "mode.json").with_suffix(""))
     library = [mode]
@@ -141,7 +142,8 @@ def recovery_loop(cfg, out_dir: Path, key):
             else:
                 k = jax.random.fold_in(jax.random.fold_in(key, ci), r)
                 m = rec.mission(k, library, 0, BASE_FIN, fin,
-                                checkpoint=str(out_dir / f"checkpoint_eea_{_slug(case)}_{r}.npz"))
+                                checkpoint=str(out_dir / f"checkpoint_eea_{_slug(case)}_{r}.npz"),
+                                identity=identity(cfg))
                 if r == 0:  # the mission the figure shows, kept for data.npz (a resumed run reads it back)
                     np.savez(out_dir / f"checkpoint_{_slug(case)}_0_figure.npz", **_figure_arrays(m))
                 res.append(_jsonable(m))
