@@ -33,6 +33,7 @@ import hashlib
 import threading
 import warnings
 from pathlib import Path
+from typing import Any, Iterator
 
 import numpy as np
 
@@ -175,8 +176,8 @@ def check_workers(client) -> None:
 
 
 @contextlib.contextmanager
-def distributed(cluster=None, *, workers: int | None = None, min_chunk: int = MIN_CHUNK, progress: bool = False,
-                timeout: float = 10.0):
+def distributed(cluster: Any = None, *, workers: int | None = None, min_chunk: int = MIN_CHUNK,
+                progress: bool = False, timeout: float = 10.0) -> Iterator[Session]:
     """Run the simulations inside the block on a Dask cluster (module docstring).
 
     ``cluster``: a ``dask.distributed.Client``, a scheduler address (``"tcp://host:8786"``), or

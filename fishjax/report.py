@@ -104,10 +104,9 @@ def markdown_summary(s: dict) -> str:
     lines = [f"# {s.get('id', '?')}: {s.get('description', '')}", "",
              f"mode **{s.get('mode', '?')}**" + (f" ({over})" if over else "") +
              f", seed {s.get('seed', '?')}, wall {_fmt(s.get('wall_s', float('nan')))} s", "",
-             "| quantity | fishjax | dissertation | verdict | would fail if |", "|---|---|---|---|---|"]
+             *_HEADER]
     for r in s.get("rows", []):
-        lines.append(f"| {r.get('quantity', '')} | {_fmt(r.get('fishjax'))} | {_fmt(r.get('dissertation'))} | "
-                     f"{r.get('verdict', '-')} | {r.get('fails_if', '')} |")
+        lines.append(_row(r))
     if s.get("files"):
         lines += ["", "files: " + ", ".join(f"`{f}`" for f in s["files"])]
     return "\n".join(lines) + "\n"
@@ -130,12 +129,25 @@ def load_summaries(results_dir, rejudge: bool = False) -> list[dict]:
     return out
 
 
+def headline(summaries, part="dissertation") -> str:
+    """One line of the counts: the independent facts scored and their verdicts, and the rows
+    shown but not counted."""
+    total = {k: sum(c[k] for c in verdicts.counts(summaries, part).values()) for k in verdicts.KINDS + ("stale",)}
+    scored = sum(total[k] for k in verdicts.SCORED)
+    shown = ", ".join(f"{total[k]} {k}" + (" a scored row" if k == verdicts.SAME else "")
+                      for k in verdicts.KINDS if k not in verdicts.SCORED)
+    return (f"**{scored} independent facts scored: {total[verdicts.REPRODUCED]} reproduced, "
+            f"{total[verdicts.PARTLY]} partly, {total[verdicts.NOT]} not**; shown, not counted: {shown}; "
+            f"{total['stale']} stale (needs re-run).\n")
+
+
 def counts_table(summaries, part="dissertation") -> str:
-    """Markdown table of verdict counts per chapter (calibrated / definition shown apart:
-    they are not scored); ``part``: the dissertation's claims or those "beyond" it."""
+    """Markdown table of verdict counts per chapter (calibrated / definition / same fact shown
+    apart: they are not scored, so the scored column counts independent facts); ``part``: the
+    dissertation's claims or those "beyond" it."""
     by = verdicts.counts(summaries, part)
     cols = list(verdicts.KINDS) + ["stale"]
-    lines = ["| chapter | " + " | ".join(cols) + " | scored |", "|---" * (len(cols) + 2) + "|"]
+    lines = ["| chapter | " + " | ".join(cols) + " | scored (independent facts) |", "|---" * (len(cols) + 2) + "|"]
     total = {k: 0 for k in cols}
     for ch in sorted(by, key=lambda c: (not c.isdigit(), int(c) if c.isdigit() else c)):
         c = by[ch]
@@ -158,7 +170,13 @@ def dissertation_figure(filename: str, description: str = "") -> str:
     return "; ".join(refs) if refs else "no dissertation figure"
 
 
-_HEADER = ("| quantity | fishjax | dissertation | verdict | would fail if |", "|---|---|---|---|---|")
+_HEADER = ("| quantity | fishjax | dissertation | verdict | margin | would fail if |", "|---|---|---|---|---|---|")
+
+
+def _row(r: dict) -> str:
+    """One claim as a table row; ``margin``: how far inside (+) or outside (-) its band a scored row lies."""
+    return (f"| {r.get('quantity', '')} | {_fmt(r.get('fishjax'))} | {_fmt(r.get('dissertation'))} | "
+            f"{r.get('verdict', '-')} | {r.get('margin', '')} | {r.get('fails_if', '')} |")
 
 
 def rows_table(summaries, part="dissertation", figures="") -> str:
@@ -177,8 +195,7 @@ def rows_table(summaries, part="dissertation", figures="") -> str:
                   f"mode **{s.get('mode', '')}**, run dir `{s.get('_dir', '.')}`, wall "
                   f"{_fmt(s.get('wall_s', float('nan')))} s, model revision {revision_of(s)}", "", *_HEADER]
         for r in rows:
-            lines.append(f"| {r.get('quantity', '')} | {_fmt(r.get('fishjax'))} | {_fmt(r.get('dissertation'))} | "
-                         f"{r.get('verdict', '-')} | {r.get('fails_if', '')} |")
+            lines.append(_row(r))
         pngs = [f for f in s.get("files") or [] if str(f).endswith(".png")]
         if pngs:
             lines.append("")
@@ -208,7 +225,7 @@ def report(results_dir="results", write=True, rejudge=False, figures="") -> str:
     (``"results/"`` for docs/REPRODUCTION.md)."""
     summaries = load_summaries(results_dir, rejudge)
     text = ("# fishjax experiment report\n\n" + stale_note(summaries) +
-            "The dissertation's claims, verdicts per chapter:\n\n" +
+            "The dissertation's claims, verdicts per chapter:\n\n" + headline(summaries) + "\n" +
             counts_table(summaries) + "\n" + rows_table(summaries, figures=figures) + "\n" +
             "### Beyond the dissertation\n\nOur own experiments (" + ", ".join(verdicts.BEYOND) +
             ") and rows with no dissertation number: counted apart.\n\n" +

@@ -1,4 +1,4 @@
-"""Issue 13, "no bad input becomes data": a corpus of bad inputs for every public constructor,
+"""No bad input becomes data: a corpus of bad inputs for every public constructor,
 builder and controller, and for the command line.
 
 Every case must end in one of two ways: an error naming the parameter (ValueError or

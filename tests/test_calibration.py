@@ -1,14 +1,9 @@
 """The calibrated constants (``fishjax.readings.CALIBRATED``) give the numbers they were fitted
 on, by the rules of scripts/calibrate.py: a constant left behind by a model change fails here."""
-import sys
-from pathlib import Path
-
 import pytest
 
 from fishjax import readings
-
-sys.path.insert(0, str(Path(__file__).parents[1] / "scripts"))
-import calibrate
+from fishjax.reproduce import calibrate
 
 # EM: the Best Speed design's speed is not monotone in C_D (docs/model.md), hence 5 %
 TOLERANCE = dict(prototype_drag=0.02, rotor_inertia=0.03, electromagnetic_drag=0.05, mfac_drag=0.02,

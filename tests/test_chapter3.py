@@ -47,7 +47,7 @@ def test_anchored_model_has_interior_optimum(results):
     with np.load(d / "data.npz") as z:
         v = z["speed_cm_s"]
     k = int(np.argmax(v))
-    # a peak near 0.8 GPa above both ends (session 15, quick: 4.61 at 0.85 GPa vs 0.93 and 4.21 cm/s;
+    # a peak near 0.8 GPa above both ends (model revision 3, quick: 4.61 at 0.85 GPa vs 0.93 and 4.21 cm/s;
     # the stiff end rises again under the 1.79 rad/s servo)
     assert 0 < k < len(v) - 1 and v[k] > 1.05 * max(v[0], v[-1])
 

@@ -143,6 +143,9 @@ def test_quick_runs_write_their_outputs(results, eid):
             ok = z["constraints"][..., 0] <= 0
             assert np.all(np.isclose(z["objectives"][..., 1], e5_1.P_MAX * e5_1.TABLE_5_1.decode(z["genes"])["pwr"]))
             assert np.all(z["objectives"][..., 0][ok] >= 0)
-    if eid == "5.2":
+    if eid in ("5.2", "5.3"):
         assert s["source"].startswith("5.1")  # read 5.1's output instead of re-running, and record which
         assert s["sources"]["5.1"]["mode"] == "quick"
+    if eid == "5.3":  # the morphology-optimum claim is judged around our own evolved fastest design
+        assert set(s["morphology_slows_evolved_fastest"]) == {"length", "height", "spring"}
+        assert set(s["evolved_fastest_design"]) == set(e5_1.TABLE_5_1.names)

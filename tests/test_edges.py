@@ -1,4 +1,4 @@
-"""Issue 26, item 6: the edges a bad-input probe still found, one test (or two) per edge.
+"""The edges a bad-input probe found after the bad-input corpus, one test (or two) per edge.
 
 1. the default step of ``evaluate`` / ``track`` swims every corner of the documented ranges
    (N = 1 and 15, modulus 0 and 1e12 Pa, the fastest documented sinusoid: 720 deg at 20 Hz)
@@ -88,11 +88,11 @@ def test_track_default_step_swims_a_stiff_fin_and_keeps_1_ms_for_the_others():
 
 
 def test_a_search_step_is_a_maximum_so_a_stiff_fin_cannot_swim_a_spurious_speed():
-    """The 3.10 case (session 12): a 5-segment fin of 0.68 cm x 1.04 cm segments at 2.5 GPa
+    """The 3.10 case: a 5-segment fin of 0.68 cm x 1.04 cm segments at 2.5 GPa
     (fastest joint rate x 1 ms = 0.81) is unresolved at a fixed 1 ms and ~1-2 cm/s at every step
-    that resolves it. What the fixed step returns depends on the CPU's rounding: on session 12's
-    machine a bounded, spurious ~45 cm/s that no divergence test catches (the 3.10 DE found it
-    in 2 of 40 runs), on session 16's a divergence, flagged infeasible. ``max_dt`` (what the
+    that resolves it. What the fixed step returns depends on the CPU's rounding: on the machine
+    that found it a bounded, spurious ~45 cm/s that no divergence test catches (the 3.10 DE found
+    it in 2 of 40 runs), on another a divergence, flagged infeasible. ``max_dt`` (what the
     searches pass) swims it at the finer step and a softer fin at exactly ``max_dt``."""
     from fishjax.physics import irregular_fin
 

@@ -115,3 +115,64 @@ def test_report_into_replaces_only_its_block(tmp_path):
     (res / "summary.json").write_text(json.dumps(dict(id="9.1", description="d", mode="full", rows=[row])))
     cli.main(["report", "--results", str(tmp_path / "res"), "--into", str(doc)])
     assert "| 2 | reproduced |" in doc.read_text() and "| 2 | partly |" not in doc.read_text()
+
+
+def test_run_prints_its_verdicts(results, tmp_path, capsys):
+    """`fishjax run` ends with the run's claims: quantity, ours, dissertation, verdict (its kind)."""
+    n = experiments.get("3.2").quick["evaluations"] // 2  # the partial run of the resume test: same compile
+    assert cli.main(["run", "3.2", "--quick", "--no-progress", "--out", str(tmp_path), "--set", f"evaluations={n}"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert out[0].split() == ["quantity", "ours", "dissertation", "verdict"]
+    assert len(out) == len(s["rows"]) + 2 and out[-1].startswith(f"wrote {tmp_path}/summary.json")
+    for line, r in zip(out[1:], s["rows"]):
+        assert line.startswith(r["quantity"]) and line.split()[-1] == r["verdict"].split(":")[0]
+        assert cli._fmt(r["fishjax"]) in line and cli._fmt(r["dissertation"]) in line
+
+
+def test_show_prints_settings_cost_and_published_verdicts(capsys):
+    docs = Path(__file__).resolve().parents[1] / "docs" / "results"
+    assert cli.main(["show", "3.5", "--published", str(docs)]) == 0
+    text = capsys.readouterr().out
+    e, s = experiments.get("3.5"), json.loads((docs / "3.5" / "summary.json").read_text())
+    lines = text.splitlines()
+    assert lines[0] == f"3.5: {e.description}" and lines[2].split() == ["setting", "full", "quick"]
+    runs = next(ln.split() for ln in lines if ln.split()[:1] == ["runs"])
+    assert runs == ["runs", str(e.full["runs"]), str(e.quick["runs"])]
+    assert f"swim {s['member_steps']['swim']:.3g} member-steps" in text and "published verdicts:" in text
+    assert all(r["quantity"][:40] in text for r in s["rows"])
+    assert cli.main(["show", "3.5", "--published", str(docs.parent / "nothing")]) == 0
+    assert "not published" in capsys.readouterr().out
+    assert cli.main(["show", "9.9"]) == 2 and "unknown experiment" in capsys.readouterr().err
+
+
+def test_report_refuses_to_replace_a_published_table_with_other_runs(results, tmp_path, capsys):
+    """The published table (its experiments all in results/ beside it, as docs/REPRODUCTION.md's
+    in docs/results) is rewritten only from those published runs; a quick run or a few
+    experiments from elsewhere is refused with the command that regenerates it, the file
+    untouched. The real docs/REPRODUCTION.md is such a table (checked without writing)."""
+    from fishjax import report
+
+    root = Path(__file__).resolve().parents[1]
+    assert "publish_results.py" in report.into_problem(root / "docs" / "REPRODUCTION.md", results,
+                                                       report.load_summaries(results))
+    docs = tmp_path / "docs"
+    for eid in ("3.2", "3.5"):
+        s = json.loads((results / eid / "summary.json").read_text())
+        (docs / "results" / eid).mkdir(parents=True)
+        (docs / "results" / eid / "summary.json").write_text(json.dumps(dict(s, mode="full", config={})))
+    doc = docs / "REPRODUCTION.md"
+    doc.write_text("# title\n")
+    assert cli.main(["report", "--results", str(docs / "results"), "--into", str(doc)]) == 0  # the published runs
+    published = doc.read_text()
+    assert "#### 3.2: " in published and "#### 3.5: " in published
+    capsys.readouterr()
+    assert cli.main(["report", "--results", str(results), "--into", str(doc)]) == 2  # quick runs
+    err = capsys.readouterr().err
+    assert "quick runs (3.2, 3.5)" in err and "python scripts/publish_results.py" in err
+    only = tmp_path / "only"
+    (only / "3.2").mkdir(parents=True)
+    (only / "3.2" / "summary.json").write_text((docs / "results" / "3.2" / "summary.json").read_text())
+    assert cli.main(["report", "--results", str(only), "--into", str(doc)]) == 2  # one of its two experiments
+    assert "no run of 1 of its 2 experiments" in capsys.readouterr().err
+    assert doc.read_text() == published

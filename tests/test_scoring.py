@@ -362,10 +362,7 @@ def test_the_report_marks_results_of_an_earlier_model_revision(tmp_path):
 def test_the_summary_across_choices_tells_kept_rows_from_moved_ones(tmp_path):
     """docs/sensitivity.md's summary: a row is "moved" only when another reading's re-judged
     verdict kind differs from the primary's, and every scored primary row is counted once."""
-    import sys
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
-    import sensitivity
+    from fishjax.reproduce import sensitivity
 
     primary = json.loads((PUBLISHED[0].parents[1] / "3.1" / "summary.json").read_text())
     moved = dict(primary, peak_modulus_gpa=3 * primary["peak_modulus_gpa"])  # E at the peak far off the text's
@@ -388,12 +385,8 @@ def test_the_summary_across_choices_tells_kept_rows_from_moved_ones(tmp_path):
 def test_a_queue_run_on_an_older_model_is_labelled_and_not_counted(tmp_path):
     """A collected run computed on an older model revision (3.1's physics changed since) is named
     as such in its choice's summary line and left out of the count across the choices."""
-    import sys
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
-    import sensitivity
-
     from fishjax import revision
+    from fishjax.reproduce import sensitivity
 
     primary = json.loads((PUBLISHED[0].parents[1] / "3.1" / "summary.json").read_text())
     assert revision.is_current(primary)

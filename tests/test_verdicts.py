@@ -4,6 +4,7 @@ Pure numbers, no simulation."""
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,8 +13,9 @@ from scipy import stats
 from fishjax import report
 from fishjax import verdicts as v
 
-R, P, N, C, D, S = v.REPRODUCED, v.PARTLY, v.NOT, v.CALIBRATED, v.DEFINITION, v.STALE
+R, P, N, C, D, S, SAME = v.REPRODUCED, v.PARTLY, v.NOT, v.CALIBRATED, v.DEFINITION, v.STALE, v.SAME
 LEVEL = v.TRACKING_LEVEL_CM_S
+PUBLISHED = Path(__file__).resolve().parents[1] / "docs" / "results"
 
 
 # ------------------------------------------------------------------ Mann-Whitney U vs scipy
@@ -93,12 +95,13 @@ def test_missing_numbers_are_stale_and_counts_skip_unscored():
     rows = v.judge("3.2", {"median_final_modulus_gpa": 1.9})
     assert [r["verdict"] for r in rows] == [R, S]
     rows = [dict(verdict=R), dict(verdict=C + ": x"), dict(verdict=D), dict(verdict=S), dict(verdict="-"),
-            dict(verdict="partly: y")]
+            dict(verdict="partly: y"), dict(verdict=v.same_fact("a scored row"))]
     summaries = [dict(id="5.3", rows=[dict(r, dissertation=1.0) for r in rows])]
     c = v.counts(summaries)["5"]
-    assert (c[R], c[P], c[N], c[C], c[D], c["stale"]) == (1, 1, 0, 1, 1, 1)
+    assert (c[R], c[P], c[N], c[C], c[D], c[SAME], c["stale"]) == (1, 1, 0, 1, 1, 1, 1)
     table = report.counts_table(summaries)
-    assert "| 5 | 1 | 1 | 0 | 1 | 1 | 1 | 2 |" in table
+    assert "| 5 | 1 | 1 | 0 | 1 | 1 | 1 | 1 | 2 |" in table  # the same-fact row is shown, not scored
+    assert report.headline(summaries).startswith("**2 independent facts scored: 1 reproduced, 1 partly, 0 not**")
 
 
 def test_rejudge_replaces_rows_from_numbers(tmp_path):
@@ -228,7 +231,7 @@ CASES = {
             dict(front_length_cm=[13.0, 15.0], slope_speed_per_length=-0.5, slope_efficiency_per_length=2.0,
                  median_ratio=5.0, scaled_median=dict(modulus=0.6, amplitude=0.2, frequency=0.9),
                  median_power_fraction=0.5),
-            [("front fin length", R, N), ("d speed", R, N), ("d efficiency", R, N), ("median length:height", R, N),
+            [("front fin length", R, N), ("d speed", R, N), ("d efficiency", SAME, SAME), ("median length:height", R, N),
              ("median scaled modulus", R, N), ("median scaled amplitude", R, N), ("median power", R, N)]),
     "4.3": (dict(best_position=0.5, worst_position=1.0, front_size=10),
             dict(best_position=0.0, worst_position=0.3, front_size=10),
@@ -243,13 +246,16 @@ CASES = {
     "5.3": (dict(base_speed_cm_s=dict(v.TABLE_5_3), control_sweep_min_cm_s=1.0, control_sweep_max_cm_s=9.0,
                  pwr_sweep_low_mw=24.0, pwr_sweep_high_mw=240.0, pwr_slope_ratio=0.1,
                  morphology_slows_best_speed=dict(length=True, height=True, spring=True),
+                 morphology_slows_evolved_fastest=dict(length=True, height=True, spring=True),
                  morphology_spread_cm_s=dict(best_speed=5.0, best_energy=1.0)),
             dict(base_speed_cm_s=dict(best_speed=1.0, best_energy=9.0, dominated=1.5, hand_chosen=8.0),
                  control_sweep_min_cm_s=5.0, control_sweep_max_cm_s=2.0, pwr_sweep_low_mw=24.0, pwr_sweep_high_mw=240.0,
                  pwr_slope_ratio=1.0, morphology_slows_best_speed=dict(length=False, height=True, spring=True),
+                 morphology_slows_evolved_fastest=dict(length=False, height=False, spring=True),
                  morphology_spread_cm_s=dict(best_speed=1.0, best_energy=5.0)),
             [("best speed simulated", C, C), ("best energy simulated", R, N), ("Table 5.3 ranking", R, N),
-             ("PWR > 0.5 buys little", R, N), ("best speed: every morphology", R, P), ("morphology matters less", R, N),
+             ("PWR > 0.5 buys little", R, N), ("evolved fastest design", R, N), ("Table 5.2 Best Speed design", "-", "-"),
+             ("morphology matters less", R, N),
              ("best speed: PWR-sweep power range, low", D, D), ("best speed: slowest", R, N),
              ("best speed: fastest", C, C)]),
     "6.1": (dict(mae_cm_s=2 * LEVEL, pid_mae_cm_s=0.5), dict(mae_cm_s=0.5 * LEVEL, pid_mae_cm_s=0.5),
@@ -261,7 +267,7 @@ CASES = {
             [("best single-evaluation MAE on its own", R, N), ("same controller, repeated", R, N),
              ("runs whose best loses", R, N), ("best single-evaluation MAE, worst", v.INFO, v.INFO)]),
     "6.3": (_6_3(0.5 * LEVEL, 2 * LEVEL), _6_3(2 * LEVEL, 0.5 * LEVEL),
-            [("best 9-evaluation MAE", R, N), ("MAE on length 120 %", R, N), ("MAE on alternating", R, N),
+            [("best 9-evaluation MAE", R, N), ("MAE on length 120 %", R, SAME), ("MAE on alternating", R, SAME),
              ("novel cases tracked", R, N)]),
     "6.4": (dict(length_range_pct=[60, 135], flexibility_range_pct=[90, 160]),
             dict(length_range_pct=[95, 105], flexibility_range_pct=[40, 60]),
@@ -319,3 +325,155 @@ def test_report_sits_below_the_cli_and_the_experiments():
     code = ("import sys, fishjax.report; "
             "assert not {'fishjax.cli', 'fishjax.experiments'} & set(sys.modules), sorted(sys.modules)")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+# ------------------------------------------------------------- one fact, one row; no coin flips
+
+
+def _kind(rows, prefix):
+    return v.kind(next(r for r in rows if r["quantity"].startswith(prefix))["verdict"])
+
+
+def test_7_2_a_grid_limit_is_compared_within_half_its_step():
+    """The limits are grid points (1 mm steps): 1.2000000000000002 cm on the 1.2 cm edge of the
+    depth lower limit's partly band is on the edge, not past it; a whole step past it is not."""
+    cfg = dict(length_step=0.001, depth_step=0.001, modulus_step=5e5)  # m, m, Pa: as the published run
+
+    def depth_lower(x, config=cfg):
+        return _kind(v.judge("7.2", dict(limits=dict(length=[6.0, 8.4], depth=[x, 2.7], modulus=[2.5, 3.0]),
+                                         best_cost_pct=[3.0], config=config)), "depth lower")
+
+    assert depth_lower(1.2000000000000002) == P  # 20 % off 1.0: the partly band's edge, float-rounded
+    assert depth_lower(1.0) == R and depth_lower(1.1) == R  # one step off the text's 1.0: within 10 % + half a step
+    assert depth_lower(1.3) == N  # a whole grid step past the edge
+    assert depth_lower(0.7) == N
+    assert depth_lower(1.2000000000000002, config={}) == N  # without the step: float rounding decides
+    rows = v.judge("7.2", dict(limits=dict(length=[6.0, 8.4], depth=[1.2000000000000002, 2.7], modulus=[2.5, 3.0]),
+                               best_cost_pct=[3.0], config=cfg))
+    row = next(r for r in rows if r["quantity"].startswith("depth lower"))
+    assert row["fails_if"] == "outside 0.75 to 1.25" and row["margin"] == "+5 %"  # the half step, 0.05 cm
+
+
+def test_7_1_modulus_at_the_fabrication_limit_is_the_bound_rule():
+    """Section 7.1: the evolved modulus converged on the maximum the fabrication allows, the gene's
+    3.0 GPa bound: on it within BOUND_TOL of the range, or not (2.85 GPa is 5 % of the range off)."""
+    def modulus(e):
+        s = dict(best_speed_cm_s=[22.0], mean_best_per_generation_cm_s=[22.0] * 10,
+                 median_design=dict(length_cm=8.0, depth_cm=2.6, modulus_gpa=e))
+        return next(r for r in v.judge("7.1", s) if r["quantity"].startswith("evolved modulus"))
+
+    assert v.kind(modulus(3.0)["verdict"]) == R and v.kind(modulus(2.998)["verdict"]) == R  # 0.07 % of the range
+    assert v.kind(modulus(2.85)["verdict"]) == N  # the published median
+    assert modulus(2.85)["margin"] == "-0.147 GPa"  # 0.15 GPa off, less the bound's 0.0029 GPa
+    assert v.kind(modulus(0.1)["verdict"]) == N  # the other bound is no fabrication limit
+    assert v.kind(modulus(1.5)["verdict"]) == N
+
+
+def test_5_2_activation_time_is_calibrated_on_the_rotor_fit():
+    """The rotor is fitted on section 5.2's 50 ms lower limit of the same pulses whose median the
+    row compares: shown, never counted, whatever the median."""
+    for median in (64.0, 55.5, 20.0, 200.0):
+        s = dict(_5_2(4.0, 1.5, 6), activation_ms=dict(median=median))
+        row = next(r for r in v.judge("5.2", s) if r["quantity"].startswith("median pulse"))
+        assert v.kind(row["verdict"]) == C and row["fails_if"] == "" and row["margin"] == ""
+
+
+def test_5_3_morphology_optimum_is_judged_on_our_evolved_fastest_design():
+    """The claim is that the evolved fastest design is a morphological optimum: our own (5.1's
+    fastest), not the Table 5.2 design our model does not find; the published run lacks those
+    sweeps, so the row is stale until 5.3 is re-run."""
+    published = json.loads((PUBLISHED / "5.3" / "summary.json").read_text())
+    rows = v.judge("5.3", published)
+    assert _kind(rows, "evolved fastest design") == "stale"
+    assert _kind(rows, "Table 5.2 Best Speed design") == v.INFO  # the text's design in our model: shown
+    for slows, expected in (((True, True, True), R), ((True, True, False), P), ((False, False, True), N),
+                            ((False, False, False), N)):
+        s = dict(published, morphology_slows_evolved_fastest=dict(zip(("length", "height", "spring"), slows)))
+        assert _kind(v.judge("5.3", s), "evolved fastest design") == expected
+
+
+def test_3_6_an_mno_on_the_sinusoid_stroke_is_the_same_fact():
+    """When the MNO drives the sinusoid's stroke its fundamental and speed are the sinusoid rows
+    again (shown, not counted); "share the fundamental" is the fact about the MNO. An MNO on
+    another stroke is scored on its own numbers."""
+    one = dict(sinusoid=dict(amplitude_deg=[110.0], frequency_hz=[1.26], speed_cm_s=[3.9]),
+               mno=dict(fundamental_hz=[1.27], speed_cm_s=[3.85]))
+    rows = v.judge("3.6", one)
+    assert _kind(rows, "MNO median fundamental") == SAME and _kind(rows, "MNO median best speed") == SAME
+    assert _kind(rows, "MNO and sinusoid share") == R and _kind(rows, "sinusoid median best speed") == R
+    other = dict(one, mno=dict(fundamental_hz=[1.2], speed_cm_s=[1.0]))  # near the frequency, far slower
+    rows = v.judge("3.6", other)
+    assert _kind(rows, "MNO median fundamental") == SAME and _kind(rows, "MNO median best speed") == N
+    apart = dict(one, mno=dict(fundamental_hz=[4.0], speed_cm_s=[3.9]))
+    rows = v.judge("3.6", apart)
+    assert _kind(rows, "MNO median fundamental") == N and _kind(rows, "MNO and sinusoid share") == N
+
+
+def test_4_2_the_efficiency_slope_of_one_monotone_front_is_the_speed_slopes_fact():
+    base = CASES["4.2"][0]
+    for speed, eff, kinds in ((0.5, -2.0, (R, SAME)), (-0.5, 2.0, (N, SAME)),  # opposite signs: one front
+                              (0.5, 2.0, (R, N)), (-0.5, -2.0, (N, R))):  # the same sign: two facts
+        rows = v.judge("4.2", dict(base, slope_speed_per_length=speed, slope_efficiency_per_length=eff))
+        assert (_kind(rows, "d speed"), _kind(rows, "d efficiency")) == kinds, (speed, eff)
+
+
+def test_6_3_a_case_the_single_evaluation_controller_tracks_too_is_no_contrast():
+    tracked = dict(_6_3(0.5 * LEVEL, 0.5 * LEVEL))  # as published: both controllers track every case
+    rows = v.judge("6.3", tracked)
+    cases = [r for r in rows if r["quantity"].startswith("MAE on")]
+    assert len(cases) == 7 and all(v.kind(r["verdict"]) == SAME for r in cases)
+    assert _kind(rows, "novel cases tracked") == N and _kind(rows, "best 9-evaluation MAE") == R
+    rows = v.judge("6.3", _6_3(0.5 * LEVEL, 2 * LEVEL))  # the single-evaluation one loses them: each case tests
+    assert all(v.kind(r["verdict"]) == R for r in rows if r["quantity"].startswith("MAE on"))
+    assert _kind(rows, "novel cases tracked") == R
+    rows = v.judge("6.3", _6_3(2 * LEVEL, 2 * LEVEL))  # both lose them
+    assert all(v.kind(r["verdict"]) == N for r in rows if r["quantity"].startswith("MAE on"))
+
+
+def test_7_7_known_beats_unknown_is_the_ratio_rows_fact():
+    err = dict(known=list(np.linspace(0.0, 0.02, 12)), unknown=list(np.linspace(1.0, 2.0, 12)),
+               inference=list(np.linspace(0.3, 0.7, 12)))
+    s = dict(battery_error=err, intact_error=5.0, score_pct=dict(known=[99.0], unknown=[70.0], inference=[90.0]))
+    rows = v.judge("7.7", s)
+    assert _kind(rows, "known beats unknown") == SAME and _kind(rows, "known / unknown") == R
+    worse = dict(s, battery_error=dict(err, known=list(np.linspace(0.5, 1.0, 12))))  # lower, but far from 0
+    rows = v.judge("7.7", worse)
+    assert _kind(rows, "known beats unknown") == SAME and _kind(rows, "known / unknown") == N
+
+
+def test_margins_read_how_far_inside_or_outside_the_band():
+    assert v.value_margin(1.0, 1.0) == "+30 %" and v.value_margin(1.25, 1.0) == "+5 %"
+    assert v.compare(1.3, 1.0) == P and v.value_margin(1.3, 1.0) == "-5.6e-15 %"  # a float-rounding flip reads as one
+    assert v.value_margin(1.3004, 1.0) == "-0.04 %"  # partly, 0.04 % of 1.0 from reproduced
+    assert v.value_margin(1.59, 1.0) == "+1 %"  # partly, 1 % from not
+    assert v.value_margin(2.0, 1.0) == "-40 %" and v.compare(2.0, 1.0) == N
+    assert v.value_margin(0.765, 1.9).startswith("+0.2")  # the published 3.3 E: just inside partly
+    assert v.past(0.442, LEVEL, "cm/s", below=True) == (R, "+0.858 cm/s")
+    assert v.past(7, 7, strict=True) == (N, "-0")
+    assert (v.share_margin(6, 6), v.share_margin(5, 8), v.share_margin(7, 8), v.share_margin(0, 20)) == \
+        ("+1 case", "+1 case", "-1 case", "-11 cases")
+    assert v.range_margin(60, 135, 60, 137, slack=15) == "ends +13"
+    assert v.range_margin(40, 140, 90, 160, slack=15) == "overlap -8.3 % of the union"
+    assert v.comparison_margin(1e-9, 0.10) == "effect +5 % pts" and v.comparison_margin(0.3, 0.1).startswith("p 0.3")
+    assert v.bound_margin(14.0, 4.0, 14.0, "upper", "cm") == "+0.01 cm"
+
+
+def test_every_published_scored_row_shows_its_margin_in_the_table():
+    summaries = [v.rejudge(json.loads(p.read_text())) for p in sorted(PUBLISHED.glob("*/summary.json"))]
+    yes_no = {("7.3", "fin 6.4 x 2.1 cm, 2.1 GPa (outside the box) is feasible")}  # a yes / no outcome: no number
+    for s in summaries:
+        for r in s["rows"]:
+            if v.kind(r["verdict"]) in v.SCORED and (s["id"], r["quantity"]) not in yes_no:
+                assert r["margin"], (s["id"], r["quantity"])
+            elif v.kind(r["verdict"]) not in v.SCORED:
+                assert r["margin"] == "", (s["id"], r["quantity"])
+    table = report.rows_table(summaries)
+    assert "| verdict | margin | would fail if |" in table
+    assert "| depth lower limit (cm) | 1.2 | 1 | partly | +5 % | outside 0.75 to 1.25 |" in table
+
+
+def test_3_4_the_longest_fin_wins_on_the_upper_bound_only():
+    m = dict(modulus_gpa=7.5, height_cm=1.43, stiffness_n_m=1.7e-3, speed_cm_s=2.2)
+    assert _kind(v.judge("3.4", dict(median_best=dict(m, length_cm=14.0))), "longest fin wins") == R
+    assert _kind(v.judge("3.4", dict(median_best=dict(m, length_cm=4.0))), "longest fin wins") == N  # the shortest
+    assert _kind(v.judge("3.4", dict(median_best=dict(m, length_cm=13.5))), "longest fin wins") == N

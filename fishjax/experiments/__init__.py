@@ -7,7 +7,9 @@
 ``run_experiment(id, ...)`` merges the settings, times the run, judges its claims
 (:func:`fishjax.verdicts.judge`, from the summary's numbers only) and writes ``summary.json``.
 One module per experiment id, grouped by chapter: ``chapter3/e3_2.py`` registers "3.2"
-(imported automatically); helpers shared by all live in ``common.py``, those of one chapter in
+(every module of the package is imported, whatever its name: the decorator alone registers,
+and its ``requires=`` / ``model=`` / ``cost_rank=`` place the experiment in the run queue and
+under the model revisions); helpers shared by all live in ``common.py``, those of one chapter in
 its package (``chapter3``, ``chapter7``; chapter 6's in ``chapter6/speed_control.py``). Run them from the shell with ``fishjax run ID [--quick]`` (see :mod:`fishjax.cli`).
 """
 from __future__ import annotations
@@ -36,6 +38,8 @@ class Experiment:
     full: dict = field(default_factory=dict)
     quick: dict = field(default_factory=dict)
     requires: tuple = ()  # ids whose results (sibling directories) this experiment reads
+    model: frozenset | None = None  # the parts of the model it uses (fishjax.revision.PARTS; None: all)
+    cost_rank: float | None = None  # its place in the cheapest-first run queue (None: after the ranked ones)
 
     def settings(self, quick: bool = False, **overrides) -> dict:
         cfg = dict(self.quick if quick else self.full)
@@ -166,15 +170,76 @@ def has_figures(eid: str) -> bool:
     return eid in _FIGURES
 
 
+_SWIMS: dict[str, tuple[Callable, float, float]] = {}
+
+
+def swims(eid: str, *, duration: float, record_dt: float):
+    """Decorator registering ``fn(data, config, directory, duration, record_dt) ->
+    fishjax.plot.Swim``: experiment ``eid``'s published best design swimming again, from
+    its ``data.npz`` arrays, its settings and (for what it read from other runs)
+    ``directory``, for ``duration`` s with a frame every ``record_dt`` s (defaults given
+    here). ``fishjax animate ID`` calls it through :func:`recorded_swim`."""
+
+    def deco(fn):
+        if eid in _SWIMS:
+            raise ValueError(f"swim of {eid} registered twice")
+        _SWIMS[eid] = (fn, float(duration), float(record_dt))
+        return fn
+
+    return deco
+
+
+def has_swim(eid: str) -> bool:
+    """True when ``eid`` registers a swim (``fishjax animate`` can animate it)."""
+    return eid in _SWIMS
+
+
+def swim_ids() -> list[str]:
+    """The experiments that register a swim, in id order."""
+    return sorted(_SWIMS, key=id_order)
+
+
+def recorded_swim(eid: str, directory, *, duration: float | None = None, record_dt: float | None = None):
+    """The ``fishjax.plot.Swim`` of ``eid``'s best design as ``directory``'s run (its
+    ``data.npz`` and ``summary.json``) found it, simulated again for ``duration`` s with a
+    frame every ``record_dt`` s (defaults: the registration's)."""
+    if eid not in _SWIMS:
+        raise KeyError(f"{eid} registers no swim; experiments with one: {', '.join(swim_ids())}")
+    d = Path(directory)
+    for name in (FIGURE_DATA, "summary.json"):
+        if not (d / name).exists():
+            raise FileNotFoundError(f"{d / name} not found: {eid}'s swim is its best design in {FIGURE_DATA} "
+                                    "and summary.json (a finished run's directory, e.g. docs/results/<id>)")
+    fn, d_default, r_default = _SWIMS[eid]
+    config = json.loads((d / "summary.json").read_text()).get("config", {})
+    with np.load(d / FIGURE_DATA) as z:
+        data = dict(z)
+    return fn(data, config, d, d_default if duration is None else float(duration),
+              r_default if record_dt is None else float(record_dt))
+
+
 def register(eid: str, description: str, *, full: dict | None = None, quick: dict | None = None,
-             requires: tuple = ()):
-    """Decorator registering ``fn(config, out_dir, key) -> summary dict`` under ``eid``.
-    ``requires``: ids whose results this one reads from sibling directories (run first)."""
+             requires: tuple = (), model: tuple | None = None, cost_rank: float | None = None):
+    """Decorator registering ``fn(config, out_dir, key) -> summary dict`` under ``eid``: all an
+    experiment needs besides its judge (any module of this package that calls it registers).
+    ``requires``: ids whose results this one reads from sibling directories (the run queue
+    puts them first). ``model``: the parts of the model it uses (``fishjax.revision.PARTS``;
+    default all), so a model revision that changes none of them leaves its published runs
+    current. ``cost_rank``: its place in the cheapest-first queue among the experiments whose
+    reads have run (lower first, ties in id order; 0 for an analysis that takes seconds, None:
+    after every ranked one). ``requires`` and ``model`` are literal tuples (the report reads
+    them from the source, :func:`fishjax.revision.declarations`)."""
+    from ..revision import PARTS
+
+    unknown = sorted(set(model or ()) - set(PARTS))
+    if unknown:
+        raise ValueError(f"experiment {eid}: unknown model part(s) {', '.join(unknown)}; parts: {', '.join(PARTS)}")
 
     def deco(fn):
         if eid in _REGISTRY:
             raise ValueError(f"experiment {eid} registered twice")
-        _REGISTRY[eid] = Experiment(eid, description, fn, dict(full or {}), dict(quick or {}), tuple(requires))
+        _REGISTRY[eid] = Experiment(eid, description, fn, dict(full or {}), dict(quick or {}), tuple(requires),
+                                    None if model is None else frozenset(model), cost_rank)
         fn.experiment = _REGISTRY[eid]
         return fn
 
@@ -271,15 +336,21 @@ def run_experiment(eid: str, out_dir, *, quick: bool = False, seed: int = 0, res
 
 
 def _import_all():
-    """Import every ``chapter<c>/e<c>_<n>.py`` (and ``beyond/ex_<n>.py``) module; each registers
-    its experiment id."""
+    """Import every module of this package and its subpackages, whatever its name: each
+    ``@register`` registers its experiment (a module that registers nothing is fine). Then check
+    that what registered is what :func:`fishjax.revision.declarations` reads from the source."""
     import importlib
     import pkgutil
 
+    from ..revision import declarations
+
     for m in pkgutil.walk_packages(__path__, prefix=f"{__name__}."):
-        leaf = m.name.rsplit(".", 1)[-1]
-        if leaf.startswith("e") and (leaf[1:2].isdigit() or leaf.startswith("ex_")):
-            importlib.import_module(m.name)
+        importlib.import_module(m.name)
+    declared = declarations()
+    for e in _REGISTRY.values():
+        if declared.get(e.id) != (e.model, e.requires):
+            raise RuntimeError(f"experiment {e.id} registers model={e.model} requires={e.requires}, but its source "
+                               f"reads {declared.get(e.id)}: give register() its id and these as literals")
 
 
 _import_all()

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import functools
 import math
+from typing import Any, Callable, Sequence
 
 import jax
 import jax.numpy as jnp
@@ -46,8 +47,10 @@ from ..control.pid import pid_control
 from ..engine import Loop
 from ..physics.articulated import dynamics
 from ..physics.integrator import DEFAULT_DT, default_step, rk4_step, warn_if_unstable
+from ..physics.model import Fish
 from .batch import broadcast_batch, by_step, fish_last, members
 from .clock import MAX_RATE, MAX_SPEED, clock_leaves, record_steps, seconds
+from .swim import shape_record
 
 DEFAULT_AMPLITUDE = math.radians(20.0)  # rad, fixed tail amplitude of the speed loop
 _CONTROL = {"mfac": mfac_control, "pid": pid_control}
@@ -85,9 +88,10 @@ class TrackingInputs:
 
 
 @functools.lru_cache(maxsize=32)
-def _tracking_loop(kind, reference_fn, measure, anchored, n_records, per_record):
+def _tracking_loop(kind, reference_fn, measure, anchored, n_records, per_record, record_shape=False):
     """The closed speed loop as an ``engine.Loop`` over ``TrackingInputs``: fish leaves
-    batch-last, the rest batch-first (the controller's step is vmapped over members)."""
+    batch-last, the rest batch-first (the controller's step is vmapped over members);
+    ``record_shape`` adds ``loops.swim.shape_record`` to the record."""
     control = jax.vmap(_CONTROL[kind], in_axes=(0, 0, 0, 0))
 
     def reference(p, t):  # one member per call: a reference may be any scalar function of (t, its args)
@@ -139,7 +143,10 @@ def _tracking_loop(kind, reference_fn, measure, anchored, n_records, per_record)
     def sample(p, carry, j):
         """The loop's signals at t = j record_dt: u is what the step starting at t applies."""
         _, u, _, y, r, t, _ = controller(p, carry, j * p.clock["per_record"])
-        return dict(t=t, r=r, y=y, u=u)
+        if not record_shape:
+            return dict(t=t, r=r, y=y, u=u)
+        q, _, phase = carry[0]
+        return dict(t=t, r=r, y=y, u=u, **shape_record(q, p.amplitude * jnp.sin(phase)))
 
     def finish(p, carry, rec):
         y_end, _, _, sums = carry
@@ -150,7 +157,7 @@ def _tracking_loop(kind, reference_fn, measure, anchored, n_records, per_record)
             finite &= jnp.isfinite(v)
         feasible = finite & (sums["max_speed"] < MAX_SPEED) & (sums["max_rate"] < MAX_RATE)
         feasible &= validate.within((p.fish, p.fish_after))  # a traced fish parameter out of range: infeasible
-        record = {k: v.T for k, v in rec.items()}
+        record = {k: jnp.moveaxis(v, -1, 0) for k, v in rec.items()}  # (batch, samples[, core])
         nan_if_bad = lambda x: jnp.where(feasible, x, jnp.nan)  # a diverged loop is reported, not returned
         return dict(mae=nan_if_bad(sums["abs_error"] / p.clock["window"]), feasible=feasible,
                     max_speed=nan_if_bad(sums["max_speed"]), record=record)
@@ -160,26 +167,27 @@ def _tracking_loop(kind, reference_fn, measure, anchored, n_records, per_record)
 
 
 def track(
-    fish,
-    controller_params,
-    controller_state,
-    reference_fn=None,
+    fish: Fish,
+    controller_params: Any,
+    controller_state: Any,
+    reference_fn: Callable[[jax.Array, Any], jax.typing.ArrayLike] | None = None,
     duration: float = 20.0,
     *,
     kind: str = "mfac",
-    reference_args=0.0,
-    fish_after=None,
-    controller_params_after=None,
-    switch_time=math.inf,
-    amplitude=DEFAULT_AMPLITUDE,
+    reference_args: Any = 0.0,
+    fish_after: Fish | None = None,
+    controller_params_after: Any = None,
+    switch_time: jax.typing.ArrayLike = math.inf,
+    amplitude: jax.typing.ArrayLike = DEFAULT_AMPLITUDE,
     dt: float | None = None,
     record_dt: float = 0.05,
     window_start: float = 0.0,
     measure: str = "surge",
     anchored: bool = False,
-    devices=None,
+    devices: Sequence[jax.Device] | None = None,
     backend: str | None = None,
-):
+    record_shape: bool = False,
+) -> dict[str, Any]:
     """Run the closed speed loop from rest for ``duration`` s (batched: one compiled call per device).
 
     fish: ``model.Fish`` (leaves optionally with a leading batch axis).
@@ -206,7 +214,9 @@ def track(
     shape (batch, duration / record_dt); y is the measured speed used by the loop and
     u the frequency applied over the step that starts at t. ``backend``: "auto" (default),
     "cpu-kernel" or "jax" (``fishjax.engine``); on the JAX path ``devices`` (default all
-    of ``jax.devices()``) share the batch.
+    of ``jax.devices()``) share the batch. ``record_shape=True`` adds the fish's shape to
+    ``record`` (``loops.swim.shape_record``: ``pose``, ``joints``, ``command`` = the NCO's
+    servo target, rad), what ``fishjax.plot`` animates; the other outputs are unchanged.
     """
     if kind not in _CONTROL:
         raise ValueError(f"kind must be 'mfac' or 'pid', got {kind!r}")
@@ -249,7 +259,7 @@ def track(
     def run(step, index):
         n_records, per_record = record_steps(duration, step, record_dt)
         start_step = round(window_start / step)
-        loop = _tracking_loop(kind, reference_fn, measure, bool(anchored), n_records, per_record)
+        loop = _tracking_loop(kind, reference_fn, measure, bool(anchored), n_records, per_record, bool(record_shape))
         size = batch if index is None else len(index)
         clock = clock_leaves(dict(dt=step, start_step=start_step, per_record=per_record,
                                   window=duration - start_step * step), (size,), dtype)

@@ -12,11 +12,13 @@ cores; very large batches run in equal chunks so memory stays bounded.
 from __future__ import annotations
 
 import functools
+from typing import Any, Sequence
 
 import jax
 import jax.numpy as jnp
 
 from .. import engine, validate
+from ..control.signals import Controller
 from ..engine import Loop, scan
 from ..metrics import record_times, summarize
 from ..physics.articulated import dynamics
@@ -26,25 +28,27 @@ from .batch import batch_last, broadcast_batch, by_step, members
 from .clock import MAX_RATE, MAX_SPEED, clock_leaves, record_steps, seconds, window_start_step
 
 
-def swim_loop(duration: float, dt: float, window_start, record_dt: float, anchored: bool, integrator: str):
+def swim_loop(duration: float, dt: float, window_start, record_dt: float, anchored: bool, integrator: str,
+              record_shape: bool = False):
     """The open-loop swim as an ``engine.Loop`` and its clock: returns ``(loop, clock)``.
 
     The loop runs over params ``(fish, controller, initial_speed, clock)`` (batch-first;
     the functions see them batch-last); ``clock`` holds the time step ``dt`` (s), the
     window's first step and the window length (s), so swims of any duration share one
     compiled step. ``finish`` gives ``metrics.summarize`` of the raw result plus ``record``
-    (batch, samples)."""
+    (batch, samples); ``record_shape`` adds the fish's shape to it (``shape_record``)."""
     n_records, per_record = record_steps(duration, dt, record_dt)
     start_step = window_start_step(duration, dt, window_start)
     clock = dict(dt=dt, start_step=start_step, per_record=per_record, window=duration - start_step * dt)
-    return _swim_loop(n_records, per_record, anchored, integrator), clock
+    return _swim_loop(n_records, per_record, anchored, integrator, bool(record_shape)), clock
 
 
 @functools.lru_cache(maxsize=64)
-def _swim_loop(n_records, per_record, anchored, integrator):
+def _swim_loop(n_records, per_record, anchored, integrator, record_shape=False):
     if integrator not in ("rk4", "euler"):
         raise ValueError(f"integrator must be 'rk4' or 'euler', got {integrator!r}")
-    return Loop(init=_init, step=_stepper(anchored, integrator), sample=_sample, finish=_finish,
+    sample = _sample_shape if record_shape else _sample
+    return Loop(init=_init, step=_stepper(anchored, integrator), sample=sample, finish=_finish,
                 n_records=n_records, per_record=per_record, layout=batch_last, kind="swim")
 
 
@@ -119,6 +123,22 @@ def _sample(params, carry, j):
     return dict(t=t, x=q[0], y=q[1], psi=q[2], hinge=q[3], command=controller.command(t, c), tip=q[3:].sum(0))
 
 
+def shape_record(q, command):
+    """The fish's shape at one record, what ``record_shape=True`` adds to a fish loop's
+    record (``fishjax.plot`` draws it): ``pose`` (x, y in m, heading psi in rad; after
+    ``finish`` shape (batch, samples, 3)), ``joints`` (the N fin joint angles, rad, each
+    relative to the previous segment, joint 0 the hinge; (batch, samples, N)) and
+    ``command`` (the actuator's: the servo's target, rad, or the coil's voltage, V)."""
+    return dict(pose=q[:3], joints=q[3:], command=command)
+
+
+def _sample_shape(params, carry, j):
+    """``_sample`` plus ``shape_record``: a separate function, so a swim that does not ask
+    for the shape compiles and runs exactly as before."""
+    rec = _sample(params, carry, j)
+    return dict(rec, **shape_record(carry[0][0], rec["command"]))
+
+
 def raw_result(carry, record, window):
     """The raw result of a swim (see ``simulate``) from the final carry and the records."""
     y_end, sums, pose_start = carry
@@ -146,33 +166,35 @@ def _finish(params, carry, record):
     out = summarize(raw)
     record = dict(record)
     record["t"] = record_times(record)
-    out["record"] = {k: v.T for k, v in record.items()}
+    out["record"] = {k: jnp.moveaxis(v, -1, 0) for k, v in record.items()}  # (batch, samples[, core])
     return out
 
 
 def simulate(
     fish: Fish,
-    controller,
+    controller: Controller,
     duration: float = 10.0,
     *,
     dt: float | None = None,
     window_start: float | None = None,
     record_dt: float = 0.05,
-    initial_speed=0.0,
+    initial_speed: jax.typing.ArrayLike = 0.0,
     anchored: bool = False,
     integrator: str = "rk4",
-):
+    record_shape: bool = False,
+) -> dict[str, Any]:
     """Simulate one robot (or a batch-last batch) for ``duration`` s from rest at the origin,
     heading +x, with ``lax.scan`` (the JAX path; ``fishjax.evaluate`` is the batched entry).
 
     ``window_start`` (s, default ``duration / 2``) opens the evaluation window over which
     the running metrics are accumulated; ``initial_speed`` (m/s) is an initial surge speed;
     ``dt`` (s) defaults to ``default_dt(N)``. Returns a dict of raw window integrals, the start/end poses of the window, a trajectory
-    sampled every ``record_dt`` s and a ``diverged`` flag; ``fishjax.metrics.summarize``
-    turns it into speeds, powers, radii.
+    sampled every ``record_dt`` s (with ``record_shape``, also the fish's pose, joint angles
+    and command, ``shape_record``, samples first) and a ``diverged`` flag;
+    ``fishjax.metrics.summarize`` turns it into speeds, powers, radii.
     """
     dt = default_dt(fish.n_segments) if dt is None else dt
-    loop, clock = swim_loop(duration, dt, window_start, record_dt, anchored, integrator)
+    loop, clock = swim_loop(duration, dt, window_start, record_dt, anchored, integrator, record_shape)
     batch = jnp.shape(fish.fin.segment_length)[1:]
     dtype = jnp.result_type(fish.fin.segment_length)
     clock = clock_leaves(clock, batch, dtype)
@@ -182,20 +204,21 @@ def simulate(
 
 
 def evaluate(
-    fish,
-    controller,
+    fish: Fish,
+    controller: Controller,
     duration: float = 10.0,
     *,
-    initial_speed=0.0,
+    initial_speed: jax.typing.ArrayLike = 0.0,
     dt: float | None = None,
     max_dt: float | None = None,
     window_start: float | None = None,
     record_dt: float = 0.05,
     anchored: bool = False,
     integrator: str = "rk4",
-    devices=None,
+    devices: Sequence[jax.Device] | None = None,
     backend: str | None = None,
-):
+    record_shape: bool = False,
+) -> dict[str, Any]:
     """Metrics for every member of a batch of robots x controllers, in one compiled call.
 
     Any leaf may carry a leading batch axis. Returns a dict of arrays with that leading
@@ -211,7 +234,9 @@ def evaluate(
     bounded, which no divergence test catches (docs/model.md).
     ``backend``: "auto" (default, or ``$FISHJAX_BACKEND``), "cpu-kernel" or "jax" (see
     ``fishjax.engine``); on the JAX path ``devices`` (default all of ``jax.devices()``)
-    share the batch.
+    share the batch. ``record_shape=True`` adds the fish's shape to ``record`` (``pose``
+    (batch, samples, 3) in m, m, rad; ``joints`` (batch, samples, N) rad; ``command``):
+    what ``fishjax.plot`` animates; the metrics are the same bits either way.
     """
     (fish, controller, initial_speed), batch, unbatched = broadcast_batch(
         fish, controller, jnp.asarray(initial_speed, float)
@@ -226,7 +251,8 @@ def evaluate(
         warn_if_unstable(fish.fin, seconds("dt", dt))
 
     def run(step, index):
-        loop, clock = swim_loop(duration, seconds("dt", step), window_start, record_dt, bool(anchored), integrator)
+        loop, clock = swim_loop(duration, seconds("dt", step), window_start, record_dt, bool(anchored), integrator,
+                                record_shape)
         size = batch if index is None else len(index)
         clock = clock_leaves(clock, (size,), jnp.result_type(fish.fin.segment_length))
         return engine.run(loop, (*members((fish, controller, initial_speed), index), clock), size, backend, devices)

@@ -26,19 +26,23 @@ from __future__ import annotations
 
 import functools
 import math
+from typing import Any
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+import numpy.typing as npt
 
 from .. import engine, struct, validate
 from ..control.mimo import mimo_control, wrap
 from ..engine import Loop
 from ..physics.articulated import dynamics
 from ..physics.integrator import rk4_step
+from ..physics.model import Fish
 from .batch import broadcast_batch, fish_last
 from .clock import MAX_RATE, MAX_SPEED, clock_leaves, record_steps, seconds
 from .speed import DEFAULT_AMPLITUDE, measured_speed
+from .swim import shape_record
 
 
 def check_course(waypoints) -> np.ndarray:
@@ -81,7 +85,7 @@ class CourseInputs:
 
 
 @functools.lru_cache(maxsize=16)
-def _follow_loop(kind, n_wp, anchored, n_records, per_record):
+def _follow_loop(kind, n_wp, anchored, n_records, per_record, record_shape=False):
     control = jax.vmap(lambda p, s, y, r, dt: mimo_control(kind, p, s, y, r, dt))
 
     def guidance(p, q, idx):
@@ -140,9 +144,12 @@ def _follow_loop(kind, n_wp, anchored, n_records, per_record):
 
     def sample(p, carry, j):
         _, u, e, psi_d, t, _, _, _ = signals(p, carry, j * p.clock["per_record"])
-        q, qd, _ = carry[0]
-        return dict(t=t, x=q[0], y=q[1], psi=q[2], psi_d=psi_d, speed=measured_speed(q, qd), frequency=u[:, 0],
-                    turn=u[:, 1], cross_track=e, target=carry[2])
+        q, qd, phase = carry[0]
+        rec = dict(t=t, x=q[0], y=q[1], psi=q[2], psi_d=psi_d, speed=measured_speed(q, qd), frequency=u[:, 0],
+                   turn=u[:, 1], cross_track=e, target=carry[2])
+        if record_shape:  # the servo target the step starting at t applies
+            rec.update(shape_record(q, p.amplitude * jnp.sin(phase) - u[:, 1].astype(phase.dtype)))
+        return rec
 
     def finish(p, carry, rec):
         y_end, _, idx, arrival, sums = carry
@@ -155,20 +162,26 @@ def _follow_loop(kind, n_wp, anchored, n_records, per_record):
         bad = lambda x: jnp.where(feasible.reshape(feasible.shape + (1,) * (x.ndim - 1)), x, jnp.nan)
         duration = p.clock["duration"]
         return dict(arrival=bad(arrival), reached=feasible & (idx >= n_wp), cross_track=bad(sums["cross"] / duration),
-                    energy=bad(sums["energy"]), feasible=feasible, record={k: v.T for k, v in rec.items()})
+                    energy=bad(sums["energy"]), feasible=feasible,
+                    record={k: jnp.moveaxis(v, -1, 0) for k, v in rec.items()})  # (batch, samples[, core])
 
     return Loop(init=init, step=step, sample=sample, finish=finish, n_records=n_records, per_record=per_record,
                 layout=fish_last, kind="waypoints")
 
 
-def follow(fish, controller_params, controller_state, waypoints, duration: float = 60.0, *, kind: str = "mfac",
-           speed_ref=0.1, lookahead=0.3, radius=0.15, amplitude=DEFAULT_AMPLITUDE, fish_after=None,
-           switch_time=math.inf, dt: float = 2e-3, record_dt: float = 0.1, anchored: bool = False, backend=None):
+def follow(fish: Fish, controller_params: Any, controller_state: Any, waypoints: npt.ArrayLike, duration: float = 60.0,
+           *, kind: str = "mfac", speed_ref: npt.ArrayLike = 0.1, lookahead: npt.ArrayLike = 0.3,
+           radius: npt.ArrayLike = 0.15, amplitude: jax.typing.ArrayLike = DEFAULT_AMPLITUDE,
+           fish_after: Fish | None = None, switch_time: jax.typing.ArrayLike = math.inf, dt: float = 2e-3,
+           record_dt: float = 0.1, anchored: bool = False, backend: str | None = None,
+           record_shape: bool = False) -> dict[str, Any]:
     """Follow ``waypoints`` ([W, 2] or per member [B, W, 2], m, from the start at the origin
     heading +x) for ``duration`` s with a ``kind`` ("mfac": ``MIMOMFACParams``; "pid":
     ``control.mimo.pid_pair``) speed and heading controller. ``speed_ref`` (m/s),
     ``lookahead`` and ``radius`` (m) may be per member. Returns the module docstring's
-    metrics with a leading batch axis (none if nothing was batched)."""
+    metrics with a leading batch axis (none if nothing was batched). ``record_shape=True``
+    adds the fish's shape to ``record`` (``loops.swim.shape_record``: ``pose``, ``joints``,
+    ``command`` = the servo target, rad), what ``fishjax.plot`` animates."""
     if kind not in ("mfac", "pid"):
         raise ValueError(f"kind must be 'mfac' or 'pid', got {kind!r}")
     w = check_course(waypoints)
@@ -187,7 +200,7 @@ def follow(fish, controller_params, controller_state, waypoints, duration: float
     wx, wy = (jnp.broadcast_to(jnp.asarray(w[..., c], dtype), (batch, n_wp)) for c in (0, 1))
     duration, dt, record_dt = seconds("duration", duration), seconds("dt", dt), seconds("record_dt", record_dt)
     n_records, per_record = record_steps(duration, dt, record_dt)
-    loop = _follow_loop(kind, n_wp, bool(anchored), n_records, per_record)
+    loop = _follow_loop(kind, n_wp, bool(anchored), n_records, per_record, bool(record_shape))
     clock = clock_leaves(dict(dt=dt, per_record=per_record, duration=duration), (batch,), dtype)
     p = CourseInputs(fish, fish_after, params, cstate, wx, wy, speed_ref, switch_time, amplitude, lookahead, radius, clock)
     out = engine.run(loop, p, batch, backend, None)

@@ -21,6 +21,7 @@ generation and a run resumed from it continues bit-identically.
 """
 from __future__ import annotations
 
+import json
 import math
 import os
 from dataclasses import dataclass, field
@@ -33,7 +34,7 @@ from ..control.mfac import decode_ch7, mfac_init
 from ..control.references import FourSegment, four_segment_reference
 from ..loops.speed import track
 from ..search import DE
-from ..search.checkpoint import reprs, restore, save_checkpoint
+from ..search.checkpoint import CheckpointError, legacy, reprs, restore, save_checkpoint
 from ..units import CM
 from .feasibility import SEGMENTS, loop_amplitude, scenario_feasibility
 from .space import CHAPTER7, ScenarioSpace, contiguous_span, reference_args
@@ -241,10 +242,8 @@ def discover(key, *, space: ScenarioSpace, selection, cost, feasible=None, num_d
     st = dict(it=0, gen=0, sets=[base.copy() for _ in range(R)], tested=[np.zeros((0, k)) for _ in range(R)],
               tested_ok=[np.zeros(0, bool) for _ in range(R)], history=[], subsets=None,
               states=[algo.init(jax.random.fold_in(_run_key(key, r), 0), params) for r in range(R)])
-    fingerprint = dict(selection=reprs(selection), cost=reprs(cost), population=str(population),
-                       generations=str(generations), runs=str(runs), max_scenarios=str(max_scenarios),
-                       num_dims=str(num_dims), differential_weight=repr(float(differential_weight)),
-                       crossover_rate=repr(float(crossover_rate)), space=repr(list(space.names)), identity=identity)
+    fingerprint = _fingerprint(reprs(selection), reprs(cost), population, generations, runs, max_scenarios, num_dims,
+                               differential_weight, crossover_rate, space.names, identity)
     run_keys = np.asarray(jax.random.key_data(key))
     if checkpoint and os.path.exists(checkpoint):
         st = _restore(checkpoint, st, fingerprint, run_keys, generations)
@@ -319,6 +318,53 @@ def _rescore(state, fitness):
     i = int(jnp.argmin(f))
     return state.replace(fitness=f, cv=jnp.zeros_like(f), best_genome=state.population[i], best_fitness=f[i],
                          best_cv=jnp.zeros((), jnp.float32))
+
+
+def _fingerprint(selection, cost, population, generations, runs, max_scenarios, num_dims, differential_weight,
+                 crossover_rate, space_names, identity) -> dict:
+    """Checkpoint fingerprint parts of a run (``selection`` / ``cost``: their accepted spellings)."""
+    return dict(selection=selection, cost=cost, population=str(population), generations=str(generations),
+                runs=str(runs), max_scenarios=str(max_scenarios), num_dims=str(num_dims),
+                differential_weight=repr(float(differential_weight)), crossover_rate=repr(float(crossover_rate)),
+                space=repr(list(space_names)), identity=identity)
+
+
+def migrate_legacy(path: str | os.PathLike, identity: str = "") -> bool:
+    """Rewrite in place the mode-discovery checkpoint at ``path`` in the format of fishjax 0.8 and
+    earlier (``meta`` JSON with its settings and key; ``state_<j>``, each DE state leaf stacked over
+    the runs; the scenario sets, tested scenarios, subsets and history) into
+    ``fishjax.search.checkpoint``'s, stamped with the settings and key it recorded and
+    ``identity``: what :func:`discover` with those settings and ``identity`` resumes. The arrays
+    are kept as written. False (untouched) if it is in that format already;
+    ``CheckpointError`` if it is neither. Whether the run may be stamped (on the current model,
+    with these settings) is the caller's to know (``fishjax.reproduce.migrate``)."""
+    z = legacy(path)
+    if z is None:
+        return False
+    try:
+        meta = json.loads(str(z["meta"]))
+        s = meta["settings"]
+        R, generations = int(s["runs"]), int(s["generations"])
+        algo = DE(int(s["population"]), int(s["num_dims"]))
+        like = algo.init(jax.random.key(0), algo.default_params(s["differential_weight"], s["crossover_rate"]))
+        leaves, treedef = jax.tree.flatten(like)
+        stacked = [z[f"state_{j}"] for j in range(len(leaves))]
+        rec = {name: z[name] for name in ("sets", "sets_n", "tested", "tested_n", "tested_ok", "tested_ok_n",
+                                          "history", "subsets")}
+        rec["subsets_n"] = np.asarray(meta["n_subsets"], np.int64)
+        done, keys = int(meta["it"]) * generations + int(meta["gen"]), np.asarray(s["key"], np.uint32)
+        fingerprint = _fingerprint(s["selection"], s["cost"], s["population"], generations, R, s["max_scenarios"],
+                                   s["num_dims"], s["differential_weight"], s["crossover_rate"], s["space"], identity)
+    except (KeyError, TypeError, ValueError) as e:
+        raise CheckpointError(f"checkpoint {path} is not a mode-discovery checkpoint of an older fishjax that recorded "
+                              f"its settings ({type(e).__name__}: {e})") from None
+    shapes = [(R, *np.shape(x)) for x in leaves]
+    if [a.shape for a in stacked] != shapes or any(len(rec[f"{n}_n"]) != R for n in ("sets", "tested", "subsets")):
+        raise CheckpointError(f"checkpoint {path} does not hold {R} runs of its settings' DE states (shapes "
+                              f"{[a.shape for a in stacked]}, expected {shapes})")
+    states = [jax.tree.unflatten(treedef, [a[r] for a in stacked]) for r in range(R)]
+    save_checkpoint(path, states, done, keys, rec, fingerprint)
+    return True
 
 
 def _ragged(arrays):

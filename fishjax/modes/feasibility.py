@@ -35,7 +35,7 @@ def loop_amplitude() -> float:
     """rad, the chapter-7 speed loop's NCO amplitude: the base system's (section 7.1: "the three
     morphological parameters and control amplitude ... represent our base system"), which presses
     on the servo's 55 deg stroke; the reading ``chapter7_amplitude_deg`` (``fishjax.readings``;
-    20 deg, the chapter-6 NCO, until session 11: docs/chapter7.md)."""
+    20 deg, the chapter-6 NCO, before model revision 2: docs/chapter7.md)."""
     return math.radians(readings.get("chapter7_amplitude_deg"))
 MIN_ASPECT = 3.0  # length >= 3 x depth
 DT = 2e-3  # s, RK4 (docs/chapter7.md: the 3-segment fin; stiff short fins need the retry)

@@ -21,6 +21,9 @@ integrator's worst case); ``damping`` overrides it (N m s/rad).
 """
 from __future__ import annotations
 
+from typing import Any
+
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -34,7 +37,8 @@ DAMPING_RATIO = 0.2  # - (ours)
 WATER_DENSITY = 1000.0  # kg/m^3
 
 
-def spring_coefficient(modulus, length, depth, bending_thickness=BENDING_THICKNESS):
+def spring_coefficient(modulus: jax.typing.ArrayLike, length: jax.typing.ArrayLike, depth: jax.typing.ArrayLike,
+                       bending_thickness: jax.typing.ArrayLike = BENDING_THICKNESS) -> Any:
     """Eq. 3.3: s = E d h^3 / (12 L), N m/rad (E in Pa >= 0, lengths in m > 0)."""
     _check("modulus", modulus, nonnegative("Pa"))
     _check("length", length, positive("m"))
@@ -55,17 +59,17 @@ def _segments(name, n):
 
 
 def segment_fin(
-    segment_length,
-    segment_depth,
-    joint_stiffness,
+    segment_length: jax.typing.ArrayLike,
+    segment_depth: jax.typing.ArrayLike,
+    joint_stiffness: jax.typing.ArrayLike,
     *,
-    thickness=1e-3,
-    density=FIN_DENSITY,
-    damping=None,
-    damping_ratio=DAMPING_RATIO,
-    min_aspect=3.0,
-    water_density=WATER_DENSITY,
-):
+    thickness: jax.typing.ArrayLike = 1e-3,
+    density: jax.typing.ArrayLike = FIN_DENSITY,
+    damping: jax.typing.ArrayLike | None = None,
+    damping_ratio: jax.typing.ArrayLike = DAMPING_RATIO,
+    min_aspect: float = 3.0,
+    water_density: jax.typing.ArrayLike = WATER_DENSITY,
+) -> Fin:
     """A fin from per-segment lengths and depths (m) and per-joint stiffness (N m/rad).
 
     The general (irregular, section 3.4) constructor; ``rectangular_fin`` builds on it.
@@ -131,15 +135,15 @@ def joint_share(n_segments: int) -> int:
 
 
 def rectangular_fin(
-    length,
-    depth,
+    length: jax.typing.ArrayLike,
+    depth: jax.typing.ArrayLike,
     n_segments: int = 5,
     *,
-    modulus=None,
-    stiffness=None,
-    bending_thickness=BENDING_THICKNESS,
-    **kwargs,
-):
+    modulus: jax.typing.ArrayLike | None = None,
+    stiffness: jax.typing.ArrayLike | None = None,
+    bending_thickness: jax.typing.ArrayLike = BENDING_THICKNESS,
+    **kwargs: Any,
+) -> Fin:
     """Uniform fin of ``length`` x ``depth`` m in ``n_segments`` equal segments.
 
     Flexibility from Young's ``modulus`` (Pa, via eq. 3.3; >= 0, 0 a free hinge; the default

@@ -18,7 +18,7 @@ from .fin import joint_rates
 
 DEFAULT_DT = 1e-3  # s; chosen by the convergence study in docs/model.md (N <= 9)
 #: (most segments, dt s): the default step for finer fins. Measured on the prototype fin,
-#: 0.1-10 GPa, 30 deg at 0.9 Hz (session 5): at 1 ms 2 of 16 moduli diverge at N = 10 and
+#: 0.1-10 GPa, 30 deg at 0.9 Hz: at 1 ms 2 of 16 moduli diverge at N = 10 and
 #: 7 at N = 15; at 0.5 ms all swim up to N = 12; 0.25 ms for N = 13-15.
 STABLE_DT = ((9, 1e-3), (12, 5e-4), (15, 2.5e-4))
 
@@ -30,7 +30,7 @@ def default_dt(n_segments: int) -> float:
             return dt
     return STABLE_DT[-1][1]
 #: RK4 step bound: fastest joint rate (``fin.joint_rates``) x dt <= this. Measured on the
-#: chapter-7 3-segment fins (session 6): at 2 ms a 3 cm x 0.5 cm, 3 GPa fin (rate x dt 1.03)
+#: chapter-7 3-segment fins: at 2 ms a 3 cm x 0.5 cm, 3 GPa fin (rate x dt 1.03)
 #: swims as at 0.25 ms, while a 2 cm x 0.5 cm, 0.825 GPa fin (1.21) swims a spurious, bounded
 #: 4.9 cm/s at every frequency (0.02-0.43 cm/s at 1 ms and below) that no divergence test
 #: catches; 0.5 keeps a factor 2 from that edge.

@@ -29,6 +29,7 @@ and as the batched NumPy twin used by the benchmark.
 from __future__ import annotations
 
 from types import SimpleNamespace
+from typing import Any
 
 import jax
 import numpy as np
@@ -210,7 +211,7 @@ def check_concrete(owner: str, checks):
 #: fin", and "there appears to be a lower limit of approximately 50 ms"; with the text's
 #: 500 uN m coil this inertia makes 50 ms (to 1 ms) the shortest activation that completes a
 #: stroke (95 % of the 38 deg stop) of the converged fin (3.4 x 1 cm, 5e-5 N m/rad) driven
-#: steadily at 5 Hz (the fit gives 51 ms on its 1 ms grid; a 40 ms one swings it to ~23 deg). Session 11 fitted a single swing from
+#: steadily at 5 Hz (the fit gives 51 ms on its 1 ms grid; a 40 ms one swings it to ~23 deg). Model revision 2 fitted a single swing from
 #: rest instead (8.4e-7): driven steadily, that rotor completed strokes with 24 ms pulses. A
 #: 35 mm^3 magnet alone would be ~1e-9: the fit lumps whatever slows the real coil (current
 #: rise, clamp, friction) into one number. Every other chapter-5 number is held out
@@ -257,12 +258,12 @@ class ElectromagneticActuator:
         validate.check_fields(self, self._limits)
 
     @property
-    def coil_damping(self):
+    def coil_damping(self) -> Any:
         """Back-EMF braking k_t^2 / R = stall_torque^2 / max_power, N m s/rad (with
         R = V^2 / P_max the coil resistance and k_t = stall_torque R / V)."""
         return self.stall_torque**2 / self.max_power
 
-    def mean_power(self, pwr):
+    def mean_power(self, pwr: jax.typing.ArrayLike) -> Any:
         """Eq. 5.3: mean electrical power P_avg = P_MAX x PWR, W."""
         return self.max_power * pwr
 
@@ -277,7 +278,8 @@ class Fish:
     fin: Fin
     actuator: Servo | ElectromagneticActuator
 
-    def __init__(self, body, fin, actuator=None, *, servo=None):
+    def __init__(self, body: Body, fin: Fin, actuator: Servo | ElectromagneticActuator | None = None, *,
+                 servo: Servo | ElectromagneticActuator | None = None) -> None:
         if servo is not None:  # older keyword (also what dataclasses.replace(servo=...) passes)
             actuator = servo
         if actuator is None:
@@ -293,7 +295,7 @@ class Fish:
         object.__setattr__(self, "actuator", actuator)
 
     @property
-    def servo(self):
+    def servo(self) -> Servo | ElectromagneticActuator:
         """The actuator (older name; it may be an ``ElectromagneticActuator``)."""
         return self.actuator
 

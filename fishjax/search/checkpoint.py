@@ -9,7 +9,9 @@ the run: named parts (``fingerprint_parts``, JSON) and the same joined by ``|``
 depends on (the experiments pass the model revision, readings and settings,
 ``fishjax.experiments.common.identity``). :func:`restore` resumes only a checkpoint of the same
 fingerprint and keys; anything else raises :class:`CheckpointError` naming the file and what
-differs."""
+differs. The EEA's and mode discovery's checkpoints of an older fishjax (:func:`legacy`) record
+no identity: they are refused, and a run's that is on the current model is rewritten in this
+format once (``fishjax.reproduce.migrate``, ``python scripts/migrate_checkpoints.py``)."""
 from __future__ import annotations
 
 import dataclasses
@@ -110,9 +112,19 @@ def _read(path) -> dict:
     if missing:
         old = "meta" in z or any(k.startswith(("leaf_", "state_")) for k in z)
         why = ("; it is an EEA or mode-discovery checkpoint of an older fishjax, which does not record the run it "
-               f"belongs to (model revision, readings, settings): {AFRESH}") if old else ""
+               "belongs to (model revision, readings, settings): migrate a run's that is on the current model with "
+               f"python scripts/migrate_checkpoints.py DIR, or {AFRESH}") if old else ""
         raise CheckpointError(f"checkpoint {path} is not a fishjax.search checkpoint (no {', '.join(missing)}){why}")
     return z
+
+
+def legacy(path: str | os.PathLike) -> dict | None:
+    """The arrays of the checkpoint at ``path`` if it is in a format of an older fishjax (no
+    generation, keys or fingerprint: the EEA's and mode discovery's before this module), None if
+    it is in this one; :class:`CheckpointError` if it cannot be read. For their one-time migration
+    (``EEA.migrate_legacy``, ``fishjax.modes.discovery.migrate_legacy``)."""
+    z = _read_npz(path)
+    return None if all(k in z for k in ("generation", "keys", "fingerprint")) else z
 
 
 def _restore_state(path, z: dict, like_state):

@@ -60,7 +60,7 @@ import numpy as np
 
 from .. import struct
 from .base import SOState
-from .checkpoint import reprs, restore, save_checkpoint
+from .checkpoint import CheckpointError, _restore_state, legacy, reprs, restore, save_checkpoint
 from .ga import GA
 from .operators import check_float, check_int
 
@@ -413,6 +413,31 @@ class EEA:
             if checkpoint:
                 save_checkpoint(checkpoint, state, int(state.round), state.key, {}, fingerprint)
         return state
+
+    def migrate_legacy(self, path: str | os.PathLike, identity: str = "") -> bool:
+        """Rewrite in place the checkpoint at ``path`` written by an EEA of these settings in the
+        format of fishjax 0.8 and earlier (the state's leaves only, ``leaf_<i>`` in order) into
+        :mod:`.checkpoint`'s, stamped with these settings, the key and target it holds and
+        ``identity``: what :meth:`run` with them resumes. The arrays are kept as written. False
+        (untouched) if it is in that format already; :class:`.CheckpointError` if it is neither or
+        its state does not fit these settings (its shapes or the model GA's hyper-parameters).
+        Whether the run may be stamped (on the current model, with these settings) is the
+        caller's to know (``fishjax.reproduce.migrate``)."""
+        z = legacy(path)
+        if z is None:
+            return False
+        if "leaf_0" not in z or "leaf_paths" in z or "meta" in z:
+            raise CheckpointError(f"checkpoint {path} is not an EEA checkpoint of an older fishjax")
+        like = self.init(jax.random.key(0), self.plant.decode_model(jnp.zeros(len(self.plant.model_bounds))))
+        state = _restore_state(path, z, like)  # positional: every leaf there, of these shapes
+        saved = jax.tree.leaves(state)
+        for (pth, ref), x in zip(jax.tree_util.tree_flatten_with_path(like)[0], saved):
+            if not hasattr(ref, "dtype") and np.float32(ref) != np.float32(x):  # a hyper-parameter of these settings
+                raise CheckpointError(f"checkpoint {path} was written by an EEA of other settings "
+                                      f"({jax.tree_util.keystr(pth)}: saved {x!r}, these settings {ref!r})")
+        arrays = jax.tree.unflatten(jax.tree.structure(like), [z[f"leaf_{i}"] for i in range(len(saved))])
+        save_checkpoint(path, arrays, int(state.round), state.key, {}, self._fingerprint(state, identity))
+        return True
 
     def _fingerprint(self, state: EEAState, identity: str) -> dict:
         """Checkpoint fingerprint parts: these settings, the target and ``identity``."""

@@ -17,7 +17,16 @@ Verdict kinds (the text before any ``:`` of a verdict):
   follows from our own definitions, gene bounds or search spaces, so no simulation could
   have contradicted it): :attr:`Claim.construction`, and :func:`evolved` for any evolved
   value within :data:`BOUND_TOL` of its gene's bound;
+- shown, never counted: ``same fact as`` (:data:`SAME`, :func:`same_fact`): the row re-measures
+  the fact of another, scored row (the MNO that drives the sinusoid's stroke, the second slope
+  of one monotone front), so each independent fact is scored once;
 - ``-`` (information only) and :data:`STALE`.
+
+Every scored row carries its *margin*: the signed distance from its number to the nearest
+edge at which its verdict would change, computed by the rule from the same numbers
+(:func:`value_margin`, :func:`past`, :func:`share_margin`, :func:`range_margin`,
+:func:`comparison_margin`, :func:`bound_margin`); "+" when crossing it would lose the verdict,
+"-" when it would gain a better one.
 
 One partly rule per kind of claim (the method section of docs/REPRODUCTION.md):
 
@@ -99,6 +108,7 @@ from .rules import (
     NOT,
     PARTLY,
     REPRODUCED,
+    SAME,
     SCORED,
     STALE,
     TABLE_5_1_FREQUENCY_MAX_HZ,
@@ -107,10 +117,13 @@ from .rules import (
     at_least,
     at_most,
     beyond,
+    bound_margin,
     chapter,
     compare,
     compared,
     comparison,
+    comparison_margin,
+    count_margin,
     counts,
     fails_outside,
     has_judge,
@@ -121,18 +134,25 @@ from .rules import (
     kind,
     measured,
     on_bound,
+    past,
+    range_margin,
     range_verdict,
     rejudge,
+    same_fact,
     scored,
     share,
+    share_margin,
     significantly_greater,
     tracks,
     value,
+    value_margin,
 )
 from .stats import effect, mann_whitney_u, median_of, one_value, p_greater, sign_test, spearman
 
 __all__ = ["chapter3", "chapter4", "chapter5", "chapter6", "chapter7", "chapter8", "chapterx",
-           "ALPHA", "AMPLITUDE_DEG", "at_least", "at_most", "BEYOND", "beyond", "BOUND_TOL", "CALIBRATED",
+           "ALPHA", "AMPLITUDE_DEG", "at_least", "at_most", "BEYOND", "beyond", "bound_margin", "BOUND_TOL",
+           "CALIBRATED", "comparison_margin", "count_margin", "past", "range_margin", "SAME", "same_fact",
+           "share_margin", "value_margin",
            "CALIBRATION_3_1_HZ", "CALIBRATION_5_3", "CH6_REFERENCE_PEAK_CM_S", "chapter", "Claim", "compare",
            "compared", "comparison", "counts", "DEFINITION", "DEPTH_7_CM", "E_MAX_3_3_GPA", "E_MAX_3_4_GPA",
            "EEA_INFERENCE_RATIO", "EEA_KNOWN_RATIO", "EEA_PCT", "effect", "EFFECT_MIN", "FAILS_BETTER",

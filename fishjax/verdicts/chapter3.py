@@ -12,14 +12,18 @@ from .rules import (
     ALPHA,
     CALIBRATED,
     DEFINITION,
+    EFFECT_MIN,
     FAILS_BETTER,
     Claim,
-    compare,
+    bound_margin,
     compared,
     fails_outside,
     holds,
     judges,
     on_bound,
+    past,
+    same_fact,
+    scored,
     value,
 )
 from .stats import median_of
@@ -49,7 +53,8 @@ def _j3_1(s):
     def interior():
         e, cfg = float(s["peak_modulus_gpa"]), s["config"]
         first = float(cfg["e_max_gpa"]) / int(cfg["points"])
-        return e, holds(first * 1.001 < e < float(cfg["e_max_gpa"]) * 0.999)
+        # the nearer end of the sweep: the distance from it is the margin
+        return e, *past(min(e - first * 1.001, float(cfg["e_max_gpa"]) * 0.999 - e), 0.0, "GPa", strict=True)
 
     yield value("peak predicted speed (cm/s)", 5.1, lambda: s["peak_speed_cm_s"], construction=FIT_3_1)
     yield value("E at the peak (GPa)", 0.9, lambda: s["peak_modulus_gpa"])
@@ -75,20 +80,22 @@ def _j3_4(s):
     m = lambda k: float(s["median_best"][k])
     at_bound = lambda: on_bound(m("length_cm"), *LENGTH_3_4_CM)
     twice = lambda why: "" if not at_bound() else DEFINITION + why
+    longest = lambda: at_bound() and m("length_cm") > sum(LENGTH_3_4_CM) / 2  # the upper bound, not the lower
 
     yield value("median best E (GPa)", 7.55, lambda: m("modulus_gpa"), bound=(0.0, E_MAX_3_4_GPA))
     yield value("median best length (cm)", 14.0, lambda: m("length_cm"), bound=LENGTH_3_4_CM)
     # height = fixed area / length, stiffness = f(E, length, height): with the length on its
     # bound they repeat the length row and the E row
     yield Claim("median best height (cm) = fixed area / length", 1.43,
-                lambda: (m("height_cm"), twice(": fixed area / the length on its bound") or compare(m("height_cm"), 1.43)),
-                fails_if=fails_outside(1.43))
+                lambda: ((m("height_cm"), twice(": fixed area / the length on its bound")) if at_bound()
+                         else scored(m("height_cm"), 1.43)), fails_if=fails_outside(1.43))
     yield Claim("median best stiffness (N m)", 1.73e-3,
-                lambda: (m("stiffness_n_m"), twice(": the E row again (length and height on their bounds)")
-                         or compare(m("stiffness_n_m"), 1.73e-3)), fails_if=fails_outside(1.73e-3))
+                lambda: ((m("stiffness_n_m"), twice(": the E row again (length and height on their bounds)"))
+                         if at_bound() else scored(m("stiffness_n_m"), 1.73e-3)), fails_if=fails_outside(1.73e-3))
     yield value("median best speed (cm/s)", 2.2, lambda: m("speed_cm_s"))
     yield Claim("longest fin wins: the GA's fins reach the 14 cm length bound (median best L, cm)", 14.0,
-                lambda: (m("length_cm"), holds(at_bound())), "the median best length off the 14 cm bound")
+                lambda: (m("length_cm"), holds(longest()), bound_margin(m("length_cm"), *LENGTH_3_4_CM, "upper", "cm")),
+                "the median best length off the 14 cm bound")
 
 
 TABLE_3_1 = {0.3: (3.58e-4, 0.92), 0.6: (7.80e-4, 2.37), 0.9: (1.38e-3, 3.02)}  # Hz: (N m, cm/s)
@@ -107,25 +114,43 @@ def _j3_5(s):
     def rising(key):
         t = table()
         v = [float(t[f][key]) for f in sorted(t)]
-        return " < ".join(f"{x:.3g}" for x in v), holds(len(v) > 1 and all(a < b for a, b in zip(v, v[1:])))
+        steps = [b - a for a, b in zip(v, v[1:])]
+        rise = min(steps) if steps and not any(map(math.isnan, steps)) else float("nan")  # the smallest: the margin
+        return " < ".join(f"{x:.3g}" for x in v), *past(rise, 0.0, "N m", strict=True)
 
     yield Claim("the best spring rises with frequency", "rises", lambda: rising("best_spring_n_m"),
                 "a best spring that does not rise from 0.3 to 0.6 to 0.9 Hz")
 
 
+#: 3.6: the MNO's median within this share of the sinusoid's (EFFECT_MIN, the practical
+#: difference of the comparison rule): the two controllers found one stroke.
+ONE_STROKE = EFFECT_MIN
+
+
 @judges("3.6")
 def _j3_6(s):
     sin, mno = lambda k: s["sinusoid"][k], lambda k: s["mno"][k]
+    q_frequency, q_speed = "sinusoid median best frequency (Hz)", "sinusoid median best speed (cm/s)"
 
     def same():
         a, b = median_of(mno("fundamental_hz")), median_of(sin("frequency_hz"))
-        return a, holds(abs(a - b) <= 0.2 * b)
+        return a, *past(0.2 * b - abs(a - b), 0.0, "Hz")
+
+    def mno_row(key, sin_key, target, q_sin):
+        # where the MNO drives the sinusoid's stroke, its number is the sinusoid row's again:
+        # shown, not counted; "share the fundamental" is the fact about the MNO
+        a, b = median_of(mno(key)), median_of(sin(sin_key))
+        if abs(a - b) <= ONE_STROKE * abs(b):
+            return a, same_fact(q_sin, f"one stroke: the MNO's median within {100 * ONE_STROKE:g} % of the sinusoid's")
+        return scored(a, target)
 
     yield value("sinusoid median best amplitude (deg)", 110.0, lambda: median_of(sin("amplitude_deg")), bound=AMPLITUDE_DEG)
-    yield value("sinusoid median best frequency (Hz)", 1.26, lambda: median_of(sin("frequency_hz")), bound=FREQUENCY_HZ)
-    yield value("sinusoid median best speed (cm/s)", 3.9, lambda: median_of(sin("speed_cm_s")))
-    yield value("MNO median fundamental (Hz)", 1.26, lambda: median_of(mno("fundamental_hz")))
-    yield value("MNO median best speed (cm/s)", 3.9, lambda: median_of(mno("speed_cm_s")))
+    yield value(q_frequency, 1.26, lambda: median_of(sin("frequency_hz")), bound=FREQUENCY_HZ)
+    yield value(q_speed, 3.9, lambda: median_of(sin("speed_cm_s")))
+    yield Claim("MNO median fundamental (Hz)", 1.26, lambda: mno_row("fundamental_hz", "frequency_hz", 1.26, q_frequency),
+                fails_outside(1.26))
+    yield Claim("MNO median best speed (cm/s)", 3.9, lambda: mno_row("speed_cm_s", "speed_cm_s", 3.9, q_speed),
+                fails_outside(3.9))
     yield Claim("MNO and sinusoid share the fundamental (within 20 %)", "same", same,
                 "the MNO's median fundamental more than 20 % from the sinusoid's")
 
@@ -142,7 +167,7 @@ def _j3_7(s):
     def amplitude():
         a, f = np.degrees(median_of(sin("amplitude"))), median_of(sin("frequency"))
         flat = a >= SERVO_STROKE_DEG and f >= SERVO_RATE_RAD_S / (2 * np.pi * np.radians(SERVO_STROKE_DEG))
-        return a, (DEFINITION + ": a flat gene (rate-limited triangle)" if flat else compare(a, 100.0))
+        return (a, DEFINITION + ": a flat gene (rate-limited triangle)") if flat else scored(a, 100.0)
 
     yield Claim("sinusoid median best amplitude (deg)", 100.0, amplitude, fails_if=fails_outside(100.0))
     yield value("sinusoid median best spring (N m)", 1.7e-2, lambda: median_of(sin("spring")), bound=SPRING_N_M)
@@ -208,6 +233,8 @@ def _j3_10(s):
     def fastest():
         speeds = {n: best(n) for n in t()}
         top = max(speeds, key=lambda n: -np.inf if math.isnan(speeds[n]) else speeds[n])
-        return top, holds(top == "irregular")
+        others = max((x for n, x in speeds.items() if n != "irregular" and not math.isnan(x)), default=-np.inf)
+        lead = best("irregular") - others  # the margin: irregular's lead over the fastest other treatment
+        return top, holds(top == "irregular"), past(lead, 0.0, "cm/s", strict=True)[1]
 
     yield Claim("fastest treatment", "irregular", fastest, "another treatment fastest")

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import math
 
-from .rules import CALIBRATED, DEFINITION, Claim, holds, judges, measured, share, value
+from .rules import CALIBRATED, DEFINITION, INFO, Claim, judges, measured, past, share, share_margin, value
 from .stats import spearman
 
 #: Table 5.1 gene bounds in the units the summaries report (tested against e5_1.TABLE_5_1).
@@ -34,11 +34,11 @@ def _j5_2(s):
         control = ("frequency", "pwr")
         cross = [t for t in s["brown_forsythe"] if (t["a"] in control) != (t["b"] in control)]
         wins = [t for t in cross if t["significant"] and (t["var_a"] > t["var_b"]) == (t["a"] in control)]
-        return f"{len(wins)}/{len(cross)}", share(len(wins), len(cross))
+        return f"{len(wins)}/{len(cross)}", share(len(wins), len(cross)), share_margin(len(wins), len(cross))
 
     def frequency_separates():
         fs, fe = c("speed", "median_frequency"), c("energy", "median_frequency")
-        return f"{fs:.3g} vs {fe:.3g}", holds(fs > 1.1 * fe)
+        return f"{fs:.3g} vs {fe:.3g}", *past(fs, 1.1 * fe, "Hz", strict=True)
 
     yield value("median length, Pareto (cm)", 3.4, lambda: measured(s, "median_length_cm", "median length, Pareto (cm)"),
                 rtol=0.15, bound=LENGTH_5_CM)
@@ -62,7 +62,15 @@ def _j5_2(s):
                 frequency_separates, "the speed cluster's median frequency within 10 % of the energy cluster's")
     yield value("speed/energy cluster median speed ratio", 2.0,
                 lambda: c("speed", "median_speed_cm_s") / c("energy", "median_speed_cm_s"))
-    yield value("median pulse (activation) time, non-local (ms)", 64.0, lambda: s["activation_ms"]["median"], rtol=0.2)
+    # Section 5.2 reads its "lower limit of approximately 50 ms" off the same Pareto pulses whose
+    # median is 64 ms, and the coil's rotor is fitted on that limit: the shortest pulse that
+    # completes a stroke (docs/chapter5.md). A pulse longer than its stroke only spends power,
+    # so the front's pulses gather at that fitted stroke time (the speed cluster's full strokes
+    # just above it, the energy cluster's partial strokes below): their median is the fitted
+    # number times a factor near 1, and the band's low edge (51.2 ms) is the fit itself
+    yield value("median pulse (activation) time, non-local (ms)", 64.0, lambda: s["activation_ms"]["median"], rtol=0.2,
+                construction=CALIBRATED + ": the rotor is fitted on this passage's 50 ms lower limit of the same "
+                                          "pulses; the median is that fitted stroke time times a factor near 1")
 
 
 TABLE_5_3 = dict(best_speed=8.6, best_energy=2.2, dominated=3.2, hand_chosen=2.7)  # cm/s, simulation column
@@ -80,16 +88,17 @@ def _j5_3(s):
 
     def ranking():
         rho = spearman([base(n) for n in TABLE_5_3], list(TABLE_5_3.values()))
-        return rho, holds(rho > 0.7)
+        return rho, *past(rho, 0.7, strict=True)
 
     def spread():
         sp = s["morphology_spread_cm_s"]
         r = float(sp["best_energy"]) / float(sp["best_speed"])
-        return r, holds(r < 1)
+        return r, *past(r, 1.0, below=True, strict=True)
 
-    def slows():
-        k = s["morphology_slows_best_speed"]
-        return sum(map(bool, k.values())), share(sum(map(bool, k.values())), len(k))
+    def slows(key):
+        k = s[key]
+        n = sum(map(bool, k.values()))
+        return n, share(n, len(k)), share_margin(n, len(k))
 
     sweep = "best speed: {} speed of its control sweeps (cm/s)"
     yield Claim("Table 5.3 ranking: Spearman rho with the dissertation's simulation (> 0.7)", 1.0, ranking,
@@ -103,9 +112,15 @@ def _j5_3(s):
         old = f"best speed: PWR-sweep power range, {end} end (mW)"
         yield q, theirs, lambda end=end, old=old: (float(measured(s, f"pwr_sweep_{end}_mw", old)), DEFINITION)
     yield Claim("PWR > 0.5 buys little speed: slope above / below 0.5 (< 1/3)", 0.0,
-                lambda: (float(s["pwr_slope_ratio"]), holds(float(s["pwr_slope_ratio"]) < 1 / 3)),
+                lambda: (float(s["pwr_slope_ratio"]), *past(float(s["pwr_slope_ratio"]), 1 / 3, below=True, strict=True)),
                 "a slope ratio >= 1/3")
-    yield Claim("best speed: every morphology change slows it (sweeps of L, H, spring)", 3, slows,
-                "one or none of the three sweeps slows it")
+    # Section 5.3: "for the best speed individual ... any change in morphology results in a speed
+    # reduction": the evolved fastest design is a morphological optimum. The Table 5.2 Best
+    # Speed design is that optimum of the dissertation's model, not of ours: judged around our
+    # own evolved fastest design (5.1's fastest Pareto member), shown for the text's
+    yield Claim("evolved fastest design (ours, 5.1): every morphology change slows it (sweeps of L, H, spring)", 3,
+                lambda: slows("morphology_slows_evolved_fastest"), "one or none of the three sweeps slows it")
+    yield ("Table 5.2 Best Speed design in our model (not our optimum): morphology sweeps that slow it", 3,
+           lambda: (slows("morphology_slows_best_speed")[0], INFO))
     yield Claim("morphology matters less for best energy: speed spread ratio energy/speed (< 1)", "< 1", spread,
                 "a spread ratio >= 1")

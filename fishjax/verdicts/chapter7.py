@@ -5,6 +5,7 @@ import numpy as np
 
 from .rules import (
     ALPHA,
+    BOUND_TOL,
     CALIBRATED,
     DEFINITION,
     EFFECT_MIN,
@@ -14,10 +15,16 @@ from .rules import (
     PARTLY,
     REPRODUCED,
     Claim,
+    bound_margin,
     comparison,
+    comparison_margin,
     holds,
     judges,
+    on_bound,
+    past,
+    same_fact,
     share,
+    share_margin,
     value,
 )
 from .stats import median_of
@@ -46,7 +53,11 @@ def _j7_1(s):
     def within_10():
         m = np.asarray(s["mean_best_per_generation_cm_s"], float)
         r = 100 * m[min(10, len(m)) - 1] / m[-1]
-        return r, holds(r >= 95.0)
+        return r, *past(r, 95.0, "% pts")
+
+    def at_limit():  # which end of its range the optimum takes: the bound rule, scored (as 3.4's length)
+        e, (lo, hi) = d("modulus_gpa"), MODULUS_7_GPA
+        return e, holds(on_bound(e, lo, hi) and e > (lo + hi) / 2), bound_margin(e, lo, hi, "upper", "GPa")
 
     yield value("best speed (cm/s), mean of runs", 22.0, lambda: median_of(s["best_speed_cm_s"]),
                 construction=CALIBRATED + ": C_D fitted to it")
@@ -54,21 +65,30 @@ def _j7_1(s):
                 "the mean best at generation 10 below 95 % of the final")
     yield value("evolved fin length (cm), median", 8.0, lambda: d("length_cm"), rtol=0.15, bound=LENGTH_7_CM)
     yield value("evolved fin depth (cm), median", 2.6, lambda: d("depth_cm"), rtol=0.15, bound=DEPTH_7_CM)
-    # the dissertation's optimum sits on the 3.0 GPa limit; on the bound ours is a definition too
-    yield value("evolved modulus (GPa), median: at the 3.0 GPa fabrication limit", 3.0, lambda: d("modulus_gpa"),
-                rtol=0.05, bound=MODULUS_7_GPA)
+    # section 7.1: the evolved modulus converged on the maximum "dictated by our fabrication
+    # process", the 3.0 GPa end of the gene: on the bound (BOUND_TOL) or not
+    span = MODULUS_7_GPA[1] - MODULUS_7_GPA[0]
+    yield Claim("evolved modulus (GPa), median: on the 3.0 GPa fabrication limit (the gene's upper bound)", 3.0,
+                at_limit, f"a median more than {100 * BOUND_TOL:g} % of the gene's range ({BOUND_TOL * span:.2g} GPa) "
+                          "below the 3.0 GPa bound")
+
+
+#: 7.2's limits are points of a grid (1 mm, 1 mm, 0.5 MPa steps: the summary's config, in SI):
+#: each is compared within half its step (:func:`compare`'s ``slack``), the grid's resolution.
+LIMIT_UNITS = {"length": ("cm", 100.0), "depth": ("cm", 100.0), "modulus": ("GPa", 1e-9)}
 
 
 @judges("7.2")
 def _j7_2(s):
     lim = lambda n, i: float(s["limits"][n][i])
-    unit = {"length": "cm", "depth": "cm", "modulus": "GPa"}
-    for n in ("length", "depth", "modulus"):
-        yield value(f"{n} lower limit ({unit[n]})", TABLE_7_2_LIMITS[n][0], lambda n=n: lim(n, 0), rtol=0.1)
+    half = {n: 0.5 * float(s.get("config", {}).get(f"{n}_step", 0.0)) * per for n, (_, per) in LIMIT_UNITS.items()}
+    for n, (unit, _) in LIMIT_UNITS.items():
+        yield value(f"{n} lower limit ({unit})", TABLE_7_2_LIMITS[n][0], lambda n=n: lim(n, 0), rtol=0.1, slack=half[n])
         if n == "modulus":
             yield "modulus upper limit (GPa)", 3.0, lambda: (lim("modulus", 1), DEFINITION + ": the range's upper bound")
         else:
-            yield value(f"{n} upper limit ({unit[n]})", TABLE_7_2_LIMITS[n][1], lambda n=n: lim(n, 1), rtol=0.1)
+            yield value(f"{n} upper limit ({unit})", TABLE_7_2_LIMITS[n][1], lambda n=n: lim(n, 1), rtol=0.1,
+                        slack=half[n])
     yield "best boundary controller: mean MAE over its scenarios (% of 20 cm/s)", "-", \
         lambda: (float(np.nanmin(s["best_cost_pct"])), INFO)
 
@@ -77,7 +97,7 @@ def _j7_2(s):
 def _j7_3(s):
     def larger():
         r = float(s["feasible"]) / max(1, int(s["feasible_in_box"]))
-        return r, holds(r >= MUCH_LARGER)
+        return r, *past(r, MUCH_LARGER)
 
     yield Claim(f"feasible fins in the sweep / inside the one-at-a-time box (much larger: >= {MUCH_LARGER:g})",
                 "much larger", larger, f"fewer than {MUCH_LARGER:g} x the feasible fins inside the box")
@@ -109,7 +129,11 @@ def _j7_5(s):
         verdict, p, e = worse(name)
         b, v = rows[name]["boundary"], rows[name]["volume"]
         text = f"{median_of(b):.2f} / {median_of(v):.2f} (boundary better: p {p:.2g}, {100 * e:+.1f} %)"
-        return text, {REPRODUCED: NOT, NOT: REPRODUCED}.get(verdict, PARTLY + ": significantly but slightly worse")
+        # the margin of the reversed comparison: not significant: p against alpha; significant:
+        # the boundary's effect under (partly, +) or over (not, -) EFFECT_MIN
+        margin = (f"p {p:.2g}, fails below {ALPHA:g}" if not p < ALPHA else
+                  f"effect {100 * (EFFECT_MIN - e) + 0.0:+.3g} % pts")
+        return text, {REPRODUCED: NOT, NOT: REPRODUCED}.get(verdict, PARTLY + ": significantly but slightly worse"), margin
 
     for name in rows:
         theirs = TABLE_7_4.get(name)
@@ -119,7 +143,8 @@ def _j7_5(s):
 
     def everywhere():
         bad = [n for n in rows if worse(n)[0] == REPRODUCED]
-        return ", ".join(bad) or "every row", share(len(rows) - len(bad), len(rows))
+        return ", ".join(bad) or "every row", share(len(rows) - len(bad), len(rows)), \
+            share_margin(len(rows) - len(bad), len(rows))
 
     yield Claim("volume equal or better in every case", "every row", everywhere,
                 "half or more of the rows with the boundary controllers significantly and practically better")
@@ -129,7 +154,7 @@ def _j7_5(s):
 def _j7_6(s):
     def recovers():
         before, after = (float(x) for x in s["mae_cm_s"]["adaptive"])
-        return after / before, holds(after <= RECOVERY_FACTOR * before)
+        return after / before, holds(after <= RECOVERY_FACTOR * before), past(after / before, RECOVERY_FACTOR, below=True)[1]
 
     yield Claim(f"adaptive: MAE after / before the damage (recovers: <= {RECOVERY_FACTOR:g})", "quick recovery",
                 recovers, f"an MAE after the damage above {RECOVERY_FACTOR:g} x the one before")
@@ -153,15 +178,20 @@ def _j7_7(s):
 
     def beats(a, b):
         verdict, p, e = comparison(err(b), err(a))
-        return f"{median_of(err(a)):.3g} vs {median_of(err(b)):.3g} (p {p:.2g})", verdict
+        return f"{median_of(err(a)):.3g} vs {median_of(err(b)):.3g} (p {p:.2g})", verdict, comparison_margin(p, e)
 
+    ratio = lambda a, b: median_of(err(a)) / median_of(err(b))
+    q_known = f"known / unknown held-out error, medians of runs (~100 vs ~70 %: 0; <= {EEA_KNOWN_RATIO:g})"
+    # "~100 % vs ~70 %" is one fact, the known positions' error near 0 beside the unknown's: the
+    # ratio row tests it (<= 0.1); "lower" follows from it and is shown, not counted
     yield Claim(f"known beats unknown positions: held-out error lower (one-sided Mann-Whitney over runs, alpha "
-                f"{ALPHA:g})", "100 % vs ~70 %", lambda: beats("known", "unknown"), FAILS_BETTER)
+                f"{ALPHA:g})", "100 % vs ~70 %",
+                lambda: (beats("known", "unknown")[0], same_fact(q_known, "the ratio row's claim contains it")),
+                FAILS_BETTER)
     yield Claim(f"inference beats unknown positions: held-out error lower (one-sided Mann-Whitney over runs, alpha "
                 f"{ALPHA:g})", "~90 % vs ~70 %", lambda: beats("inference", "unknown"), FAILS_BETTER)
-    ratio = lambda a, b: median_of(err(a)) / median_of(err(b))
-    yield Claim(f"known / unknown held-out error, medians of runs (~100 vs ~70 %: 0; <= {EEA_KNOWN_RATIO:g})", 0.0,
-                lambda: (ratio("known", "unknown"), holds(ratio("known", "unknown") <= EEA_KNOWN_RATIO)),
+    yield Claim(q_known, 0.0,
+                lambda: (ratio("known", "unknown"), *past(ratio("known", "unknown"), EEA_KNOWN_RATIO, below=True)),
                 f"a ratio above {EEA_KNOWN_RATIO:g}")
     yield value("inference / unknown held-out error, medians of runs (~90 vs ~70 %: 1/3)", EEA_INFERENCE_RATIO,
                 lambda: ratio("inference", "unknown"))

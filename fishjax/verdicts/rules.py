@@ -14,9 +14,13 @@ from .stats import effect, p_greater
 
 REPRODUCED, PARTLY, NOT = "reproduced", "partly", "not"
 CALIBRATED, DEFINITION = "calibrated", "definition"
+#: A row that re-measures the fact of another, scored row (the MNO that found the sinusoid's
+#: stroke, the second slope of one monotone front): shown as "same fact as: <that row>", not
+#: counted, so each independent fact is counted once (:func:`same_fact`).
+SAME = "same fact as"
 INFO, STALE = "-", "stale: needs re-run"
 SCORED = (REPRODUCED, PARTLY, NOT)
-KINDS = SCORED + (CALIBRATED, DEFINITION)
+KINDS = SCORED + (CALIBRATED, DEFINITION, SAME)
 ALPHA = 0.05  # one-sided significance level of every statistical verdict
 
 #: A significant difference is a reproduced "better" / "worse" only when the medians differ by
@@ -50,30 +54,114 @@ def kind(verdict) -> str:
 
 
 #: The value rule's partly band: "2 rtol" (primary: symmetric, twice the row's tolerance) or
-#: "factor 2" (the rule before session 10, shown beside it in docs/sensitivity.md).
+#: "factor 2" (the rule before fishjax 0.4, shown beside it in docs/sensitivity.md).
 PARTLY_BAND = "2 rtol"
 
 
-def compare(value, target, rtol=0.3) -> str:
+def _partly_band(d, rtol, slack):
+    """The value rule's partly band [lo, hi] around ``d`` (:data:`PARTLY_BAND`), widened by ``slack``."""
+    if PARTLY_BAND == "factor 2":
+        lo, hi = sorted((0.5 * d, 2.0 * d))
+    else:
+        lo, hi = d - 2 * rtol * abs(d), d + 2 * rtol * abs(d)
+    return lo - slack, hi + slack
+
+
+def compare(value, target, rtol=0.3, slack=0.0) -> str:
     """reproduced within ``rtol`` (relative) of ``target``, partly within ``2 rtol`` (or a factor
-    of two, :data:`PARTLY_BAND`), else not (also for non-finite values)."""
+    of two, :data:`PARTLY_BAND`), else not (also for non-finite values). ``slack`` (absolute)
+    widens both bands: the resolution of a value read off a grid, half its step, so that a grid
+    point on a band's edge is not decided by float rounding."""
     v, d = float(value), float(target)
     if not (math.isfinite(v) and math.isfinite(d)):
         return NOT
-    err = abs(v - d)
-    if err <= rtol * abs(d):
+    if abs(v - d) <= rtol * abs(d) + slack:
         return REPRODUCED
-    if PARTLY_BAND == "factor 2":
-        return PARTLY if d != 0 and 0.5 <= v / d <= 2.0 else NOT
-    return PARTLY if err <= 2 * rtol * abs(d) else NOT
+    if PARTLY_BAND == "factor 2" and d == 0:
+        return NOT
+    lo, hi = _partly_band(d, rtol, slack)
+    return PARTLY if lo <= v <= hi else NOT
 
 
-def fails_outside(target, rtol=0.3, domain=(-math.inf, math.inf)) -> str:
+def _pct(x) -> str:
+    """A signed percentage, two significant digits ("+0.04 %", "-12 %", "+150 %")."""
+    if not math.isfinite(x):
+        return ""
+    x += 0.0  # no "-0"
+    return f"{x:+.0f} %" if abs(x) >= 100 else f"{x:+.2g} %"
+
+
+def _signed(x, unit="") -> str:
+    """A signed number, three significant digits, with its unit."""
+    if not math.isfinite(x):
+        return ""
+    return f"{x + 0.0:+.3g}" + (f" {unit}" if unit else "")
+
+
+def value_margin(value, target, rtol=0.3, slack=0.0) -> str:
+    """The margin of :func:`compare`: the signed distance from the value to the nearest edge at
+    which its verdict would change, in % of the dissertation's value (the scale the row's
+    tolerance is in; absolute for a target of 0) -- "+" when crossing it would lose the verdict
+    (a reproduced row inside its band), "-" when crossing it would gain a better one (a not row
+    outside the partly band); a partly row shows the nearer of its two edges."""
+    v, d = float(value), float(target)
+    if not (math.isfinite(v) and math.isfinite(d)):
+        return ""
+    err = abs(v - d)
+    lo, hi = _partly_band(d, rtol, slack)
+    inside_partly = min(v - lo, hi - v)  # < 0 outside
+    verdict = compare(v, d, rtol, slack)
+    if verdict == REPRODUCED:
+        m = rtol * abs(d) + slack - err
+    elif verdict == NOT:
+        m = inside_partly if inside_partly < 0 else -0.0
+    else:
+        up = err - (rtol * abs(d) + slack)
+        m = -up if up < inside_partly else inside_partly
+    return _pct(100 * m / abs(d)) if d else _signed(m)
+
+
+def past(x, threshold, unit="", below=False, strict=False) -> tuple[str, str]:
+    """(verdict, margin) of the level claim "``x`` above ``threshold``" (``below``: under it;
+    ``strict``: > / <, else >= / <=): reproduced or not (:func:`holds`); the margin is the
+    signed distance to the threshold, + on the passing side, in ``unit``."""
+    x, t = float(x), float(threshold)
+    d = (t - x) if below else (x - t)
+    ok = math.isfinite(d) and (d > 0 if strict else d >= 0)
+    m = _signed(d, unit)
+    if m and not ok and d == 0:
+        m = "-" + m[1:]  # on the threshold of a strict claim: just failing
+    return holds(ok), m
+
+
+def count_margin(m: int, what: str = "case") -> str:
+    """A signed count of cases with its noun: "+1 case", "-3 cases"."""
+    return f"{int(m):+d} {what}" + ("" if abs(int(m)) == 1 else "s")
+
+
+def share_margin(k: int, n: int) -> str:
+    """The margin of :func:`share`: how many cases would change the verdict, + losing them
+    (worse), - gaining them (better); a partly row shows the nearer."""
+    if not n:
+        return ""
+    need = n // 2 + 1  # the fewest cases that make it partly (2 k > n)
+    verdict = share(k, n)
+    if verdict == REPRODUCED:
+        m = 1
+    elif verdict == NOT:
+        m = -(need - k)
+    else:
+        lose, gain = k - need + 1, n - k
+        m = lose if lose <= gain else -gain
+    return count_margin(m)
+
+
+def fails_outside(target, rtol=0.3, domain=(-math.inf, math.inf), slack=0.0) -> str:
     """The "would fail if" phrase of :func:`compare` for a value that can only lie in
     ``domain``: the side of the partly band the value cannot reach is left out; "" when
     neither side can be reached (then no outcome fails the claim)."""
     d = float(target)
-    lo, hi = sorted((d * (1 - 2 * rtol), d * (1 + 2 * rtol)))
+    lo, hi = _partly_band(d, rtol, slack)
     below, above = lo > domain[0], hi < domain[1]
     if below and above:
         return f"outside {lo:.3g} to {hi:.3g}"
@@ -116,6 +204,21 @@ def range_verdict(lo, hi, ref_lo, ref_hi, tol=0.1, slack=None) -> str:
     return PARTLY if union > 0 and overlap >= 0.5 * union else NOT
 
 
+def range_margin(lo, hi, ref_lo, ref_hi, tol=0.1, slack=None) -> str:
+    """The margin of :func:`range_verdict`: a reproduced range shows how far its worse end lies
+    inside its allowance (in the range's unit); a partly or not range shows its overlap with the
+    reference, in % of the union, against the half that partly needs."""
+    lo, hi = float(lo), float(hi)
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        return ""
+    allow = (lambda b: slack) if slack is not None else (lambda b: tol * abs(b))
+    if range_verdict(lo, hi, ref_lo, ref_hi, tol, slack) == REPRODUCED:
+        return "ends " + _signed(min(allow(ref_lo) - abs(lo - ref_lo), allow(ref_hi) - abs(hi - ref_hi)))
+    union = max(hi, ref_hi) - min(lo, ref_lo)
+    overlap = min(hi, ref_hi) - max(lo, ref_lo)
+    return "overlap " + _pct(100 * (overlap / union - 0.5)) + " of the union" if union > 0 else ""
+
+
 def share(k: int, n: int) -> str:
     """A claim about every case, met in ``k`` of ``n``: reproduced in all, partly in more than
     half, else not."""
@@ -146,6 +249,14 @@ def comparison(x, y, paired=False) -> tuple[str, float, float]:
             f"{100 * EFFECT_MIN:g} %"), p, e
 
 
+def comparison_margin(p, e) -> str:
+    """The margin of :func:`comparison`: when significant, the effect over (+) or under (-)
+    :data:`EFFECT_MIN`, in percentage points; when not, the p value against :data:`ALPHA`."""
+    if not (float(p) < ALPHA):
+        return f"p {float(p):.2g}, needs < {ALPHA:g}"
+    return "effect " + _signed(100 * (float(e) - EFFECT_MIN), "% pts")
+
+
 def significantly_greater(x, y, alpha=ALPHA):
     """(verdict, p): reproduced when the runs ``x`` exceed ``y`` at ``alpha``: a one-sided
     Mann-Whitney U test against the runs ``y``, or the sign test when ``y`` is one fixed value
@@ -171,13 +282,14 @@ class Claim:
     construction: str = ""
 
 
-def value(quantity, target, get, rtol=0.3, bound=None, construction="", domain=None) -> Claim:
-    """A value claim: ``get()`` against ``target`` within ``rtol`` (:func:`compare`). An evolved
-    value passes ``bound=(lower, upper[, scale])`` of its gene: on a bound it is "definition".
+def value(quantity, target, get, rtol=0.3, bound=None, construction="", domain=None, slack=0.0) -> Claim:
+    """A value claim: ``get()`` against ``target`` within ``rtol`` (:func:`compare`; ``slack``:
+    the half grid step of a value read off a grid). An evolved value passes
+    ``bound=(lower, upper[, scale])`` of its gene: on a bound it is "definition".
     ``domain`` (default: the bound, else any number) is where the value can lie at all (a
     constraint, a fraction); a claim no value in its domain can fail is "definition"."""
     domain = domain or (bound[:2] if bound is not None else (-math.inf, math.inf))
-    fails = fails_outside(target, rtol, domain)
+    fails = fails_outside(target, rtol, domain, slack)
     construction = construction or ("" if fails else DEFINITION + f": every value in {domain[0]:g}-{domain[1]:g} passes")
 
     def thunk():
@@ -185,9 +297,22 @@ def value(quantity, target, get, rtol=0.3, bound=None, construction="", domain=N
         if bound is not None and on_bound(v, *bound):
             return v, (DEFINITION + f": on its gene's bound ({bound[0]:.3g}-{bound[1]:.3g}, tolerance "
                                     f"{100 * BOUND_TOL:g} % of the range)")
-        return v, compare(v, target, rtol)
+        return v, compare(v, target, rtol, slack), value_margin(v, target, rtol, slack)
 
     return Claim(quantity, target, thunk, fails_if=fails, construction=construction)
+
+
+def same_fact(quantity: str, why: str = "") -> str:
+    """The verdict of a row that re-measures the fact of the scored row ``quantity``."""
+    return f"{SAME}: {quantity}" + (f" ({why})" if why else "")
+
+
+def bound_margin(value, lower, upper, end, unit="") -> str:
+    """The margin of "the evolved value is on its gene's ``end`` bound" (:func:`on_bound`): the
+    bound's tolerance band less the value's distance from the bound (+ on it), in ``unit``."""
+    v = float(value)
+    edge = upper if end == "upper" else lower
+    return _signed(BOUND_TOL * (upper - lower) - abs(v - edge), unit)
 
 
 def judges(eid: str):
@@ -213,9 +338,9 @@ def judge(eid: str, summary: dict) -> list[dict]:
     for c in JUDGES[eid](summary):
         c = c if isinstance(c, Claim) else Claim(*c)
         try:
-            val, verdict = c.thunk()
+            val, verdict, *margin = c.thunk()  # (value, verdict[, margin])
         except (KeyError, IndexError, TypeError, ValueError):
-            val, verdict = "-", STALE
+            val, verdict, margin = "-", STALE, []
         if c.construction and verdict != STALE:
             verdict = c.construction
         if isinstance(val, (np.floating, np.integer)):
@@ -223,6 +348,7 @@ def judge(eid: str, summary: dict) -> list[dict]:
         if kind(verdict) in SCORED and not c.fails_if:
             raise ValueError(f"judge {eid}: the scored claim {c.quantity!r} says no outcome that would fail it")
         rows.append(dict(quantity=c.quantity, fishjax=val, dissertation=c.dissertation, verdict=verdict,
+                         margin=(margin[0] if margin else "") if kind(verdict) in SCORED else "",
                          fails_if=c.fails_if if kind(verdict) in SCORED else ""))
     return rows
 
@@ -255,7 +381,8 @@ def beyond(eid: str, row: dict) -> bool:
 
 def counts(summaries, part="dissertation") -> dict:
     """{chapter: Counter of verdict kinds} over the rows of ``summaries`` (KINDS and stale);
-    ``part`` "dissertation" counts the dissertation's claims, "beyond" the rest (:func:`beyond`)."""
+    ``part`` "dissertation" counts the dissertation's claims, "beyond" the rest (:func:`beyond`).
+    The scored kinds count independent facts: a row that repeats a scored one is :data:`SAME`."""
     out: dict = {}
     for s in summaries:
         eid = s.get("id", "?")
@@ -282,14 +409,14 @@ def measured(s: dict, key: str, quantity: str | None = None):
 
 
 def scored(val, target, **kw):
-    """``(val, compare(val, target))`` for a thunk."""
-    return float(val), compare(val, target, **kw)
+    """``(val, compare(val, target), margin)`` for a thunk."""
+    return float(val), compare(val, target, **kw), value_margin(val, target, **kw)
 
 
 def compared(x, y, paired=False):
-    """(value text, verdict) of the comparison rule for a thunk."""
+    """(value text, verdict, margin) of the comparison rule for a thunk."""
     verdict, p, e = comparison(x, y, paired)
-    return f"p = {p:.2g}, effect {100 * e:+.1f} %", verdict
+    return f"p = {p:.2g}, effect {100 * e:+.1f} %", verdict, comparison_margin(p, e)
 
 
 FAILS_BETTER = f"p >= {ALPHA:g} (one-sided; significant but under {100 * EFFECT_MIN:g} %: partly)"

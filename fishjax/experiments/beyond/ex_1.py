@@ -32,7 +32,7 @@ from ...loops import waypoints
 from ...loops.batch import broadcast_batch
 from ...loops.speed import DEFAULT_AMPLITUDE as AMPLITUDE
 from ...units import CM, GPA
-from .. import draw, figures, register
+from .. import draw, figures, register, swims
 from ..common import checkpoint, pyplot
 
 FINS = {"base": (8.0 * CM, 2.6 * CM, 3.0 * GPA), "softened": (8.0 * CM, 2.6 * CM, 1.5 * GPA),
@@ -111,9 +111,10 @@ def tuned_pid(cfg):
                                                                             k_d=float(kd.ravel()[i]))
 
 
-def test_swims(kind, params, cfg):
+def test_swims(kind, params, cfg, record_dt=0.1, **follow_kw):
     """The slalom (base fin), the slalom with the damage at switch_time, the mirrored slalom
-    (with the tail's phase mirrored too: the NCO amplitude negated)."""
+    (with the tail's phase mirrored too: the NCO amplitude negated); a record every
+    ``record_dt`` s, ``follow_kw`` to ``waypoints.follow``."""
     course = np.asarray(SLALOM, float)
     courses = np.stack([course, course, course * (1, -1)])
     state = jax.vmap(lambda q: mimo.mimo_init(kind, q))(jax.tree.map(lambda x: jnp.repeat(x, 3, 0), params))
@@ -121,11 +122,29 @@ def test_swims(kind, params, cfg):
     switch = np.asarray([np.inf, float(cfg["switch_time"]), np.inf])
     out = waypoints.follow(fish(["base"] * 3), p, state, courses, float(cfg["duration"]), kind=kind,
                            speed_ref=float(cfg["speed_ref"]), dt=float(cfg["dt"]), fish_after=fish(["base", "softened", "base"]),
-                           switch_time=switch, record_dt=0.1, amplitude=AMPLITUDE * np.asarray([1.0, 1.0, -1.0]))
+                           switch_time=switch, record_dt=record_dt, amplitude=AMPLITUDE * np.asarray([1.0, 1.0, -1.0]),
+                           **follow_kw)
     return jax.tree.map(np.asarray, out)
 
 
 CONTROLLERS = {"MIMO MFAC": "mfac", "PID": "pid"}  # name -> prefix of its arrays in data.npz
+
+
+@swims("X.1", duration=26.0, record_dt=0.1)
+def waypoint_swim(data, cfg, directory, duration, record_dt):
+    """The evolved MIMO MFAC (the run of lowest training cost) on the slalom with the fin
+    softened at ``switch_time``, ``duration`` s from the start; shown at twice real time
+    from 6 s before the damage."""
+    from ...plot import fish_swim
+
+    genes = data["training_genes"][int(np.nanargmin(data["training_fitness"]))]
+    out = test_swims("mfac", mimo.decode_mimo(jnp.asarray(genes)[None]), dict(cfg, duration=duration), record_dt,
+                     record_shape=True)
+    t_s = float(cfg["switch_time"])
+    return fish_swim(out["record"], fish(["base"] * 3), member=1, fish_after=fish(["base", "softened", "base"]),
+                     switch_time=t_s, waypoints=SLALOM, events=((t_s, "fin softened 3.0 -> 1.5 GPa"),),
+                     title=f"X.1: evolved MIMO MFAC on the slalom, fin softened at {t_s:g} s",
+                     start=max(t_s - 6.0, 0.0), playback=2.0)
 
 
 @figures("X.1")
@@ -176,7 +195,8 @@ def waypoint_figures(data, cfg, out_dir: Path):
 
 
 @register("X.1", "beyond the dissertation: speed and heading MIMO MFAC vs PID toward waypoints, fin damaged "
-          "mid-course", full=FULL, quick=QUICK)
+          "mid-course", full=FULL, quick=QUICK,
+          model=("fin", "chapter7_fish_body", "simulink_servo", "mfac"), cost_rank=270)
 def waypoint_following(cfg, out_dir: Path, key):
     from ...search import DE, run
 

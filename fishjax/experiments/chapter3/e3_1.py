@@ -26,7 +26,7 @@ def thrust_speed(thrust, body):
 
 
 @register("3.1", "mathematical model: anchored body, massless fin, speed vs E (Fig. 3.4)", full=MODEL_FULL,
-          quick=MODEL_QUICK)
+          quick=MODEL_QUICK, model=("fin", "servo_prototype_body", "chapter3_servo"), cost_rank=10)
 def mathematical_model(cfg, out_dir: Path, key):
     """Sweep E over (0, e_max] with the body held fixed (``anchored=True``) and a massless
     fin (density 0): Wang's model of section 3.2.1 ignores the body and the fin's mass.

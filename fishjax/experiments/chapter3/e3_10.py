@@ -36,7 +36,7 @@ from ...robots import chapter7_fish_body
 from ...search import DE, Problem, run
 from ...units import CM, GPA, to_deg
 from ...verdicts import TABLE_3_2  # cm/s
-from .. import draw, figures, register
+from .. import draw, figures, register, swims
 from ..common import checkpoint, pyplot
 
 N_SEGMENTS = 5  # section 3.4: five segments in every experiment
@@ -130,7 +130,7 @@ IRREGULAR_QUICK = dict(IRREGULAR_FULL, runs=2, population=6, generations=2, dura
 
 
 @register("3.10", "irregular fins: DE on per-segment length, depth, flexibility (Table 3.2)",
-          full=IRREGULAR_FULL, quick=IRREGULAR_QUICK)
+          full=IRREGULAR_FULL, quick=IRREGULAR_QUICK, model=("fin", "chapter7_fish_body"), cost_rank=160)
 def irregular_fins(cfg, out_dir: Path, key):
     """DE/best/2/bin (F 0.8, CR 0.7), ``population`` x ``generations`` x ``runs`` per
     treatment; fitness = mean speed over [window_start, duration] s. Writes data.npz, the
@@ -177,6 +177,24 @@ def irregular_fins(cfg, out_dir: Path, key):
 
 
 # ---------------------------------------------------------------------------------- figures
+
+
+@swims("3.10", duration=3.0, record_dt=0.02)
+def irregular_swim(data, cfg, directory, duration, record_dt):
+    """The ``irregular`` treatment's best fin (the fastest run's) swimming its evolved
+    sinusoid from rest for ``duration`` s; played at half speed from 1 s on."""
+    from ...plot import open_loop
+
+    name = "irregular"
+    speeds = data[f"{name}_best_speed_cm_s"]
+    k = int(np.nanargmax(speeds))
+    params = {g: jnp.asarray(v[k]) for g, v in GENES[name].decode(data[f"{name}_genomes"]).items()}
+    fish, controller = design(params, float(cfg.get("rate_limit", NO_RATE_LIMIT)))
+    lengths = ", ".join(f"{x / CM:.1f}" for x in np.asarray(fish.fin.segment_length))
+    title = (f"3.10 best irregular fin ({speeds[k]:.1f} cm/s): segments {lengths} cm, "
+             f"{to_deg(params['amplitude']):.0f} deg at {params['frequency']:.2f} Hz")
+    return open_loop(fish, controller, duration, record_dt, max_dt=float(cfg.get("dt", DEFAULT_DT)), title=title,
+                     start=1.0, playback=0.5)
 
 
 def _results(data):

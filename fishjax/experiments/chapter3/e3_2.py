@@ -17,7 +17,8 @@ HC_FULL = dict(runs=100, evaluations=100, duration=10.0, window_start=0.0, e_max
 HC_QUICK = dict(HC_FULL, runs=4, evaluations=6, duration=3.0)
 
 
-@register("3.2", "hill climber on Young's modulus (Fig. 3.5)", full=HC_FULL, quick=HC_QUICK)
+@register("3.2", "hill climber on Young's modulus (Fig. 3.5)", full=HC_FULL, quick=HC_QUICK,
+          model=("fin", "servo_prototype_body", "chapter3_servo"), cost_rank=50)
 def hill_climber_modulus(cfg, out_dir: Path, key):
     """Gene g in [0, 1] -> E = g * e_max (5 GPa). The dissertation's step 'variance 0.1' is
     read in GPa^2 (sd 0.316 GPa), i.e. sd sqrt(0.1)/5 = 0.063 in gene units (the

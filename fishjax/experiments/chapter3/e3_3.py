@@ -18,7 +18,8 @@ GA_E_FULL = dict(GA_FULL, duration=10.0, window_start=0.0, dt=FIXED_GAIT_DT, fre
 GA_E_QUICK = dict(GA_E_FULL, **GA_QUICK, **SIM_QUICK)
 
 
-@register("3.3", "GA on Young's modulus (Fig. 3.5)", full=GA_E_FULL, quick=GA_E_QUICK)
+@register("3.3", "GA on Young's modulus (Fig. 3.5)", full=GA_E_FULL, quick=GA_E_QUICK,
+          model=("fin", "servo_prototype_body", "chapter3_servo"), cost_rank=80)
 def ga_modulus(cfg, out_dir: Path, key):
     """Gene g -> E = g * 5 GPa (eq. 3.3 -> spring); fixed sinusoid 30 degrees at 0.9 Hz;
     fitness = mean speed over the whole 10 s swim (as the hill climber of 3.2)."""

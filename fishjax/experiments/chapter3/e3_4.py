@@ -28,7 +28,8 @@ def fixed_area_fish(modulus, length, segments: int = 3) -> Fish:
     return Fish(body=robots.servo_prototype_body(), fin=fin, servo=robots.chapter3_servo())
 
 
-@register("3.4", "GA on Young's modulus and fin length, fixed area (Fig. 3.8)", full=SHAPE_FULL, quick=SHAPE_QUICK)
+@register("3.4", "GA on Young's modulus and fin length, fixed area (Fig. 3.8)", full=SHAPE_FULL, quick=SHAPE_QUICK,
+          model=("fin", "servo_prototype_body", "chapter3_servo"), cost_rank=90)
 def ga_shape(cfg, out_dir: Path, key):
     """Genes -> E in [0, 10] GPa and length L in [4, 14] cm, height = 20 cm^2 / L,
     thickness fixed; GA with tournament 3, elitism and single-point crossover (the GA

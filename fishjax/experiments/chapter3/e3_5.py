@@ -18,7 +18,8 @@ SPRING_FULL = dict(runs=30, population=125, generations=100, duration=15.0, wind
 SPRING_QUICK = dict(SPRING_FULL, runs=1, population=8, generations=3, duration=4.0, window_start=5.0 * 4.0 / 15.0)
 
 
-@register("3.5", "fixed sinusoid, evolved spring coefficient (Table 3.1)", full=SPRING_FULL, quick=SPRING_QUICK)
+@register("3.5", "fixed sinusoid, evolved spring coefficient (Table 3.1)", full=SPRING_FULL, quick=SPRING_QUICK,
+          model=("fin", "servo_prototype_body", "chapter3_servo"), cost_rank=140)
 def evolved_spring(cfg, out_dir: Path, key):
     """Gene g in [0, 1] -> spring coefficient s = g * 1.8e-2 N m (every joint of the
     3-segment fin); GA (fishjax.search.GA defaults: tournament 3, elitism 1, crossover

@@ -51,7 +51,8 @@ def plot_mno_boxes(data, path, title):
     plt.close(fig)
 
 
-@register("3.6", "evolved control, fixed spring 1.8e-3 N m (Figs 3.10, 3.11)", full=CONTROL_FULL, quick=CONTROL_QUICK)
+@register("3.6", "evolved control, fixed spring 1.8e-3 N m (Figs 3.10, 3.11)", full=CONTROL_FULL, quick=CONTROL_QUICK,
+          model=("fin", "servo_prototype_body", "chapter3_servo"), cost_rank=100)
 def evolved_control(cfg, out_dir: Path, key):
     """Two GAs at the prototype spring (1.8e-3 N m): a sinusoid (amplitude in [0, 720]
     degrees, frequency in [0, 20] Hz, no bias) and a Matsuoka oscillator (a, b, c in

@@ -54,7 +54,8 @@ def single_factor_references(cfg, pad_to: int):
     return out
 
 
-@register("3.7", "co-evolved control and spring: sinusoid vs MNO (Fig. 3.12)", full=COEVOLVE_FULL, quick=COEVOLVE_QUICK)
+@register("3.7", "co-evolved control and spring: sinusoid vs MNO (Fig. 3.12)", full=COEVOLVE_FULL, quick=COEVOLVE_QUICK,
+          model=("fin", "servo_prototype_body", "chapter3_servo"), cost_rank=110)
 def coevolved(cfg, out_dir: Path, key):
     """Two GAs, each adding the spring gene s in [0, 1.8e-2] N m to the 3.6 controller
     genes (sinusoid amplitude, frequency; MNO a, b, c, tau, T); fitness = mean speed after

@@ -27,7 +27,8 @@ TURN_FULL = dict(GA_FULL, dt=EVOLVED_GAIT_DT, duration=30.0, window_start=5.0, s
 TURN_QUICK = dict(TURN_FULL, **GA_QUICK, **SIM_QUICK)
 
 
-@register("3.8", "evolved turning: sinusoid with bias + spring (Fig. 3.13)", full=TURN_FULL, quick=TURN_QUICK)
+@register("3.8", "evolved turning: sinusoid with bias + spring (Fig. 3.13)", full=TURN_FULL, quick=TURN_QUICK,
+          model=("fin", "servo_prototype_body", "chapter3_servo"), cost_rank=120)
 def turning(cfg, out_dir: Path, key):
     """Genes: amplitude, frequency, bias (eq. 3.4) and spring; fitness = |mean angular
     velocity| over a 30 s swim after the 5 s start-up (as the velocity experiments).

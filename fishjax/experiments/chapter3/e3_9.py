@@ -41,7 +41,8 @@ def speed_times_turning(m, params=None):
     return m["swim"]["speed"] * np.abs(m["turn"]["angular_velocity"])
 
 
-@register("3.9", "velocity and turning: two sinusoids, one spring (Fig. 3.14)", full=DUAL_FULL, quick=DUAL_QUICK)
+@register("3.9", "velocity and turning: two sinusoids, one spring (Fig. 3.14)", full=DUAL_FULL, quick=DUAL_QUICK,
+          model=("fin", "servo_prototype_body", "chapter3_servo"), cost_rank=130)
 def velocity_and_turning(cfg, out_dir: Path, key):
     """Genes: swim amplitude, frequency; turn amplitude, frequency, bias; shared spring.
     Each controller swims 20 s from rest (5 s start-up excluded); fitness = speed x turning

@@ -200,7 +200,8 @@ def decode_np(genomes) -> dict:
     return {k: np.asarray(v, np.float64) for k, v in TABLE_4_1.decode(jnp.asarray(genomes, jnp.float32)).items()}
 
 
-@register("4.1", "NSGA-II on speed and mechanical efficiency (Figs 4.6, 4.7)", full=NSGA_FULL, quick=NSGA_QUICK)
+@register("4.1", "NSGA-II on speed and mechanical efficiency (Figs 4.6, 4.7)", full=NSGA_FULL, quick=NSGA_QUICK,
+          model=("fin", "servo_prototype_body", "simulink_servo", "max_power"), cost_rank=150)
 def nsga_speed_efficiency(cfg, out_dir: Path, key):
     """20 NSGA-II runs (crossover 0.9, mutation 0.33, SBX and mutation indices 10) of pop 200
     for 500 generations over Table 4.1 + damping; front and every feasible individual."""

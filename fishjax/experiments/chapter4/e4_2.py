@@ -28,7 +28,8 @@ def _slope(x, y):
 
 
 @register("4.2", "front analysis: fin length, aspect, flexibility, amplitude vs frequency, power (Figs 4.8, 4.9)",
-          full=NSGA_FULL, quick=NSGA_QUICK, requires=("4.1",))
+          full=NSGA_FULL, quick=NSGA_QUICK, requires=("4.1",),
+          model=("fin", "servo_prototype_body", "simulink_servo", "max_power"), cost_rank=0)
 def front_analysis(cfg, out_dir: Path, key):
     """Scaled genes and objectives of the combined front (4.1's, or a run of our own)."""
     data, source = load_or_run(cfg, out_dir, key, "4.2")

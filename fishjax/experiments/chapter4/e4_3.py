@@ -23,7 +23,8 @@ def energy_per_metre(speed, power):
     return np.where(speed > 0, power / np.where(speed > 0, speed, 1.0), np.nan)
 
 
-@register("4.3", "energy per metre (eq. 4.9) along the front", full=NSGA_FULL, quick=NSGA_QUICK, requires=("4.1",))
+@register("4.3", "energy per metre (eq. 4.9) along the front", full=NSGA_FULL, quick=NSGA_QUICK, requires=("4.1",),
+          model=("fin", "servo_prototype_body", "simulink_servo", "max_power"), cost_rank=0)
 def energy_pick(cfg, out_dir: Path, key):
     """Rank the combined front by eq. 4.9; position 0 = slowest (most efficient) end, 1 = fastest."""
     data, source = load_or_run(cfg, out_dir, key, "4.3")

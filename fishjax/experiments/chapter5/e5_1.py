@@ -162,7 +162,7 @@ def populations(data, replicate, generations):
 
 
 @register("5.1", "NSGA-II, speed vs electrical power, electromagnetic fish (Figs 5.6, 5.7)",
-          full=NSGA_FULL, quick=NSGA_QUICK)
+          full=NSGA_FULL, quick=NSGA_QUICK, model=("fin", "electromagnetic_fish"), cost_rank=60)
 def nsga_em_fish(cfg, out_dir: Path, key):
     """Table 5.1 genes, eq. 5.2 constraint, objectives speed and P_max x PWR; NSGA-II
     (crossover 0.9, mutation 0.2 per variable, SBX and polynomial-mutation indices 20)."""

@@ -39,7 +39,7 @@ def brown_forsythe(genes01, names, alpha):
 
 
 @register("5.2", "Pareto clusters, morphology converges, control carries the variance (Figs 5.7-5.9)",
-          full=CLUSTER_FULL, quick=CLUSTER_QUICK, requires=("5.1",))
+          full=CLUSTER_FULL, quick=CLUSTER_QUICK, requires=("5.1",), model=("fin", "electromagnetic_fish"), cost_rank=0)
 def clusters_and_variance(cfg, out_dir: Path, key):
     data, source = load_or_run(cfg, out_dir, key, bool(cfg["quick"]))
     genes01, speed, power, rep = replicate_fronts(data)

@@ -1,8 +1,11 @@
 """Experiment 5.3: the Table 5.2 designs, their simulated speeds (Table 5.3's simulation
 column) and control / morphology sweeps (Figs 5.10, 5.11).
 
-The designs are the dissertation's own (Table 5.2), so 5.3 needs no 5.1 output. Every
-swim uses 5.1's settings (``e5_1.swim``: 10 s, speed over the last 5 s); a design goes
+The designs are the dissertation's own (Table 5.2), and our own evolved fastest design (5.1's
+fastest Pareto member, read from a sibling 5.1 as 5.2 does, else 5.1's NSGA-II run here): its
+morphology sweeps test section 5.3's "any change in morphology results in a speed reduction"
+for the best speed individual, which the Table 5.2 design is in the dissertation's model but
+not in ours. Every swim uses 5.1's settings (``e5_1.swim``: 10 s, speed over the last 5 s); a design goes
 through the Table 5.1 genes, so values outside Table 5.1 are clipped to it (only the
 Dominated spring, 48 -> 50 uN m/rad). Sweeps span the Table 5.1 range of one parameter
 with the others fixed; points that break length >= 3 height are swum but marked.
@@ -16,7 +19,7 @@ import numpy as np
 from ...units import CM
 from .. import draw, figures, register
 from ..common import pyplot
-from .e5_1 import NSGA_FULL, NSGA_QUICK, P_MAX, TABLE_5_1, swim
+from .e5_1 import NSGA_FULL, NSGA_QUICK, P_MAX, TABLE_5_1, load_or_run, replicate_fronts, swim
 
 # Table 5.2: frequency Hz, PWR, length m, height m, spring N m/rad; Table 5.3 simulation speed cm/s
 TABLE_5_2 = {
@@ -44,12 +47,23 @@ def sweep_genomes(base: dict, points: int):
     return np.concatenate([g0[None]] + out[1:]).astype(np.float32)
 
 
+def evolved_fastest(cfg, out_dir: Path, key) -> tuple[dict, str]:
+    """Our evolved fastest design, 5.1's fastest member of the pooled per-replicate feasible
+    first fronts, in physical values; and where 5.1's output came from (``e5_1.load_or_run``)."""
+    data, source = load_or_run(cfg, out_dir, key, bool(cfg.get("quick_mode")))
+    genes01, speed, _, _ = replicate_fronts(data)
+    best = np.asarray(genes01)[int(np.nanargmax(np.asarray(speed)))][None]
+    return {g: float(np.asarray(v)[0]) for g, v in TABLE_5_1.decode(best).items()}, source
+
+
 @register("5.3", "Table 5.2 designs: control and morphology sweeps (Figs 5.10, 5.11)", full=SWEEP_FULL,
-          quick=SWEEP_QUICK)
+          quick=SWEEP_QUICK, requires=("5.1",), model=("fin", "electromagnetic_fish"), cost_rank=20)
 def designs_and_sweeps(cfg, out_dir: Path, key):
     k = int(cfg["points"])
-    names = list(TABLE_5_2)
-    genomes = np.concatenate([sweep_genomes(TABLE_5_2[n][0], k) for n in names])
+    designs = {n: d for n, (d, _) in TABLE_5_2.items()}
+    designs["evolved_fastest"], source = evolved_fastest(cfg, out_dir, key)
+    names = list(designs)
+    genomes = np.concatenate([sweep_genomes(designs[n], k) for n in names])
     m = swim(genomes, cfg)
     speed = np.where(m["feasible"], np.asarray(m["speed"]), np.nan).reshape(len(names), 1 + 5 * k) * 100  # cm/s
     params = {g: np.asarray(v).reshape(len(names), 1 + 5 * k) for g, v in TABLE_5_1.decode(genomes).items()}
@@ -66,16 +80,19 @@ def designs_and_sweeps(cfg, out_dir: Path, key):
     slope_lo = (v_at(0.5) - v_at(0.1)) / 0.4
     slope_ratio = slope_hi / slope_lo if slope_lo > 0 else float("nan")
     ctrl_speeds = np.concatenate([bs["frequency"]["speed_cm_s"], v_pwr])
-    morph_drop = {g: bool(np.nanmax(np.where(bs[g]["valid"], bs[g]["speed_cm_s"], np.nan)) <= base[0] * 1.02)
-                  for g in ("length", "height", "spring")}
+    # a design is a morphological optimum when no valid point of its length, height and spring
+    # sweeps swims more than 2 % faster than it
+    slows = lambda n: {g: bool(np.nanmax(np.where(sweeps[n][g]["valid"], sweeps[n][g]["speed_cm_s"], np.nan))
+                               <= base[names.index(n)] * 1.02) for g in ("length", "height", "spring")}
     spread = {n: float(np.nanmax([np.nanmax(sweeps[n][g]["speed_cm_s"]) - np.nanmin(sweeps[n][g]["speed_cm_s"])
                                   for g in ("length", "height", "spring")])) for n in names}
 
     return dict(base_speed_cm_s=dict(zip(names, base.tolist())), pwr_slope_ratio=slope_ratio,
                 control_sweep_min_cm_s=float(np.nanmin(ctrl_speeds)), control_sweep_max_cm_s=float(np.nanmax(ctrl_speeds)),
                 pwr_sweep_low_mw=float(P_MAX * pwr.min() * 1e3), pwr_sweep_high_mw=float(P_MAX * pwr.max() * 1e3),
-                morphology_slows_best_speed=morph_drop, morphology_spread_cm_s=spread,
-                files=["summary.json", *files])
+                morphology_slows_best_speed=slows("best_speed"), morphology_spread_cm_s=spread,
+                morphology_slows_evolved_fastest=slows("evolved_fastest"), evolved_fastest_design=designs["evolved_fastest"],
+                source=source, files=["summary.json", *files])
 
 
 def one_at_a_time(names, speed, params, valid, k):

@@ -18,7 +18,8 @@ FULL = dict(duration=60.0, **SIM)
 QUICK = dict(FULL, duration=10.0)
 
 
-@register("6.1", "MFAC with typical parameters tracking the chapter-6 reference (Fig. 6.5)", full=FULL, quick=QUICK)
+@register("6.1", "MFAC with typical parameters tracking the chapter-6 reference (Fig. 6.5)", full=FULL, quick=QUICK,
+          model=("fin", "mfac_fish_body", "simulink_servo", "mfac"), cost_rank=40)
 def typical_parameters(cfg, out_dir: Path, key):
     """Typical values T_s 0.1 s, e_b 15 cm/s, N 3, K_c 1.0, eta 0.8 on the default fin
     (7.6 cm, 3.0 GPa); initial weights U(-0.1, 0.1) from ``key``. 'Poor tracking' is judged

@@ -24,7 +24,7 @@ from .speed_control import (
 
 
 @register("6.2", "single-evaluation DE of MFAC parameters; the 120 s repetition test (Fig. 6.6)",
-          full=DE_FULL, quick=DE_QUICK)
+          full=DE_FULL, quick=DE_QUICK, model=("fin", "mfac_fish_body", "simulink_servo", "mfac"), cost_rank=70)
 def single_evaluation(cfg, out_dir: Path, key):
     """DE/best/2/bin (F 0.8, CR 0.7) on Table 6.1 genes; fitness = MAE [cm/s] over the 60 s
     chapter-6 reference on the default fin. The best of each run is then tested on the

@@ -70,7 +70,8 @@ def battery_figures(data, cfg, out_dir: Path):
 
 
 @register("6.3", "9-evaluation DE of MFAC (Table 6.2) and its tests on novel fins and references (Figs 6.7-6.12)",
-          full=DE_FULL, quick=DE_QUICK, requires=("6.2",))
+          full=DE_FULL, quick=DE_QUICK, requires=("6.2",),
+          model=("fin", "mfac_fish_body", "simulink_servo", "mfac"), cost_rank=190)
 def nine_evaluations(cfg, out_dir: Path, key):
     """Fitness = sum of the MAE [cm/s] of the 9 fins of Table 6.2 (60 s each); the best
     of each run is tested on the default fin, the repeated reference, novel lengths

@@ -29,7 +29,8 @@ def contiguous_range(x, mae, limit):
 
 
 @register("6.4", "adaptation-range sweeps of the best 9-evaluation MFAC over fin length and flexibility",
-          full=FULL, quick=QUICK, requires=("6.3",))
+          full=FULL, quick=QUICK, requires=("6.3",),
+          model=("fin", "mfac_fish_body", "simulink_servo", "mfac"), cost_rank=0)
 def adaptation_ranges(cfg, out_dir: Path, key):
     """The controller comes from 6.3 (``../6.3/controller.json``; else a DE run here with
     this config's DE settings). A fin is 'within range' while its MAE stays below

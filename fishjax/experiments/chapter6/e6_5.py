@@ -13,7 +13,8 @@ from .speed_control import DE_FULL, DE_QUICK, TABLE_6_2, WIDE_SET, evolved_contr
 
 
 @register("6.5", "9-evaluation DE on the wider fin set; compared with 6.3 on the test cases (Fig. 6.13)",
-          full=DE_FULL, quick=DE_QUICK, requires=("6.3",))
+          full=DE_FULL, quick=DE_QUICK, requires=("6.3",),
+          model=("fin", "mfac_fish_body", "simulink_servo", "mfac"), cost_rank=200)
 def wide_set(cfg, out_dir: Path, key):
     """Evolve on WIDE_SET (speed_control), test on the section-6.4 battery and compare with
     the best 6.3 controller (read from ../6.3/controller.json, else evolved here). The

@@ -18,7 +18,7 @@ QUICK = dict(FULL, flexibilities=[100, 200, 400], points=8, duration=6.0, window
 
 
 @register("6.6", "speed vs tail frequency for several flexibilities: direct / reverse acting (Fig. 6.14)",
-          full=FULL, quick=QUICK)
+          full=FULL, quick=QUICK, model=("fin", "mfac_fish_body", "simulink_servo"), cost_rank=30)
 def speed_vs_frequency(cfg, out_dir: Path, key):
     """Open-loop sinusoid at 20 degrees; mean speed over the window of each swim; default
     fin length (7.6 cm); flexibility X % = 3.0 GPa / (X / 100). Curves for the

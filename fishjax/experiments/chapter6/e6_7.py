@@ -13,7 +13,7 @@ from ...control.mfac import MFACParams
 from ...control.pid import pid_init
 from ...loops.speed import track
 from ...units import CM, GPA
-from .. import draw, figures, register
+from .. import draw, figures, register, swims
 from ..common import pyplot
 from .speed_control import (
     DE_FULL,
@@ -21,8 +21,10 @@ from .speed_control import (
     DE_SEARCH,
     REFERENCES,
     TABLE_6_2,
+    decode,
     evolved_controller,
     initial_state,
+    load_controller,
     pid_baseline,
     plot_tracking,
 )
@@ -31,13 +33,20 @@ FULL = dict(DE_FULL, damage_time=30.0, length_before=8.0, length_after=5.2, modu
 QUICK = dict(DE_QUICK, damage_time=5.0, length_before=8.0, length_after=5.2, modulus_before=3.0, modulus_after=2.1)
 
 
-def _damage_run(params, state, kind, cfg, params_after=None):
+def _fins(cfg):
+    """The fish before and after the damage."""
     segs = int(cfg["segments"])
     before = robots.mfac_fish(segs, length=cfg["length_before"] * CM, modulus=cfg["modulus_before"] * GPA)
     after = robots.mfac_fish(segs, length=cfg["length_after"] * CM, modulus=cfg["modulus_after"] * GPA,
                              min_aspect=0.0)  # 5.2 cm < 3 x 2.5 cm: the chapter's own damaged fin
+    return before, after
+
+
+def _damage_run(params, state, kind, cfg, params_after=None, **track_kw):
+    before, after = _fins(cfg)
     return track(before, params, state, REFERENCES["ch6"], float(cfg["duration"]), kind=kind, fish_after=after,
-                 controller_params_after=params_after, switch_time=float(cfg["damage_time"]), dt=float(cfg["dt"]))
+                 controller_params_after=params_after, switch_time=float(cfg["damage_time"]), dt=float(cfg["dt"]),
+                 **track_kw)
 
 
 def _windows(out, t_damage):
@@ -49,7 +58,7 @@ def _windows(out, t_damage):
 
 
 @register("6.7", "fin damage at 30 s: non-adaptive vs adaptive controllers (Fig. 6.4)", full=FULL, quick=QUICK,
-          requires=("6.2", "6.3"))
+          requires=("6.2", "6.3"), model=("fin", "mfac_fish_body", "simulink_servo", "mfac"), cost_rank=0)
 def damage(cfg, out_dir: Path, key):
     """Controllers on the chapter-6 reference with the fin cut and softened at ``damage_time``:
     the best 6.3 (9-evaluation) MFAC, the same MFAC with learning switched off at the damage
@@ -81,6 +90,30 @@ def damage(cfg, out_dir: Path, key):
     unused = list(DE_SEARCH) if how63.startswith("read") and how62.startswith("read") else []
     return dict(unused_settings=unused, table=table, controllers=dict(nine=how63, single=how62),
                 files=["summary.json", *files])
+
+
+@swims("6.7", duration=36.0, record_dt=0.06)
+def damage_swim(data, cfg, directory, duration, record_dt):
+    """The 9-evaluation MFAC (6.3's controller, read from the run's sibling ``6.3``
+    directory, as 6.7 read it) tracking the chapter-6 reference through the damage at
+    ``damage_time``: ``duration`` s from rest, shown at 1.5 x real time from 3 s before the damage."""
+    from ...plot import fish_swim
+
+    mode = "-quick" if cfg.get("quick_mode") else ""
+    src = Path(directory).parent / f"6.3{mode}" / "controller.json"
+    found = load_controller(src)
+    if found is None:
+        raise FileNotFoundError(f"{src} not found: 6.7's swim is 6.3's evolved controller (run 6.3 beside it)")
+    params = decode(jnp.asarray(found[0])[None], cfg)
+    state = initial_state(jax.random.wrap_key_data(jnp.asarray(found[1])), params)
+    out = _damage_run(params, state, "mfac", dict(cfg, duration=duration), record_dt=record_dt, record_shape=True)
+    before, after = _fins(cfg)
+    t_d = float(cfg["damage_time"])
+    damage = (f"fin cut {cfg['length_before']:g} -> {cfg['length_after']:g} cm, "
+              f"{cfg['modulus_before']:g} -> {cfg['modulus_after']:g} GPa")
+    return fish_swim(out["record"], before, member=0, fish_after=after, switch_time=t_d, events=((t_d, damage),),
+                     title=f"6.7: 9-evaluation MFAC (6.3) tracking the chapter-6 reference; damage at {t_d:g} s",
+                     start=max(t_d - 3.0, 0.0), playback=1.5)
 
 
 @figures("6.7")

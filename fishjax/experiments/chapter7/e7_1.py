@@ -55,7 +55,8 @@ def problem(dt: float) -> Problem:
 
 @register("7.1", "evolving the base morphology: DE on fin and sinusoid for speed (Fig. 7.2)",
           full=dict(runs=30, population=90, generations=30, dt=2e-3, checkpoint_every=5),
-          quick=dict(runs=2, population=6, generations=2, dt=2e-3, checkpoint_every=5))
+          quick=dict(runs=2, population=6, generations=2, dt=2e-3, checkpoint_every=5),
+          model=("fin", "chapter7_fish_body", "simulink_servo", "chapter7_loops"), cost_rank=170)
 def base_morphology(cfg, out_dir: Path, key):
     prob = problem(float(cfg["dt"]))
     algo = DE(int(cfg["population"]), 5)

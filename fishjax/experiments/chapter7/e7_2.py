@@ -42,7 +42,8 @@ def plot_limits(path, data):
 
 
 @register("7.2", "boundary selection: one-at-a-time limits (Table 7.2, Fig. 7.6) and mode discovery with them",
-          full=MDA_FULL, quick=MDA_QUICK)
+          full=MDA_FULL, quick=MDA_QUICK,
+          model=("fin", "chapter7_fish_body", "simulink_servo", "chapter7_loops", "mfac"), cost_rank=210)
 def boundary_selection(cfg, out_dir: Path, key):
     b = boundary(cfg)
     np.savez(out_dir / "boundary.npz", names=np.asarray(b["names"]), scenarios=b["scenarios"],

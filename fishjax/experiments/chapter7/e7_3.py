@@ -49,7 +49,8 @@ def one_at_a_time_box(fins, ok, base=modes.CHAPTER7.base[:3]):
 @register("7.3", "simultaneous parameter sweep over fin length, depth and modulus (Fig. 7.7)",
           full=dict(length_step=1e-3, depth_step=1e-3, modulus_step=0.1e9, chunk=16384),
           quick=dict(length_step=2e-2, depth_step=7e-3, modulus_step=0.725e9, chunk=16384, feasibility_duration=6.0,
-                     feasibility_window=2.0))
+                     feasibility_window=2.0),
+          model=("fin", "chapter7_fish_body", "simulink_servo", "chapter7_loops"), cost_rank=180)
 def sweep(cfg, out_dir: Path, key):
     fins, axes = grid(float(cfg["length_step"]), float(cfg["depth_step"]), float(cfg["modulus_step"]))
     t0 = time.time()

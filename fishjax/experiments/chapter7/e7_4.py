@@ -30,7 +30,8 @@ def agreement(mode: modes.Mode, fins, feasible) -> dict:
 
 
 @register("7.4", "volume selection: mode discovery with random scenarios, compared with the sweep (Fig. 7.8)",
-          full=MDA_FULL, quick=MDA_QUICK, requires=("7.3",))
+          full=MDA_FULL, quick=MDA_QUICK, requires=("7.3",),
+          model=("fin", "chapter7_fish_body", "simulink_servo", "chapter7_loops", "mfac"), cost_rank=220)
 def volume_selection(cfg, out_dir: Path, key):
     run = run_discovery(cfg, out_dir, key, modes.VolumeSelection(int(cfg["candidates"])),
                         max_scenarios=int(cfg["max_scenarios"]))

@@ -41,7 +41,8 @@ def random_feasible(rng, n, inside, feasible, box=None, batch=200, max_tries=200
 
 
 @register("7.5", "Table 7.4: boundary vs volume controllers on the boundary scenarios and random ones in each mode",
-          full=dict(MDA_FULL, random_scenarios=100), quick=dict(MDA_QUICK, random_scenarios=4), requires=("7.2", "7.4"))
+          full=dict(MDA_FULL, random_scenarios=100), quick=dict(MDA_QUICK, random_scenarios=4), requires=("7.2", "7.4"),
+          model=("fin", "chapter7_fish_body", "simulink_servo", "chapter7_loops", "mfac"), cost_rank=230)
 def table_7_4(cfg, out_dir: Path, key):
     with np.load(sibling(out_dir, "7.2", cfg, "data.npz")) as z:
         g_b = z["best_genes"]

@@ -19,7 +19,8 @@ from . import DAMAGED_FIN, MDA_FULL, MDA_QUICK, sibling, tracking
 
 
 @register("7.6", "damage at 60 s: the volume controller recovers (Fig. 7.9)",
-          full=dict(MDA_FULL, switch_time=60.0), quick=dict(MDA_QUICK, switch_time=10.0), requires=("7.4",))
+          full=dict(MDA_FULL, switch_time=60.0), quick=dict(MDA_QUICK, switch_time=10.0), requires=("7.4",),
+          model=("fin", "chapter7_fish_body", "simulink_servo", "chapter7_loops", "mfac"), cost_rank=240)
 def damage(cfg, out_dir: Path, key):
     mode = modes.Mode.load(sibling(out_dir, "7.4", cfg, "mode.json").with_suffix(""))
     t_sw = float(cfg["switch_time"])
