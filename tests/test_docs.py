@@ -92,3 +92,14 @@ def test_the_cost_table_of_runs_md_is_that_of_the_published_runs():
     summaries = report.load_summaries(published)
     assert block == report.cost_table(summaries, report.load_measured(published))
     assert all(f"| {s['id']} |" in block for s in summaries)
+
+
+def test_the_readme_headline_is_the_published_count():
+    """The README's result line states the counts of docs/REPRODUCTION.md's generated block."""
+    table = (ROOT / "docs" / "REPRODUCTION.md").read_text()
+    m = re.search(r"\*\*(\d+) independent facts scored: (\d+) reproduced, (\d+) partly, (\d+) not\*\*", table)
+    assert m, "REPRODUCTION.md has no headline count"
+    facts, rep, partly, no = m.groups()
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert f"**{facts} independent facts**" in readme
+    assert f"**{rep} reproduced, {partly} partly, {no} not**" in readme
