@@ -27,7 +27,7 @@ if _os.environ.get("FISHJAX_XLA_CACHE", "1") != "0" and not _jax.config.jax_comp
     _jax.config.update("jax_compilation_cache_dir", _os.path.join(_os.path.expanduser("~"), ".cache", "fishjax", "xla"))
     _jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 
-from . import control, loops, metrics, robots, search, units
+from . import control, loops, metrics, plot, robots, search, units
 from .cluster import distributed
 from .control.signals import Matsuoka, PWRSquareWave, Sinusoid
 from .design import evaluate_designs, fish_problem
@@ -47,5 +47,5 @@ from .physics import (
 __all__ = [
     "Body", "Fin", "Fish", "Servo", "ElectromagneticActuator", "Sinusoid", "Matsuoka", "PWRSquareWave",
     "rectangular_fin", "segment_fin", "spring_coefficient", "simulate", "evaluate", "track", "follow",
-    "broadcast_batch", "fish_problem", "evaluate_designs", "Gene", "GeneSpace", "control", "distributed", "loops", "metrics", "robots", "search", "units",
+    "broadcast_batch", "fish_problem", "evaluate_designs", "Gene", "GeneSpace", "control", "distributed", "loops", "metrics", "plot", "robots", "search", "units",
 ]

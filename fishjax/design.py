@@ -166,4 +166,6 @@ def fish_problem(design: Callable, space: GeneSpace, objectives: Measure | Seque
         return jax.pure_callback(host, like, x, vmap_method="expand_dims")
 
     return Problem(name, space.size, fn, num_objectives=m, num_constraints=c, maximize=maximize, space=space,
-                   info=dict(design=design, settings=settings))
+                   info=dict(design=design, settings=settings, objective_names=tuple(
+                       o if isinstance(o, str) else getattr(o, "__name__", f"objective {i}")
+                       for i, o in enumerate(_as_list(objectives)))))

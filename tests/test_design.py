@@ -113,3 +113,23 @@ def test_bad_input_is_named():
     res = fs.run_scan(fs.DE(8, 2), fs.sphere(2), jax.random.key(0), 2)
     with pytest.raises(ValueError, match=r"replicate must lie in \[0, 0\]"):
         res.front(1)
+
+
+def test_the_readme_own_fish_example_runs_and_prints_its_design_in_units(tmp_path, monkeypatch, capsys):
+    """The README's 'Search your own fish' code, as written: it prints the best design in Pa
+    and Hz and a speed, and writes its two figures."""
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    section = readme.split("## Search your own fish", 1)[1].split("\n## ", 1)[0]
+    blocks = [b.split("```", 1)[0] for b in section.split("```python\n")[1:]]
+    assert len(blocks) == 2
+    monkeypatch.chdir(tmp_path)
+    env: dict = {}
+    for code in blocks:
+        exec(compile(code, "README.md", "exec"), env)
+    out = capsys.readouterr().out
+    assert "modulus" in out and " Pa" in out and " Hz" in out and "cm/s" in out
+    assert (tmp_path / "de_speed.png").stat().st_size > 0 and (tmp_path / "speed_vs_power.png").stat().st_size > 0
+    front = env["front"].front(0)
+    assert len(front) >= 1 and np.all(front.G[:, 0] <= 0)  # the power cap holds on the front

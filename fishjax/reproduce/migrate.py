@@ -11,10 +11,13 @@ the run is on the current model (``revision.is_current``: computed on the curren
 on one whose later revisions leave its experiment unchanged). A run on an older model is
 refused, to be re-run rather than stamped. A discovery checkpoint records its settings and key
 (``modes.discovery.migrate_legacy``); an EEA checkpoint holds its key and target, and its
-settings are those the experiment builds from the run's (:data:`EEAS`, ``EEA.migrate_legacy``).
-Checkpoints in the format already, and the other files named ``checkpoint_*`` (8.1's finished
-missions and figure data), are left as they are. The command prints the ``fishjax run`` that
-re-derives each migrated run.
+settings are those the experiment builds from the run's (:data:`EEAS`, ``EEA.migrate_legacy``),
+and its best model must be the one the published run reports (7.7's ``best_genes``, 8.1's
+``self_model``). An EEA checkpoint of a mission the summary records as undetected (8.1) is not
+part of the published run and is left as it is, reported. Checkpoints in the format already,
+and the other files named ``checkpoint_*`` (8.1's finished missions and figure data), are left
+as they are too. A run's checkpoints are migrated all or none. The command prints the
+``fishjax run`` that re-derives each migrated run.
 """
 from __future__ import annotations
 
@@ -22,6 +25,9 @@ import argparse
 import json
 import shlex
 from pathlib import Path
+
+import jax
+import numpy as np
 
 from .. import experiments, readings, revision, verdicts
 from ..experiments.common import identity
@@ -35,22 +41,43 @@ class MigrationRefused(ValueError):
     or with a checkpoint of an EEA this module does not know."""
 
 
-def _eea_7_7(cfg, name: str):
+def _eea_7_7(cfg, summary: dict, directory: Path, name: str):
+    """Treatment ``t``'s EEA for ``checkpoint_<t>_<run>.npz``; its best model must be the run's
+    published ``best_genes_<t>`` (data.npz)."""
+    import jax.numpy as jnp
+
     from ..experiments.chapter7 import e7_7
 
-    treatment = name.split("_")[1]  # checkpoint_<treatment>_<run>.npz
-    if treatment not in e7_7.TREATMENTS:
+    _, treatment, r = name.split("_")
+    if treatment not in e7_7.TREATMENTS or not r.isdigit():
         raise MigrationRefused(f"{name}: not a 7.7 checkpoint (checkpoint_<{'|'.join(e7_7.TREATMENTS)}>_<run>.npz)")
-    return e7_7.eea_settings(cfg, treatment)
+    data = directory / "data.npz"
+    if not data.is_file():
+        return e7_7.eea_settings(cfg, treatment), None
+    with np.load(data) as z:
+        genes = z[f"best_genes_{treatment}"][int(r)]
+    return e7_7.eea_settings(cfg, treatment), \
+        lambda st: np.array_equal(np.asarray(st.models.population[jnp.argmin(st.models.fitness)]), genes)
 
 
-def _eea_8_1(cfg, name: str):
+def _eea_8_1(cfg, summary: dict, directory: Path, name: str):
+    """The run's EEA for ``checkpoint_eea_<case>_<run>.npz`` of a mission the summary records as
+    detected, whose self-model must be its best model; None for one it records as undetected:
+    that mission ran no EEA, so the file is a leftover of an earlier computation, not part of the
+    published run."""
     from ..experiments.chapter8 import e8_1
 
-    return e8_1.settings(cfg).eea  # checkpoint_eea_<case>_<run>.npz: every case's EEA has the run's settings
+    stem, _, r = name.removeprefix("checkpoint_eea_").rpartition("_")
+    entry = {e8_1._slug(c): e for c, e in (summary.get("cases") or {}).items()}.get(stem)
+    if entry is None or not r.isdigit() or int(r) >= len(entry["detected_at"]) or entry["detected_at"][int(r)] is None:
+        return None
+    ee = e8_1.settings(cfg).eea
+    return ee, lambda st: np.asarray(ee.best(st).row()).tolist() == entry["self_model"][int(r)]
 
 
-#: experiment id -> (the run's settings, a checkpoint's file name) -> the EEA that wrote it.
+#: experiment id -> (the run's settings, its summary, its directory, a checkpoint's file name) ->
+#: (the EEA that wrote the checkpoint, a test that its state is the one behind the published
+#: numbers, or None), or None for a file that is not part of the published run (left as it is).
 EEAS = {"7.7": _eea_7_7, "8.1": _eea_8_1}
 
 
@@ -113,33 +140,48 @@ def plan(directory) -> list[tuple[Path, str]]:
     return out
 
 
-def migrate_run(directory, dry_run: bool = False) -> list[tuple[Path, str]]:
+def migrate_run(directory, dry_run: bool = False) -> tuple[list[tuple[Path, str]], list[Path]]:
     """Migrate the older-format checkpoints of the run in ``directory`` in place (module
-    docstring); returns them with their kind. :class:`MigrationRefused`, before any is written,
-    for a run not on the current model, without a summary.json, or with an EEA checkpoint of an
-    experiment not in :data:`EEAS`; ``CheckpointError`` for a checkpoint that does not fit (those
-    before it are migrated: each is rewritten atomically)."""
+    docstring): returns those migrated, with their kind, and those left as they are (not part of
+    the published run: :data:`EEAS`). All or none: :class:`MigrationRefused` for a run not on the
+    current model, without a summary.json, with an EEA checkpoint of an experiment not in
+    :data:`EEAS` or one whose state is not the one behind the published numbers;
+    ``CheckpointError`` for a checkpoint that does not fit its settings."""
     directory = Path(directory)
     todo = plan(directory)
     if not todo:
-        return []
+        return [], []
     path = directory / "summary.json"
     if not path.is_file():
         raise MigrationRefused(f"{directory} has no summary.json: the settings its checkpoints belong to are unknown")
     summary = json.loads(path.read_text())
-    ident = identity_of(summary)
-    cfg = settings_of(summary)
+    ident, cfg = identity_of(summary), settings_of(summary)
     if any(kind == "eea" for _, kind in todo) and summary["id"] not in EEAS:
         raise MigrationRefused(f"{directory}: EEA checkpoints of experiment {summary['id']}, whose EEA settings this "
                                f"migration does not know (fishjax.reproduce.migrate.EEAS: {', '.join(EEAS)})")
-    eeas = {p: EEAS[summary["id"]](cfg, p.stem) for p, kind in todo if kind == "eea"}
-    if not dry_run:
+    eeas = {p: EEAS[summary["id"]](cfg, summary, directory, p.stem) for p, kind in todo if kind == "eea"}
+    left = [p for p, got in eeas.items() if got is None]
+    todo = [(p, kind) for p, kind in todo if p not in left]
+    if dry_run:
+        return todo, left
+    originals = {p: p.read_bytes() for p, _ in todo}
+    try:
         for p, kind in todo:
-            if kind == "eea":
-                eeas[p].migrate_legacy(p, ident)
-            else:
+            if kind == "discovery":
                 discovery.migrate_legacy(p, ident)
-    return todo
+                continue
+            ee, check = eeas[p]
+            ee.migrate_legacy(p, ident)
+            like = ee.init(jax.random.key(0), ee.plant.decode_model(np.zeros(len(ee.plant.model_bounds))))
+            if check is not None and not check(checkpoint.load_checkpoint(p, like)[0]):
+                raise MigrationRefused(f"{p}: its best model is not the one the published run reports: not stamped")
+    except BaseException:
+        for p, data in originals.items():  # none migrated
+            tmp = p.with_name(p.name + ".restore")
+            tmp.write_bytes(data)
+            tmp.replace(p)
+        raise
+    return todo, left
 
 
 def _run_dirs(paths) -> list[Path]:
@@ -160,7 +202,7 @@ def main(argv=None, prog=None) -> int:
     refused = 0
     for d in _run_dirs(args.paths):
         try:
-            done = migrate_run(d, dry_run=args.dry_run)
+            done, left = migrate_run(d, dry_run=args.dry_run)
         except (MigrationRefused, checkpoint.CheckpointError) as err:
             print(f"{d}: not migrated: {err}")
             refused += 1
@@ -169,4 +211,7 @@ def main(argv=None, prog=None) -> int:
             kinds = sorted({k for _, k in done})
             print(f"{d}: {'would migrate' if args.dry_run else 'migrated'} {len(done)} {' and '.join(kinds)} "
                   f"checkpoint(s); re-derive with: {command(d, json.loads((d / 'summary.json').read_text()))}")
+        if left:
+            print(f"{d}: left {len(left)} older-format checkpoint(s) not part of the published run (leftovers of an "
+                  f"earlier computation, which a run reading them would refuse): {', '.join(p.name for p in left)}")
     return 1 if refused else 0
