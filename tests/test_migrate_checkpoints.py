@@ -26,7 +26,10 @@ DISCOVERY = dict(space=modes.CHAPTER7, selection=modes.VolumeSelection(4), cost=
 
 
 def _raw(x):
-    return np.asarray(jax.random.key_data(x) if jnp.issubdtype(x.dtype, jax.dtypes.prng_key) else x)
+    """A leaf as the old checkpoints wrote it (a typed key as its key data)."""
+    if jnp.issubdtype(getattr(x, "dtype", float), jax.dtypes.prng_key):
+        x = jax.random.key_data(x)
+    return np.asarray(x)
 
 
 def _leaves_equal(a, b):
@@ -36,7 +39,7 @@ def _leaves_equal(a, b):
 
 def legacy_eea(path, state):
     """The EEA checkpoint of fishjax 0.8 (``eea.save_state``): the state's leaves, in order."""
-    np.savez(path, **{f"leaf_{i}": _raw(jnp.asarray(x)) for i, x in enumerate(jax.tree.leaves(state))})
+    np.savez(path, **{f"leaf_{i}": _raw(x) for i, x in enumerate(jax.tree.leaves(state))})
 
 
 def legacy_discovery(path, new_path, key, runs, generations, selection, cost, max_scenarios, population):
