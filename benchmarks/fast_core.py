@@ -93,8 +93,8 @@ FIRST_FLAGS = ["-O3", "-march=native", "-fopenmp", "-fno-math-errno", "-fno-trap
 def build_flags_entry(results):
     """The kernel built with its first flags vs the current ``build.FLAGS``: evaluate
     (B = 1024, 5 s) and track (B = 450, 5 s), the two builds alternating in this process."""
-    from fishjax import engine
     from fishjax.engine import build
+    from fishjax.engine import kernel as engine  # the module that holds the kernel cache
     from fishjax.experiments.chapter6.speed_control import REFERENCES
     from fishjax.loops.speed import track
 

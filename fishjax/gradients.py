@@ -41,8 +41,7 @@ import numpy as np
 
 from . import validate
 from .engine import scan
-from .loops.clock import clock_leaves
-from .loops.swim import raw_result, swim_loop
+from .loops.swim import SwimInputs, raw_result, swim_loop
 from .metrics import METRICS, summarize
 from .physics.integrator import default_dt
 
@@ -102,10 +101,10 @@ def metric_fn(metric="speed", duration: float = 2.0, dt: float | None = None, *,
         dtype = jnp.result_type(fish.fin.segment_length)
         if not jnp.issubdtype(dtype, jnp.floating):
             raise ValueError(f"fish.fin.segment_length must be floating point (m), got dtype {dtype}")
-        clock = clock_leaves(clock, (), dtype)
-        p = (fish, controller, jnp.asarray(initial_speed, dtype), clock)
+        clock = clock.leaves((), dtype)
+        p = SwimInputs(fish, controller, jnp.asarray(initial_speed, dtype), clock)
         carry, record = scan(loop, p, remat=bool(remat))
-        raw = raw_result(carry, record, clock["window"])
+        raw = raw_result(carry, record, clock.window)
         feasible = ~raw["diverged"] & validate.within((fish, controller))
         raw["diverged"] = jnp.zeros_like(raw["diverged"])  # unmasked metrics: mask by poisoning below
         metrics = summarize(raw)

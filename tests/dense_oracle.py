@@ -12,12 +12,9 @@ from __future__ import annotations
 import numpy as np
 
 from fishjax.physics.model import (
-    ElectromagneticActuator,
     Fish,
     _barrier,
     diagnostics,
-    electromagnetic_torque,
-    servo_acceleration,
     velocity_terms,
 )
 
@@ -103,7 +100,7 @@ def dense_dynamics(fish: Fish, q, qd, command, xp=np, anchored: bool = False):
     M[0][1] = M[0][1] + Mxy
     M[1][1] = M[1][1] + Myy
     M[2][2] = M[2][2] + fish.body.yaw_inertia
-    em = isinstance(fish.actuator, ElectromagneticActuator)  # static: each kind compiles its own RHS
+    em = fish.actuator.torque_driven  # static: each kind compiles its own RHS
     if em:  # the rotor magnet turns with the absolute angle psi + phi_0
         J_r = fish.actuator.rotor_inertia
         M[2][2], M[2][3], M[3][3] = M[2][2] + J_r, M[2][3] + J_r, M[3][3] + J_r
@@ -140,9 +137,9 @@ def dense_dynamics(fish: Fish, q, qd, command, xp=np, anchored: bool = False):
     M, Q = _barrier(xp, (M, Q))
     free, per_torque = cholesky_solve(M, [Q, unit], xp)
     if em:  # command = coil voltage (V)
-        torque = electromagnetic_torque(fish.actuator, command, phi[0], dphi[0], free[3], per_torque[3], xp)
+        torque = fish.actuator.hinge_torque(command, phi[0], dphi[0], free[3], per_torque[3], xp)
     else:  # command = hinge angle (rad)
-        demand = servo_acceleration(fish.actuator, command, phi[0], dphi[0], xp)
+        demand = fish.actuator.hinge_acceleration(command, phi[0], dphi[0], xp)
         torque = (demand - free[3]) / per_torque[3]
     qdd = [f + torque * g for f, g in zip(free, per_torque)]
 

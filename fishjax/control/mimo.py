@@ -22,8 +22,9 @@ The 2 x 2 algebra is written out entry by entry (elementwise: the C kernel lower
 **PID pair**: ``fishjax.control.pid`` on each channel (speed error -> frequency, heading error
 -> turn command), vmapped over the channel axis.
 
-``mimo_control(kind, params, state, y, r, dt) -> (state, u)`` is one physics step with
-sample-and-hold (as ``mfac_control``); ``kind`` is "mfac" or "pid".
+``control.closed_loop.MIMOMFAC`` and ``PIDPair`` are the two as closed-loop controllers
+(init / step, one physics step with sample-and-hold, as ``mfac_control``);
+``mimo_control(kind, params, state, y, r, dt) -> (state, u)`` looks ``kind`` up there.
 """
 from __future__ import annotations
 
@@ -34,8 +35,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import struct
-from .mfac import _check, _float, is_sampling_instant
-from .pid import PIDParams, pid_control, pid_init
+from .mfac import _check, _float
+from .pid import PIDParams, pid_init
 
 #: u limits: frequency 0-3.5 Hz (the speed loop's range), turn command +-20 deg of bias.
 U_MIN, U_MAX = (0.0, -math.radians(20.0)), (3.5, math.radians(20.0))
@@ -157,26 +158,20 @@ def pid_pair_init(params: PIDPair) -> PIDPair:
     return PIDPair(pid_init(params.speed), pid_init(params.heading))
 
 
-def mimo_init(kind: str, params):
-    """Initial state of a ``kind`` ("mfac" or "pid") controller."""
-    if kind == "mfac":
-        return mimo_mfac_init(params)
-    if kind == "pid":
-        return pid_pair_init(params)
-    raise ValueError(f"kind must be 'mfac' or 'pid', got {kind!r}")
+def mimo_init(kind, params):
+    """Initial state of a ``kind`` ("mfac" or "pid", or a controller object) controller
+    (``control.closed_loop``)."""
+    from .closed_loop import controller  # the registry imports this module
+
+    return controller(kind, 2).init(params)
 
 
-def mimo_control(kind: str, params, state, y, r, dt):
+def mimo_control(kind, params, state, y, r, dt):
     """One physics step of dt [s] with sample-and-hold: (state, u [2] (Hz, rad))."""
-    if kind == "mfac":
-        do = is_sampling_instant(state.step, params.t_s, dt)
-        new, u = mimo_mfac_step(params, state, y, r, do_output=do)
-        return new.replace(step=state.step + 1), u
-    if kind == "pid":
-        s1, u1 = pid_control(params.speed, state.speed, r[0] - y[0], dt)
-        s2, u2 = pid_control(params.heading, state.heading, wrap(r[1] - y[1]), dt)
-        return PIDPair(s1, s2), jnp.stack([u1, u2])
-    raise ValueError(f"kind must be 'mfac' or 'pid', got {kind!r}")
+    from .closed_loop import controller
+
+    u, state = controller(kind, 2).step(params, state, y, r, dt)
+    return state, u
 
 
 #: MIMO MFAC genes in [0, 1] (our ranges): name -> (low, high, log-uniform?)

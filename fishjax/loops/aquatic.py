@@ -1,6 +1,12 @@
 """The pectoral-flipper aquatic robot (``fishjax.physics.aquatic``, section 7.4.1) as an
 ``engine.Loop``: ``simulate`` runs robots from the origin for one action, on the C kernel or
-``lax.scan``, and returns the IMU's observations."""
+``lax.scan``, and returns the IMU's observations. Built from the fish loops' pieces: the
+``clock.Clock``, the ``guard`` (its limits ``guard.AQUATIC``) and ``engine.run``'s backends.
+
+Its inputs broadcast together over any leading axes (robots x actions as ``[R, 1]`` and
+``[1, A]``), not over one leading batch axis as ``batch.broadcast_batch`` does for the fish
+loops: an EEA asks for every model under every action, which that layout would need
+materialised by the caller."""
 from __future__ import annotations
 
 import functools
@@ -11,23 +17,26 @@ import jax.numpy as jnp
 
 from .. import engine, struct, validate
 from ..engine import Loop
-from ..physics.aquatic import DEFAULT_DT, MAX_BODY_SPEED, MAX_YAW_RATE, Action, Morphology, kinetic_energy, rhs
+from ..physics.aquatic import DEFAULT_DT, Action, Morphology, kinetic_energy, rhs
 from ..physics.integrator import rk4_step
 from ..validate import real
+from .clock import Clock, split_steps
+from .guard import AQUATIC, feasible
 
 
 def check_clock(duration, dt, n_samples):
     """(samples, steps per sample) of a clock, or a ``ParameterError`` naming what is wrong."""
-    for name, value in (("duration", duration), ("dt", dt)):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-            raise validate.ParameterError(f"{name} (s) must be a positive finite number, got {value!r}")
-    n_samples = validate.count("n_samples", n_samples, 1)
-    steps = round(duration / dt)
-    per = steps // n_samples
-    if abs(steps * dt - duration) > 1e-9 * duration or per * n_samples != steps:
-        raise validate.ParameterError(
-            f"duration={duration} s must be a whole number of steps dt={dt} s, divisible into n_samples={n_samples}")
-    return n_samples, per
+    return split_steps(duration, dt, n_samples)
+
+
+@struct.dataclass
+class RobotCarry:
+    """The robot loop's carry: the state ``y`` [B, 8] and the peaks ``max_speed`` (m/s) and
+    ``max_rate`` (the yaw rate's, rad/s)."""
+
+    y: jax.Array
+    max_speed: jax.Array
+    max_rate: jax.Array
 
 
 @functools.lru_cache(maxsize=32)
@@ -39,24 +48,22 @@ def robot_loop(n_samples: int, per_sample: int) -> Loop:
 
     def init(p):
         zero = jnp.zeros(p.y0.shape[:1], p.y0.dtype)
-        return p.y0, zero, zero
+        return RobotCarry(p.y0, zero, zero)
 
-    def one_step(m, a, y, vmax, rmax, dt, k):
-        y, _ = rk4_step(lambda t, yy: rhs(m, a, t, yy), k * dt, y, dt)
-        vmax = jnp.maximum(vmax, jnp.sqrt(y[3] ** 2 + y[4] ** 2))
-        return y, vmax, jnp.maximum(rmax, jnp.abs(y[5]))
+    def one_step(m, a, c, dt, k):
+        y, _ = rk4_step(lambda t, yy: rhs(m, a, t, yy), k * dt, c.y, dt)
+        vmax = jnp.maximum(c.max_speed, jnp.sqrt(y[3] ** 2 + y[4] ** 2))
+        return RobotCarry(y, vmax, jnp.maximum(c.max_rate, jnp.abs(y[5])))
 
     def step(p, carry, k):
-        return jax.vmap(one_step, in_axes=(0, 0, 0, 0, 0, 0, None))(p.morph, p.action, *carry, p.dt, k)
+        return jax.vmap(one_step, in_axes=(0, 0, 0, 0, None))(p.morph, p.action, carry, p.clock.dt, k)
 
     def sample(p, carry, j):
-        return carry[0]
+        return carry.y
 
     def finish(p, carry, records):
-        y_end, vmax, rmax = carry
-        states = jnp.concatenate([jnp.moveaxis(records, 0, 1)[:, 1:], y_end[:, None]], axis=1)  # [B, n, 8]
-        ok = jnp.all(jnp.isfinite(states), axis=(1, 2)) & (vmax <= MAX_BODY_SPEED) & (rmax <= MAX_YAW_RATE)
-        ok = ok & validate.within((p.morph, p.action), batch_last=False)
+        states = jnp.concatenate([jnp.moveaxis(records, 0, 1)[:, 1:], carry.y[:, None]], axis=1)  # [B, n, 8]
+        ok = feasible([states], carry.max_speed, carry.max_rate, AQUATIC, (p.morph, p.action), batch_last=False)
         obs = jnp.where(ok[:, None, None], states[..., :6], jnp.nan)
         return dict(observation=obs, flipper=states[..., 6:],
                     energy=kinetic_energy(obs[..., 3], obs[..., 4], obs[..., 5]), diverged=~ok)
@@ -68,16 +75,16 @@ def robot_loop(n_samples: int, per_sample: int) -> Loop:
 @struct.dataclass
 class RobotInputs:
     """``robot_loop``'s parameters, batch-first: ``morph``, ``action``, the initial state
-    ``y0`` [B, 8] (x, y, psi, u, v, r, theta_l, theta_r) and the step ``dt`` [B] (s)."""
+    ``y0`` [B, 8] (x, y, psi, u, v, r, theta_l, theta_r) and the ``clock`` (``Clock`` leaves [B])."""
 
     morph: Morphology
     action: Action
     y0: jax.Array
-    dt: jax.Array
+    clock: Clock
 
 
 def simulate(morph: Morphology, action: Action, flipper_angles, *, heading=0.0, velocity=(0.0, 0.0, 0.0),
-             duration: float = 4.0, dt: float = DEFAULT_DT, n_samples: int = 8, backend: str | None = "jax"):
+             duration: float = 4.0, dt: float = DEFAULT_DT, n_samples: int = 8, backend: str | None = None):
     """Simulate robots from the origin for ``duration`` s, batched over the leading axes of
     every input (broadcast together; e.g. robots x actions as ``[R, 1]`` and ``[1, A]``).
 
@@ -87,10 +94,11 @@ def simulate(morph: Morphology, action: Action, flipper_angles, *, heading=0.0, 
     r rad/s at ``t = k duration / n_samples``, k = 1..n; NaN where diverged), ``flipper``
     [..., n_samples, 2] (rad, the servos' unobserved angles), ``energy`` [..., n_samples]
     (J), ``time`` [n_samples] (s) and ``diverged`` [...] (bool: non-finite, too fast, or a
-    traced parameter out of range). ``backend``: "jax" (default: ``lax.scan``, traceable, so
-    the EEA may jit it whole), "cpu-kernel" or "auto" (``fishjax.engine``: the C kernel on a
-    CPU; the inputs must be concrete)."""
-    n_samples, per = check_clock(duration, dt, n_samples)
+    traced parameter out of range). ``backend``: "auto" (default, or ``$FISHJAX_BACKEND``),
+    "cpu-kernel" or "jax" (``fishjax.engine``), as the fish loops; traced inputs (``simulate``
+    inside ``jax.jit``, as the EEA's pure-JAX plant runs it) always take the ``lax.scan`` path."""
+    clock = Clock.create(duration, dt, window_start=0.0, n_records=n_samples)
+    n_samples, per = clock.n_records, clock.per_record
     angles = validate.check("flipper_angles", flipper_angles, real("rad"))
     if angles is not None and (angles.ndim == 0 or angles.shape[-1] != 2):
         raise validate.ParameterError(f"flipper_angles (rad) must have a last axis of 2 (left, right), "
@@ -105,9 +113,11 @@ def simulate(morph: Morphology, action: Action, flipper_angles, *, heading=0.0, 
     vel = jnp.asarray(velocity, dtype)
     heading = jnp.asarray(heading, dtype)
     shape = jnp.broadcast_shapes(*(x.shape for x in fields), angles.shape[:-1], vel.shape[:-1], heading.shape)
-    inputs = _inputs(tuple(fields), angles, vel, heading, shape, float(dt))
+    inputs = _inputs(tuple(fields), angles, vel, heading, shape, clock)
     batch = math.prod(shape)
-    if backend == "jax":
+    traced = any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves((morph, action, flipper_angles, heading,
+                                                                            velocity)))
+    if traced or engine.resolve_backend(backend) == "jax":
         out = _run_jax(inputs, n_samples, per)
     else:
         out = engine.run(robot_loop(n_samples, per), jax.tree.map(jnp.asarray, inputs), batch, backend)
@@ -117,14 +127,14 @@ def simulate(morph: Morphology, action: Action, flipper_angles, *, heading=0.0, 
 
 
 @functools.partial(jax.jit, static_argnums=(4, 5))
-def _inputs(fields, angles, vel, heading, shape, dt) -> RobotInputs:
+def _inputs(fields, angles, vel, heading, shape, clock) -> RobotInputs:
     """Broadcast inputs flattened to one batch axis, as ``RobotInputs``."""
     flat = lambda x, core=(): jnp.broadcast_to(x, shape + core).reshape((-1,) + core)
     fields = [flat(x) for x in fields]
     n_m = len(Morphology._limits)
     z = jnp.zeros_like(fields[0])
     y0 = jnp.concatenate([jnp.stack([z, z, flat(heading)], -1), flat(vel, (3,)), flat(angles, (2,))], -1)
-    return RobotInputs(Morphology(*fields[:n_m]), Action(*fields[n_m:]), y0, jnp.full(z.shape, dt, z.dtype))
+    return RobotInputs(Morphology(*fields[:n_m]), Action(*fields[n_m:]), y0, clock.leaves(z.shape, z.dtype))
 
 
 @functools.partial(jax.jit, static_argnums=(1, 2))

@@ -1,6 +1,6 @@
 """The one clock of every loop: time arguments checked by name, a duration split into records
-of whole steps, the evaluation window, the clock as per-member leaves, and the divergence
-limits every fish loop applies."""
+of whole steps, the evaluation window, and ``Clock``, the struct every loop reads its time
+step, record spacing and window from (per-member leaves in the loop's parameters)."""
 from __future__ import annotations
 
 import math
@@ -9,8 +9,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-MAX_SPEED = 5.0  # m/s; a body speed above this is divergence, not swimming
-MAX_RATE = 2e3  # rad/s; a joint rate above this is divergence
+from .. import struct, validate
+from .guard import MAX_RATE, MAX_SPEED  # noqa: F401  (older home of the fish loops' limits)
 
 
 def seconds(name, value) -> float:
@@ -48,6 +48,57 @@ def window_start_step(duration, dt, window_start):
     return round(window_start / dt)
 
 
-def clock_leaves(clock, shape, dtype):
-    """The clock as arrays of ``shape``: step counts int32, times (s) in ``dtype``."""
-    return {k: jnp.full(shape, v, jnp.int32 if isinstance(v, int) else dtype) for k, v in clock.items()}
+_COUNTS = ("per_record", "start_step", "n_records")  # the step counts (int32 leaves); the rest are times (s)
+
+
+@struct.dataclass
+class Clock:
+    """One loop's timing, the same fields for every loop: the step ``dt`` (s), the steps per
+    record ``per_record``, the evaluation window's first step ``start_step`` and length
+    ``window`` (s; ``duration - start_step dt``) and the number of records ``n_records``
+    (the run is ``n_records * per_record`` steps). Built by ``Clock.create`` (Python numbers,
+    checked), made per-member leaves by ``leaves`` for a loop's parameters."""
+
+    dt: jax.Array
+    per_record: jax.Array
+    start_step: jax.Array
+    window: jax.Array
+    n_records: jax.Array
+
+    @classmethod
+    def create(cls, duration, dt, record_dt=None, *, window_start=None, n_records=None) -> "Clock":
+        """``duration`` (s) in steps of ``dt`` (s), recorded every ``record_dt`` s (a whole
+        number of steps) or as ``n_records`` equal records; the window opens at
+        ``window_start`` (s, default ``duration / 2``). Raises naming the argument."""
+        if n_records is None:
+            n_records, per_record = record_steps(duration, dt, record_dt)
+        else:
+            n_records, per_record = split_steps(duration, dt, n_records)
+        start_step = window_start_step(duration, dt, window_start)
+        return cls(dt=dt, per_record=per_record, start_step=start_step, window=duration - start_step * dt,
+                   n_records=n_records)
+
+    @property
+    def n_steps(self) -> int:
+        """Steps of the whole run (host-side clock)."""
+        return int(self.n_records) * int(self.per_record)
+
+    def leaves(self, shape, dtype) -> "Clock":
+        """The clock as arrays of ``shape``: step counts int32, times (s) in ``dtype``."""
+        return Clock(**{f: jnp.full(shape, getattr(self, f), jnp.int32 if f in _COUNTS else dtype)
+                        for f in ("dt", "per_record", "start_step", "window", "n_records")})
+
+
+def split_steps(duration, dt, n_records):
+    """``(n_records, per_record)``: ``duration`` (s) as ``n_records`` records of whole ``dt``
+    (s) steps, or a ``ParameterError`` naming what is wrong."""
+    for name, value in (("duration", duration), ("dt", dt)):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+            raise validate.ParameterError(f"{name} (s) must be a positive finite number, got {value!r}")
+    n_records = validate.count("n_samples", n_records, 1)
+    steps = round(duration / dt)
+    per = steps // n_records
+    if abs(steps * dt - duration) > 1e-9 * duration or per * n_records != steps:
+        raise validate.ParameterError(
+            f"duration={duration} s must be a whole number of steps dt={dt} s, divisible into n_samples={n_records}")
+    return n_records, per

@@ -4,7 +4,7 @@ One physics step of ``dt`` (step k, time t = k dt):
 
     y(t)  = measured speed of the fish state at t              [m/s]
     e(t)  = r(t) - y(t)                                        [m/s]
-    u     = controller(e) with sample-and-hold                 [Hz]   (mfac_control / pid_control)
+    u     = controller.step(y, r) with sample-and-hold         [Hz]   (``control.closed_loop``)
     RK4 over [t, t + dt] of the fish and of the NCO phase, with u held over the step:
         phase' = 2 pi u,   command = amplitude sin(phase)      [rad]  (servo target)
 
@@ -41,19 +41,18 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import engine, struct, validate
-from ..control.mfac import mfac_control
-from ..control.pid import pid_control
+from .. import engine, struct
+from ..control.closed_loop import controller as lookup
 from ..engine import Loop
 from ..physics.articulated import dynamics
 from ..physics.integrator import DEFAULT_DT, default_step, rk4_step, warn_if_unstable
 from ..physics.model import Fish
 from .batch import broadcast_batch, by_step, fish_last, members
-from .clock import MAX_RATE, MAX_SPEED, clock_leaves, record_steps, seconds
-from .swim import shape_record
+from .clock import Clock, seconds
+from .guard import FISH, feasible
+from .swim import FishState, shape_record
 
 DEFAULT_AMPLITUDE = math.radians(20.0)  # rad, fixed tail amplitude of the speed loop
-_CONTROL = {"mfac": mfac_control, "pid": pid_control}
 
 
 def _constant_reference(t, args):
@@ -73,8 +72,7 @@ def measured_speed(q, qd, measure: str = "surge"):
 class TrackingInputs:
     """The speed loop's parameters, batch-first: the fish before / after ``switch_time`` (s),
     the controller's parameters before / after and its state, the reference's arguments, the
-    NCO ``amplitude`` (rad) and the ``clock`` (``dt``, ``start_step``, ``per_record``,
-    ``window``)."""
+    NCO ``amplitude`` (rad) and the ``clock`` (``loops.clock.Clock`` leaves)."""
 
     fish: object
     fish_after: object
@@ -84,83 +82,113 @@ class TrackingInputs:
     reference_args: object
     switch_time: jax.Array
     amplitude: jax.Array
-    clock: dict
+    clock: Clock
+
+
+@struct.dataclass
+class TrackingSums:
+    """The speed loop's running sums: ``abs_error`` (integral of |e| over the window, m) and
+    the peaks ``max_rate`` (rad/s) and ``max_speed`` (m/s); fields in pytree-leaf order."""
+
+    abs_error: jax.Array
+    max_rate: jax.Array
+    max_speed: jax.Array
+
+
+@struct.dataclass
+class TrackingCarry:
+    """The speed loop's carry: the fish ``state`` (its ``drive`` the NCO phase, rad), the
+    ``controller``'s state, the frequency ``u`` (Hz) last applied and the ``sums``."""
+
+    state: FishState
+    controller: Any
+    u: jax.Array
+    sums: TrackingSums
+
+
+@struct.dataclass
+class TrackingSignals:
+    """The loop's signals at one step: the controller's next ``state``, the command ``u``
+    (Hz), the error ``e``, measured speed ``y`` and reference ``r`` (m/s), the time ``t``
+    (s) and ``damaged`` (t past the switch)."""
+
+    state: Any
+    u: jax.Array
+    e: jax.Array
+    y: jax.Array
+    r: jax.Array
+    t: jax.Array
+    damaged: jax.Array
 
 
 @functools.lru_cache(maxsize=32)
-def _tracking_loop(kind, reference_fn, measure, anchored, n_records, per_record, record_shape=False):
+def _tracking_loop(ctrl, reference_fn, measure, anchored, n_records, per_record, record_shape=False):
     """The closed speed loop as an ``engine.Loop`` over ``TrackingInputs``: fish leaves
     batch-last, the rest batch-first (the controller's step is vmapped over members);
     ``record_shape`` adds ``loops.swim.shape_record`` to the record."""
-    control = jax.vmap(_CONTROL[kind], in_axes=(0, 0, 0, 0))
+    control = jax.vmap(ctrl.step)
 
     def reference(p, t):  # one member per call: a reference may be any scalar function of (t, its args)
         return jax.vmap(lambda ti, args: jnp.asarray(reference_fn(ti, args), t.dtype).reshape(()))(t, p.reference_args)
 
     def controller(p, carry, k):
-        """(state, u, e, y, r, damaged) at step k from the carry (no side effects)."""
-        y_, cs, _, _ = carry
-        q, qd, _ = y_
-        t = k * p.clock["dt"]
+        """The ``TrackingSignals`` at step k from the carry (no side effects)."""
+        cs, q, qd = carry.controller, carry.state.q, carry.state.qd
+        t = k * p.clock.dt
         speed = measured_speed(q, qd, measure)
         r = reference(p, t)
         e = r - speed
         damaged = t >= p.switch_time
         pick = lambda after, before: jax.tree.map(
             lambda x, z: jnp.where(damaged.reshape(damaged.shape + (1,) * (x.ndim - 1)), x, z), after, before)
-        cs, u = control(pick(p.params_after, p.params), cs, e, p.clock["dt"])
-        return cs, u.astype(speed.dtype), e, speed, r, t, damaged
+        u, cs = control(pick(p.params_after, p.params), cs, speed, r, p.clock.dt)
+        return TrackingSignals(cs, u.astype(speed.dtype), e, speed, r, t, damaged)
 
     def init(p):
         N, B = p.fish.n_segments, p.switch_time.shape[0]
         dtype = jnp.result_type(p.fish.fin.segment_length)
         zero = jnp.zeros((B,), dtype)
         q0 = jnp.zeros((3 + N, B), dtype)
-        return (q0, q0, zero), p.state, zero, dict(abs_error=zero, max_speed=zero, max_rate=zero)
+        return TrackingCarry(FishState(q0, q0, zero), p.state, zero, TrackingSums(zero, zero, zero))
 
     def step(p, carry, k):
-        y, _, _, sums = carry
-        cs, u, e, _, _, _, damaged = controller(p, carry, k)
-        f = jax.tree.map(lambda a, b: jnp.where(damaged, a, b), p.fish_after, p.fish)
-        dt = p.clock["dt"]
+        y, sums = carry.state, carry.sums
+        sig = controller(p, carry, k)
+        f = jax.tree.map(lambda a, b: jnp.where(sig.damaged, a, b), p.fish_after, p.fish)
+        dt, u = p.clock.dt, sig.u
 
         def rhs(t, z):
-            q, qd, phase = z
-            qdd, aux = dynamics(f, q, qd, p.amplitude * jnp.sin(phase), jnp, anchored)
-            return (qd, qdd, 2 * jnp.pi * u), aux
+            qdd, aux = dynamics(f, z.q, z.qd, p.amplitude * jnp.sin(z.drive), jnp, anchored)
+            return FishState(z.qd, qdd, 2 * jnp.pi * u), aux
 
         y_next = rk4_step(rhs, 0.0, y, dt)[0]
-        q, qd, _ = y
-        w = (k >= p.clock["start_step"]).astype(dt.dtype) * dt
+        qd = y.qd
+        w = (k >= p.clock.start_step).astype(dt.dtype) * dt
         speed = jnp.sqrt(qd[0] ** 2 + qd[1] ** 2)
-        sums = dict(
-            abs_error=sums["abs_error"] + w * jnp.abs(e),
-            max_speed=jnp.maximum(sums["max_speed"], speed),
-            max_rate=jnp.maximum(sums["max_rate"], jnp.max(jnp.abs(qd[3:]), axis=0)),
+        sums = TrackingSums(
+            abs_error=sums.abs_error + w * jnp.abs(sig.e),
+            max_speed=jnp.maximum(sums.max_speed, speed),
+            max_rate=jnp.maximum(sums.max_rate, jnp.max(jnp.abs(qd[3:]), axis=0)),
         )
-        return y_next, cs, u, sums
+        return TrackingCarry(y_next, sig.state, u, sums)
 
     def sample(p, carry, j):
         """The loop's signals at t = j record_dt: u is what the step starting at t applies."""
-        _, u, _, y, r, t, _ = controller(p, carry, j * p.clock["per_record"])
+        sig = controller(p, carry, j * p.clock.per_record)
         if not record_shape:
-            return dict(t=t, r=r, y=y, u=u)
-        q, _, phase = carry[0]
-        return dict(t=t, r=r, y=y, u=u, **shape_record(q, p.amplitude * jnp.sin(phase)))
+            return dict(t=sig.t, r=sig.r, y=sig.y, u=sig.u)
+        q, phase = carry.state.q, carry.state.drive
+        return dict(t=sig.t, r=sig.r, y=sig.y, u=sig.u, **shape_record(q, p.amplitude * jnp.sin(phase)))
 
     def finish(p, carry, rec):
-        y_end, _, _, sums = carry
-        q_end, qd_end, phase_end = y_end
-        finite = (jnp.all(jnp.isfinite(q_end), axis=0) & jnp.all(jnp.isfinite(qd_end), axis=0)
-                  & jnp.isfinite(phase_end))
-        for v in sums.values():
-            finite &= jnp.isfinite(v)
-        feasible = finite & (sums["max_speed"] < MAX_SPEED) & (sums["max_rate"] < MAX_RATE)
-        feasible &= validate.within((p.fish, p.fish_after))  # a traced fish parameter out of range: infeasible
+        sums, end = carry.sums, carry.state
+        # a traced fish parameter out of range: infeasible
+        ok = feasible([end.q, end.qd, end.drive, *jax.tree.leaves(sums)], sums.max_speed, sums.max_rate, FISH,
+                      (p.fish, p.fish_after))
         record = {k: jnp.moveaxis(v, -1, 0) for k, v in rec.items()}  # (batch, samples[, core])
-        nan_if_bad = lambda x: jnp.where(feasible, x, jnp.nan)  # a diverged loop is reported, not returned
-        return dict(mae=nan_if_bad(sums["abs_error"] / p.clock["window"]), feasible=feasible,
-                    max_speed=nan_if_bad(sums["max_speed"]), record=record)
+        nan_if_bad = lambda x: jnp.where(ok, x, jnp.nan)  # a diverged loop is reported, not returned
+        return dict(mae=nan_if_bad(sums.abs_error / p.clock.window), feasible=ok,
+                    max_speed=nan_if_bad(sums.max_speed), record=record)
 
     return Loop(init=init, step=step, sample=sample, finish=finish, n_records=n_records,
                 per_record=per_record, layout=fish_last, kind="speed")
@@ -173,7 +201,7 @@ def track(
     reference_fn: Callable[[jax.Array, Any], jax.typing.ArrayLike] | None = None,
     duration: float = 20.0,
     *,
-    kind: str = "mfac",
+    kind: Any = "mfac",
     reference_args: Any = 0.0,
     fish_after: Fish | None = None,
     controller_params_after: Any = None,
@@ -193,6 +221,7 @@ def track(
     fish: ``model.Fish`` (leaves optionally with a leading batch axis).
     controller_params / controller_state: ``MFACParams`` / ``MFACState`` (kind="mfac",
     from ``mfac_init``) or ``PIDParams`` / ``PIDState`` (kind="pid", from ``pid_init``);
+    ``kind`` may also be any ``control.closed_loop.ClosedLoopController`` (init / step);
     the state is batched iff ``controller_state.step`` has a leading axis (build a batch
     with ``jax.vmap(mfac_init)``); an unbatched state is copied to every member.
     reference_fn(t, reference_args) -> r [m/s] (scalar or (batch,)); a reference that
@@ -218,8 +247,7 @@ def track(
     ``record`` (``loops.swim.shape_record``: ``pose``, ``joints``, ``command`` = the NCO's
     servo target, rad), what ``fishjax.plot`` animates; the other outputs are unchanged.
     """
-    if kind not in _CONTROL:
-        raise ValueError(f"kind must be 'mfac' or 'pid', got {kind!r}")
+    ctrl = lookup(kind, 1)
     measured_speed(jnp.zeros(3), jnp.zeros(3), measure)  # validates measure
     if not 0.0 <= window_start < duration:
         raise ValueError(f"window_start must lie in [0, duration={duration}) s, got {window_start}")
@@ -257,13 +285,12 @@ def track(
               switch_time, amplitude)
 
     def run(step, index):
-        n_records, per_record = record_steps(duration, step, record_dt)
-        start_step = round(window_start / step)
-        loop = _tracking_loop(kind, reference_fn, measure, bool(anchored), n_records, per_record, bool(record_shape))
+        clock = Clock.create(duration, step, record_dt, window_start=window_start)
+        loop = _tracking_loop(ctrl, reference_fn, measure, bool(anchored), clock.n_records, clock.per_record,
+                              bool(record_shape))
         size = batch if index is None else len(index)
-        clock = clock_leaves(dict(dt=step, start_step=start_step, per_record=per_record,
-                                  window=duration - start_step * step), (size,), dtype)
-        return engine.run(loop, TrackingInputs(*members(inputs, index), clock), size, backend, devices)
+        return engine.run(loop, TrackingInputs(*members(inputs, index), clock.leaves((size,), dtype)), size, backend,
+                          devices)
 
     if dt is not None:
         for f in (fish, fish_after):

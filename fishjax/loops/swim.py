@@ -11,13 +11,14 @@ cores; very large batches run in equal chunks so memory stays bounded.
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
 from typing import Any, Sequence
 
 import jax
 import jax.numpy as jnp
 
-from .. import engine, validate
+from .. import engine, struct
 from ..control.signals import Controller
 from ..engine import Loop, scan
 from ..metrics import record_times, summarize
@@ -25,22 +26,69 @@ from ..physics.articulated import dynamics
 from ..physics.integrator import default_dt, default_step, rk4_step, warn_if_unstable
 from ..physics.model import Fish
 from .batch import batch_last, broadcast_batch, by_step, members
-from .clock import MAX_RATE, MAX_SPEED, clock_leaves, record_steps, seconds, window_start_step
+from .clock import Clock, seconds
+from .guard import FISH, feasible
+
+
+@struct.dataclass
+class FishState:
+    """The integrated state of a fish loop, components first: ``q`` (3 + N, ...) (m, m, rad,
+    rad...), ``qd`` its rates, ``drive`` the open-loop controller's state (swim) or the NCO
+    phase (rad, the closed loops)."""
+
+    q: jax.Array
+    qd: jax.Array
+    drive: jax.Array
+
+
+@struct.dataclass
+class SwimInputs:
+    """The open-loop swim's parameters: the ``fish``, the open-loop ``controller``, the
+    ``initial_speed`` (m/s) and the ``clock`` (``loops.clock.Clock`` leaves)."""
+
+    fish: Fish
+    controller: Controller
+    initial_speed: jax.Array
+    clock: Clock
+
+
+@struct.dataclass
+class SwimSums:
+    """The swim's running integrals over the window (fields in pytree-leaf order): works (J),
+    ``fin_impulse`` (N s, (2, ...)), ``force_velocity`` (integral of F_fin V^T, N m, (2, 2, ...)),
+    ``path_length`` (m) and the peaks ``max_rate`` (rad/s) and ``max_speed`` (m/s) over the swim."""
+
+    actuator_abs_work: jax.Array
+    actuator_work: jax.Array
+    fin_impulse: jax.Array
+    force_velocity: jax.Array
+    max_rate: jax.Array
+    max_speed: jax.Array
+    path_length: jax.Array
+    water_work: jax.Array
+
+
+@struct.dataclass
+class SwimCarry:
+    """The swim's carry: the ``state``, the ``sums`` and the pose (x, y m, psi rad) at the
+    window's start ``pose_start``."""
+
+    state: FishState
+    sums: SwimSums
+    pose_start: jax.Array
 
 
 def swim_loop(duration: float, dt: float, window_start, record_dt: float, anchored: bool, integrator: str,
               record_shape: bool = False):
-    """The open-loop swim as an ``engine.Loop`` and its clock: returns ``(loop, clock)``.
+    """The open-loop swim as an ``engine.Loop`` and its ``Clock``: returns ``(loop, clock)``.
 
-    The loop runs over params ``(fish, controller, initial_speed, clock)`` (batch-first;
-    the functions see them batch-last); ``clock`` holds the time step ``dt`` (s), the
-    window's first step and the window length (s), so swims of any duration share one
-    compiled step. ``finish`` gives ``metrics.summarize`` of the raw result plus ``record``
-    (batch, samples); ``record_shape`` adds the fish's shape to it (``shape_record``)."""
-    n_records, per_record = record_steps(duration, dt, record_dt)
-    start_step = window_start_step(duration, dt, window_start)
-    clock = dict(dt=dt, start_step=start_step, per_record=per_record, window=duration - start_step * dt)
-    return _swim_loop(n_records, per_record, anchored, integrator, bool(record_shape)), clock
+    The loop runs over ``SwimInputs`` (batch-first; the functions see them batch-last) whose
+    ``clock`` holds the time step, the window and the record spacing as leaves, so swims of
+    any duration share one compiled step. ``finish`` gives ``metrics.summarize`` of the raw
+    result plus ``record`` (batch, samples); ``record_shape`` adds the fish's shape to it
+    (``shape_record``)."""
+    clock = Clock.create(duration, dt, record_dt, window_start=window_start)
+    return _swim_loop(clock.n_records, clock.per_record, anchored, integrator, bool(record_shape)), clock
 
 
 @functools.lru_cache(maxsize=64)
@@ -52,8 +100,8 @@ def _swim_loop(n_records, per_record, anchored, integrator, record_shape=False):
                 n_records=n_records, per_record=per_record, layout=batch_last, kind="swim")
 
 
-def _init(params):
-    fish, controller, initial_speed, _ = params
+def _init(p):
+    fish, controller, initial_speed = p.fish, p.controller, p.initial_speed
     N = fish.n_segments
     batch = fish.fin.segment_length.shape[1:]
     dtype = jnp.result_type(fish.fin.segment_length)
@@ -62,7 +110,7 @@ def _init(params):
     c0 = controller.init_state().astype(dtype)
     c0 = jnp.broadcast_to(c0.reshape(c0.shape + (1,) * len(batch)), c0.shape + batch)
     zero = jnp.zeros(batch, dtype)
-    sums0 = dict(
+    sums0 = SwimSums(
         path_length=zero,
         water_work=zero,
         actuator_work=zero,
@@ -72,7 +120,7 @@ def _init(params):
         max_speed=zero,
         max_rate=zero,
     )
-    return (q0, qd0, c0), sums0, jnp.zeros((3,) + batch, dtype)
+    return SwimCarry(FishState(q0, qd0, c0), sums0, jnp.zeros((3,) + batch, dtype))
 
 
 @functools.lru_cache(maxsize=None)
@@ -80,47 +128,45 @@ def _stepper(anchored, integrator):
     return functools.partial(_step, anchored=anchored, integrator=integrator)
 
 
-def _step(params, carry, k, *, anchored, integrator):
-    fish, controller, _, clock = params
-    y, sums, pose_start = carry
-    dtype = y[0].dtype
-    dt, start_step = clock["dt"], clock["start_step"]
+def _step(p, carry, k, *, anchored, integrator):
+    fish, controller = p.fish, p.controller
+    y, sums, pose_start = carry.state, carry.sums, carry.pose_start
+    dtype = y.q.dtype
+    dt, start_step = p.clock.dt, p.clock.start_step
     t = k * dt
 
     def rhs(t, y):
-        q, qd, c = y
-        qdd, aux = dynamics(fish, q, qd, controller.command(t, c), jnp, anchored)
-        return (qd, qdd, controller.state_derivative(t, c)), aux
+        qdd, aux = dynamics(fish, y.q, y.qd, controller.command(t, y.drive), jnp, anchored)
+        return FishState(y.qd, qdd, controller.state_derivative(t, y.drive)), aux
 
     if integrator == "rk4":
         y_next, aux = rk4_step(rhs, t, y, dt)
     else:  # semi-implicit Euler: velocities first, then positions
         k1, aux = rhs(t, y)
-        qd = y[1] + dt * k1[1]
-        y_next = (y[0] + dt * qd, qd, y[2] + dt * k1[2])
-    q, qd, c = y
+        qd = y.qd + dt * k1.qd
+        y_next = FishState(y.q + dt * qd, qd, y.drive + dt * k1.drive)
+    q, qd = y.q, y.qd
     w = (k >= start_step).astype(dtype) * dt
     speed = jnp.sqrt(qd[0] ** 2 + qd[1] ** 2)
     F = aux["fin_force"]
-    sums = dict(
-        path_length=sums["path_length"] + w * speed,
-        water_work=sums["water_work"] + w * aux["water_power"],
-        actuator_work=sums["actuator_work"] + w * aux["actuator_power"],
-        actuator_abs_work=sums["actuator_abs_work"] + w * jnp.abs(aux["actuator_power"]),
-        force_velocity=sums["force_velocity"] + w * F[:, None] * qd[None, :2],
-        fin_impulse=sums["fin_impulse"] + w * F,
-        max_speed=jnp.maximum(sums["max_speed"], speed),
-        max_rate=jnp.maximum(sums["max_rate"], jnp.max(jnp.abs(qd[3:]), axis=0)),
+    sums = SwimSums(
+        path_length=sums.path_length + w * speed,
+        water_work=sums.water_work + w * aux["water_power"],
+        actuator_work=sums.actuator_work + w * aux["actuator_power"],
+        actuator_abs_work=sums.actuator_abs_work + w * jnp.abs(aux["actuator_power"]),
+        force_velocity=sums.force_velocity + w * F[:, None] * qd[None, :2],
+        fin_impulse=sums.fin_impulse + w * F,
+        max_speed=jnp.maximum(sums.max_speed, speed),
+        max_rate=jnp.maximum(sums.max_rate, jnp.max(jnp.abs(qd[3:]), axis=0)),
     )
     pose_start = jnp.where(k == start_step, q[:3], pose_start)
-    return y_next, sums, pose_start
+    return SwimCarry(y_next, sums, pose_start)
 
 
-def _sample(params, carry, j):
-    _, controller, _, clock = params
-    q, qd, c = carry[0]
-    t = j * clock["per_record"] * clock["dt"]
-    return dict(t=t, x=q[0], y=q[1], psi=q[2], hinge=q[3], command=controller.command(t, c), tip=q[3:].sum(0))
+def _sample(p, carry, j):
+    q, c = carry.state.q, carry.state.drive
+    t = j * p.clock.per_record * p.clock.dt
+    return dict(t=t, x=q[0], y=q[1], psi=q[2], hinge=q[3], command=p.controller.command(t, c), tip=q[3:].sum(0))
 
 
 def shape_record(q, command):
@@ -136,21 +182,19 @@ def _sample_shape(params, carry, j):
     """``_sample`` plus ``shape_record``: a separate function, so a swim that does not ask
     for the shape compiles and runs exactly as before."""
     rec = _sample(params, carry, j)
-    return dict(rec, **shape_record(carry[0][0], rec["command"]))
+    return dict(rec, **shape_record(carry.state.q, rec["command"]))
 
 
-def raw_result(carry, record, window):
-    """The raw result of a swim (see ``simulate``) from the final carry and the records."""
-    y_end, sums, pose_start = carry
-    q_end = y_end[0]
+def raw_result(carry: SwimCarry, record, window, params=()):
+    """The raw result of a swim (see ``simulate``) from the final carry and the records;
+    ``diverged`` is ``guard.feasible``'s negation (``params``: the parameters it checks)."""
+    q_end, sums = carry.state.q, carry.sums
     batch = q_end.shape[1:]
-    finite = jnp.all(jnp.isfinite(q_end), axis=0) & jnp.all(jnp.isfinite(y_end[1]), axis=0)
-    for value in sums.values():
-        finite &= jnp.all(jnp.isfinite(value).reshape((-1,) + batch), axis=0)
-    diverged = ~finite | (sums["max_speed"] > MAX_SPEED) | (sums["max_rate"] > MAX_RATE)
+    values = [q_end, carry.state.qd, *jax.tree.leaves(sums)]
+    diverged = ~feasible(values, sums.max_speed, sums.max_rate, FISH, params)
     return dict(
-        sums=sums,
-        pose_start=pose_start,
+        sums={f.name: getattr(sums, f.name) for f in dataclasses.fields(sums)},
+        pose_start=carry.pose_start,
         pose_end=q_end[:3],
         window=jnp.broadcast_to(jnp.asarray(window, q_end.dtype), batch),
         record=record,
@@ -158,11 +202,10 @@ def raw_result(carry, record, window):
     )
 
 
-def _finish(params, carry, record):
-    raw = raw_result(carry, record, params[3]["window"])
+def _finish(p, carry, record):
     # a traced parameter outside its valid range (the constructors reject concrete ones) is
     # reported like a diverged swim, never returned as data
-    raw["diverged"] = raw["diverged"] | ~validate.within(params[:2])
+    raw = raw_result(carry, record, p.clock.window, (p.fish, p.controller))
     out = summarize(raw)
     record = dict(record)
     record["t"] = record_times(record)
@@ -197,10 +240,10 @@ def simulate(
     loop, clock = swim_loop(duration, dt, window_start, record_dt, anchored, integrator, record_shape)
     batch = jnp.shape(fish.fin.segment_length)[1:]
     dtype = jnp.result_type(fish.fin.segment_length)
-    clock = clock_leaves(clock, batch, dtype)
-    p = (fish, controller, jnp.broadcast_to(jnp.asarray(initial_speed, dtype), batch), clock)
+    clock = clock.leaves(batch, dtype)
+    p = SwimInputs(fish, controller, jnp.broadcast_to(jnp.asarray(initial_speed, dtype), batch), clock)
     carry, record = scan(loop, p)
-    return raw_result(carry, record, clock["window"])
+    return raw_result(carry, record, clock.window)
 
 
 def evaluate(
@@ -254,8 +297,9 @@ def evaluate(
         loop, clock = swim_loop(duration, seconds("dt", step), window_start, record_dt, bool(anchored), integrator,
                                 record_shape)
         size = batch if index is None else len(index)
-        clock = clock_leaves(clock, (size,), jnp.result_type(fish.fin.segment_length))
-        return engine.run(loop, (*members((fish, controller, initial_speed), index), clock), size, backend, devices)
+        clock = clock.leaves((size,), jnp.result_type(fish.fin.segment_length))
+        return engine.run(loop, SwimInputs(*members((fish, controller, initial_speed), index), clock), size, backend,
+                          devices)
 
     out = run(dt, None) if dt is not None else by_step(steps, run)
     return jax.tree.map(lambda x: x[0], out) if unbatched else out

@@ -9,8 +9,8 @@ One physics step of ``dt`` (batched like ``fishjax.track``):
               (line-of-sight with a lookahead distance: Fossen, *Handbook of Marine Craft
               Hydrodynamics and Motion Control*, Wiley 2011, sec. 10.3.2)
     switch    i += 1 once |p - w_i| < ``radius`` (its arrival time recorded)
-    control   u = (frequency Hz, turn rad) = mimo_control(kind, y = (surge m/s, psi rad),
-              r = (speed_ref, psi_d))   (``fishjax.control.mimo``)
+    control   u = (frequency Hz, turn rad) = controller.step(y = (surge m/s, psi rad),
+              r = (speed_ref, psi_d))   (``fishjax.control.closed_loop``)
     command   servo target = amplitude sin(phase) - turn,   phase' = 2 pi frequency
 
 After the last waypoint the fish keeps the last segment's line. The waypoints are a fixed
@@ -33,16 +33,18 @@ import jax.numpy as jnp
 import numpy as np
 import numpy.typing as npt
 
-from .. import engine, struct, validate
-from ..control.mimo import mimo_control, wrap
+from .. import engine, struct
+from ..control.closed_loop import controller as lookup
+from ..control.mimo import wrap
 from ..engine import Loop
 from ..physics.articulated import dynamics
 from ..physics.integrator import rk4_step
 from ..physics.model import Fish
 from .batch import broadcast_batch, fish_last
-from .clock import MAX_RATE, MAX_SPEED, clock_leaves, record_steps, seconds
+from .clock import Clock, seconds
+from .guard import FISH, feasible
 from .speed import DEFAULT_AMPLITUDE, measured_speed
-from .swim import shape_record
+from .swim import FishState, shape_record
 
 
 def check_course(waypoints) -> np.ndarray:
@@ -68,7 +70,8 @@ class CourseInputs:
     """The waypoint loop's parameters, batch-first: the fish before / after ``switch_time``
     (s), the MIMO controller's parameters and state, the waypoints ``wx``, ``wy`` [B, W] (m),
     ``speed_ref`` (m/s), the NCO ``amplitude`` (rad), the line-of-sight ``lookahead`` and the
-    arrival ``radius`` (m) and the ``clock`` (``dt``, ``per_record``, ``duration``)."""
+    arrival ``radius`` (m) and the ``clock`` (``loops.clock.Clock`` leaves; the window is the
+    whole course)."""
 
     fish: object
     fish_after: object
@@ -81,15 +84,56 @@ class CourseInputs:
     amplitude: jax.Array
     lookahead: jax.Array
     radius: jax.Array
-    clock: dict
+    clock: Clock
+
+
+@struct.dataclass
+class CourseSums:
+    """The waypoint loop's running sums: ``cross`` (integral of |e|, m s), ``energy`` (J) and
+    the peaks ``max_rate`` (rad/s) and ``max_speed`` (m/s); fields in pytree-leaf order."""
+
+    cross: jax.Array
+    energy: jax.Array
+    max_rate: jax.Array
+    max_speed: jax.Array
+
+
+@struct.dataclass
+class CourseCarry:
+    """The waypoint loop's carry: the fish ``state`` (its ``drive`` the NCO phase, rad), the
+    ``controller``'s state, the ``target`` waypoint's index, the ``arrival`` times [B, W] (s)
+    and the ``sums``."""
+
+    state: FishState
+    controller: Any
+    target: jax.Array
+    arrival: jax.Array
+    sums: CourseSums
+
+
+@struct.dataclass
+class CourseSignals:
+    """The loop's signals at one step: the controller's next ``state``, its command ``u``
+    [B, 2] (Hz, rad), the cross-track error ``e`` (m), the desired heading ``psi_d`` (rad),
+    the time ``t`` (s), the target ``x1``, ``y1`` (m) and ``damaged``."""
+
+    state: Any
+    u: jax.Array
+    e: jax.Array
+    psi_d: jax.Array
+    t: jax.Array
+    x1: jax.Array
+    y1: jax.Array
+    damaged: jax.Array
 
 
 @functools.lru_cache(maxsize=16)
-def _follow_loop(kind, n_wp, anchored, n_records, per_record, record_shape=False):
-    control = jax.vmap(lambda p, s, y, r, dt: mimo_control(kind, p, s, y, r, dt))
+def _follow_loop(ctrl, n_wp, anchored, n_records, per_record, record_shape=False):
+    control = jax.vmap(ctrl.step)
 
     def guidance(p, q, idx):
-        """(psi_d, e, target x, target y) for the current target index (one-hot sums)."""
+        """``dict(psi_d, e, x1, y1)``: the desired heading, the cross-track error and the
+        target for the current target index (one-hot sums)."""
         wx, wy = p.wx, p.wy  # [B, W]
         x, y = q[0], q[1]
         j = jnp.minimum(idx, n_wp - 1)
@@ -98,17 +142,16 @@ def _follow_loop(kind, n_wp, anchored, n_records, per_record, record_shape=False
         x0 = jnp.where(j == 0, 0.0, pick(wx, j - 1))
         y0 = jnp.where(j == 0, 0.0, pick(wy, j - 1))
         psi_d, e = los_heading(x, y, x0, y0, x1, y1, p.lookahead)
-        return psi_d, e, x1, y1
+        return dict(psi_d=psi_d, e=e, x1=x1, y1=y1)
 
     def signals(p, carry, k):
-        y_, cs, idx, _, _ = carry
-        q, qd, _ = y_
-        t = k * p.clock["dt"]
-        psi_d, e, x1, y1 = guidance(p, q, idx)
+        cs, idx, q, qd = carry.controller, carry.target, carry.state.q, carry.state.qd
+        t = k * p.clock.dt
+        g = guidance(p, q, idx)
         out = jnp.stack([measured_speed(q, qd), q[2]], -1)  # [B, 2]
-        ref = jnp.stack([p.speed_ref, q[2] + wrap(psi_d - q[2])], -1)
-        cs, u = control(p.params, cs, out, ref, p.clock["dt"])
-        return cs, u, e, psi_d, t, x1, y1, t >= p.switch_time
+        ref = jnp.stack([p.speed_ref, q[2] + wrap(g["psi_d"] - q[2])], -1)
+        u, cs = control(p.params, cs, out, ref, p.clock.dt)
+        return CourseSignals(cs, u, g["e"], g["psi_d"], t, g["x1"], g["y1"], t >= p.switch_time)
 
     def init(p):
         N, B = p.fish.n_segments, p.wx.shape[0]
@@ -116,53 +159,49 @@ def _follow_loop(kind, n_wp, anchored, n_records, per_record, record_shape=False
         zero = jnp.zeros((B,), dtype)
         q0 = jnp.zeros((3 + N, B), dtype)
         arrival = jnp.full((B, n_wp), jnp.inf, dtype)
-        sums = dict(cross=zero, energy=zero, max_speed=zero, max_rate=zero)
-        return (q0, q0, zero), p.state, jnp.zeros((B,), jnp.int32), arrival, sums
+        sums = CourseSums(cross=zero, energy=zero, max_rate=zero, max_speed=zero)
+        return CourseCarry(FishState(q0, q0, zero), p.state, jnp.zeros((B,), jnp.int32), arrival, sums)
 
     def step(p, carry, k):
-        y, _, idx, arrival, sums = carry
-        cs, u, e, _, t, x1, y1, damaged = signals(p, carry, k)
-        f = jax.tree.map(lambda a, b: jnp.where(damaged, a, b), p.fish_after, p.fish)
-        dt = p.clock["dt"]
+        y, idx, arrival, sums = carry.state, carry.target, carry.arrival, carry.sums
+        sig = signals(p, carry, k)
+        u, e, t, x1, y1 = sig.u, sig.e, sig.t, sig.x1, sig.y1
+        f = jax.tree.map(lambda a, b: jnp.where(sig.damaged, a, b), p.fish_after, p.fish)
+        dt = p.clock.dt
         freq, turn = u[:, 0].astype(dt.dtype), u[:, 1].astype(dt.dtype)
 
         def rhs(tt, z):
-            q, qd, phase = z
-            qdd, aux = dynamics(f, q, qd, p.amplitude * jnp.sin(phase) - turn, jnp, anchored)
-            return (qd, qdd, 2 * jnp.pi * freq), aux
+            qdd, aux = dynamics(f, z.q, z.qd, p.amplitude * jnp.sin(z.drive) - turn, jnp, anchored)
+            return FishState(z.qd, qdd, 2 * jnp.pi * freq), aux
 
         y_next, aux = rk4_step(rhs, 0.0, y, dt)
-        q, qd, _ = y
+        q, qd = y.q, y.qd
         near = (jnp.hypot(q[0] - x1, q[1] - y1) < p.radius) & (idx < n_wp)
         arrival = jnp.stack([jnp.where(near & (idx == i), t, arrival[:, i]) for i in range(n_wp)], -1)
         speed = jnp.sqrt(qd[0] ** 2 + qd[1] ** 2)
-        sums = dict(cross=sums["cross"] + dt * jnp.abs(e),
-                    energy=sums["energy"] + dt * jnp.abs(aux["actuator_power"]),
-                    max_speed=jnp.maximum(sums["max_speed"], speed),
-                    max_rate=jnp.maximum(sums["max_rate"], jnp.max(jnp.abs(qd[3:]), axis=0)))
-        return y_next, cs, idx + near.astype(jnp.int32), arrival, sums
+        sums = CourseSums(cross=sums.cross + dt * jnp.abs(e),
+                          energy=sums.energy + dt * jnp.abs(aux["actuator_power"]),
+                          max_speed=jnp.maximum(sums.max_speed, speed),
+                          max_rate=jnp.maximum(sums.max_rate, jnp.max(jnp.abs(qd[3:]), axis=0)))
+        return CourseCarry(y_next, sig.state, idx + near.astype(jnp.int32), arrival, sums)
 
     def sample(p, carry, j):
-        _, u, e, psi_d, t, _, _, _ = signals(p, carry, j * p.clock["per_record"])
-        q, qd, phase = carry[0]
-        rec = dict(t=t, x=q[0], y=q[1], psi=q[2], psi_d=psi_d, speed=measured_speed(q, qd), frequency=u[:, 0],
-                   turn=u[:, 1], cross_track=e, target=carry[2])
+        sig = signals(p, carry, j * p.clock.per_record)
+        u = sig.u
+        q, qd, phase = carry.state.q, carry.state.qd, carry.state.drive
+        rec = dict(t=sig.t, x=q[0], y=q[1], psi=q[2], psi_d=sig.psi_d, speed=measured_speed(q, qd), frequency=u[:, 0],
+                   turn=u[:, 1], cross_track=sig.e, target=carry.target)
         if record_shape:  # the servo target the step starting at t applies
             rec.update(shape_record(q, p.amplitude * jnp.sin(phase) - u[:, 1].astype(phase.dtype)))
         return rec
 
     def finish(p, carry, rec):
-        y_end, _, idx, arrival, sums = carry
-        q_end, qd_end, phase_end = y_end
-        finite = jnp.all(jnp.isfinite(q_end), axis=0) & jnp.all(jnp.isfinite(qd_end), axis=0) & jnp.isfinite(phase_end)
-        for v in sums.values():
-            finite &= jnp.isfinite(v)
-        feasible = finite & (sums["max_speed"] < MAX_SPEED) & (sums["max_rate"] < MAX_RATE)
-        feasible &= validate.within((p.fish, p.fish_after))
-        bad = lambda x: jnp.where(feasible.reshape(feasible.shape + (1,) * (x.ndim - 1)), x, jnp.nan)
-        duration = p.clock["duration"]
-        return dict(arrival=bad(arrival), reached=feasible & (idx >= n_wp), cross_track=bad(sums["cross"] / duration),
-                    energy=bad(sums["energy"]), feasible=feasible,
+        idx, arrival, sums, end = carry.target, carry.arrival, carry.sums, carry.state
+        ok = feasible([end.q, end.qd, end.drive, *jax.tree.leaves(sums)], sums.max_speed, sums.max_rate, FISH,
+                      (p.fish, p.fish_after))
+        bad = lambda x: jnp.where(ok.reshape(ok.shape + (1,) * (x.ndim - 1)), x, jnp.nan)
+        return dict(arrival=bad(arrival), reached=ok & (idx >= n_wp), cross_track=bad(sums.cross / p.clock.window),
+                    energy=bad(sums.energy), feasible=ok,
                     record={k: jnp.moveaxis(v, -1, 0) for k, v in rec.items()})  # (batch, samples[, core])
 
     return Loop(init=init, step=step, sample=sample, finish=finish, n_records=n_records, per_record=per_record,
@@ -170,20 +209,20 @@ def _follow_loop(kind, n_wp, anchored, n_records, per_record, record_shape=False
 
 
 def follow(fish: Fish, controller_params: Any, controller_state: Any, waypoints: npt.ArrayLike, duration: float = 60.0,
-           *, kind: str = "mfac", speed_ref: npt.ArrayLike = 0.1, lookahead: npt.ArrayLike = 0.3,
+           *, kind: Any = "mfac", speed_ref: npt.ArrayLike = 0.1, lookahead: npt.ArrayLike = 0.3,
            radius: npt.ArrayLike = 0.15, amplitude: jax.typing.ArrayLike = DEFAULT_AMPLITUDE,
            fish_after: Fish | None = None, switch_time: jax.typing.ArrayLike = math.inf, dt: float = 2e-3,
            record_dt: float = 0.1, anchored: bool = False, backend: str | None = None,
            record_shape: bool = False) -> dict[str, Any]:
     """Follow ``waypoints`` ([W, 2] or per member [B, W, 2], m, from the start at the origin
     heading +x) for ``duration`` s with a ``kind`` ("mfac": ``MIMOMFACParams``; "pid":
-    ``control.mimo.pid_pair``) speed and heading controller. ``speed_ref`` (m/s),
+    ``control.mimo.pid_pair``; or any two-channel ``control.closed_loop.ClosedLoopController``)
+    speed and heading controller. ``speed_ref`` (m/s),
     ``lookahead`` and ``radius`` (m) may be per member. Returns the module docstring's
     metrics with a leading batch axis (none if nothing was batched). ``record_shape=True``
     adds the fish's shape to ``record`` (``loops.swim.shape_record``: ``pose``, ``joints``,
     ``command`` = the servo target, rad), what ``fishjax.plot`` animates."""
-    if kind not in ("mfac", "pid"):
-        raise ValueError(f"kind must be 'mfac' or 'pid', got {kind!r}")
+    ctrl = lookup(kind, 2)
     w = check_course(waypoints)
     for name, v, lo in (("speed_ref", speed_ref, 0.0), ("lookahead", lookahead, 1e-6), ("radius", radius, 1e-6)):
         a = np.asarray(v, float)
@@ -199,9 +238,9 @@ def follow(fish: Fish, controller_params: Any, controller_state: Any, waypoints:
                         jnp.asarray(lookahead, dtype), jnp.asarray(radius, dtype), per_member_course)
     wx, wy = (jnp.broadcast_to(jnp.asarray(w[..., c], dtype), (batch, n_wp)) for c in (0, 1))
     duration, dt, record_dt = seconds("duration", duration), seconds("dt", dt), seconds("record_dt", record_dt)
-    n_records, per_record = record_steps(duration, dt, record_dt)
-    loop = _follow_loop(kind, n_wp, bool(anchored), n_records, per_record, bool(record_shape))
-    clock = clock_leaves(dict(dt=dt, per_record=per_record, duration=duration), (batch,), dtype)
-    p = CourseInputs(fish, fish_after, params, cstate, wx, wy, speed_ref, switch_time, amplitude, lookahead, radius, clock)
+    clock = Clock.create(duration, dt, record_dt, window_start=0.0)
+    loop = _follow_loop(ctrl, n_wp, bool(anchored), clock.n_records, clock.per_record, bool(record_shape))
+    p = CourseInputs(fish, fish_after, params, cstate, wx, wy, speed_ref, switch_time, amplitude, lookahead, radius,
+                     clock.leaves((batch,), dtype))
     out = engine.run(loop, p, batch, backend, None)
     return jax.tree.map(lambda x: x[0], out) if unbatched else out

@@ -61,7 +61,7 @@ Forces
 
 Integration (``fishjax.loops.aquatic``): classical RK4 (``physics.integrator.rk4_step``)
 with a fixed step, an ``engine.Loop`` (the C kernel or ``lax.scan``); a run whose state
-turns non-finite or exceeds ``MAX_BODY_SPEED`` / ``MAX_YAW_RATE`` is flagged ``diverged``
+turns non-finite or exceeds ``loops.guard.AQUATIC`` (3 m/s, 100 rad/s) is flagged ``diverged``
 and its observations are NaN, never data.
 """
 from __future__ import annotations
@@ -93,8 +93,6 @@ MAX_CAUDAL_FREQUENCY = 2.0  # Hz
 #: RK4 step (s). Over 200 random models x actions x angles (4 s, 8 samples) the observation
 #: error (``eea.observation_error``) against dt = 5 ms is at most 8e-7 at 20 ms, 6e-6 at 25 ms.
 DEFAULT_DT = 0.02
-MAX_BODY_SPEED = 3.0  # m/s: faster is divergence, not swimming
-MAX_YAW_RATE = 100.0  # rad/s: faster is divergence
 #: IMU channels of an observation and the scale that makes each dimensionless in errors
 OBSERVATION = ("x", "y", "psi", "u", "v", "r")  # m, m, rad, m/s, m/s, rad/s
 OBSERVATION_SCALE = (0.01, 0.01, 0.1, 0.01, 0.01, 0.1)  # 1 cm, 0.1 rad, 1 cm/s, 0.1 rad/s

@@ -24,7 +24,7 @@ the accelerations here are the parts linear in q'' and the recursion has no bias
 * servo: the hinge acceleration is prescribed, so segment 0 moves rigidly with the body
   plus a known joint acceleration; EM: the projected hinge is linear in its torque, so
   the body is solved for the free and the per-unit-torque response, which give
-  ``free_acc`` and ``per_torque`` of ``model.electromagnetic_torque``;
+  ``free_acc`` and ``per_torque`` of the actuator's ``hinge_torque``;
 * the body's 3 x 3 system (Kirchhoff mass plus the fin's articulated inertia) by its
   adjugate (zero accelerations when ``anchored``);
 * hinge -> tip: joint accelerations ``q''_i = (tau_i - p^A_m - U . a'_i) / D_i`` from
@@ -39,14 +39,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .model import (
-    ElectromagneticActuator,
-    Fish,
-    diagnostics,
-    electromagnetic_torque,
-    servo_acceleration,
-    velocity_terms,
-)
+from .model import Fish, diagnostics, velocity_terms
 
 
 def dynamics(fish: Fish, q, qd, command, xp=np, anchored: bool = False):
@@ -57,13 +50,16 @@ def dynamics(fish: Fish, q, qd, command, xp=np, anchored: bool = False):
     (``fin_force``, world frame, (2, *batch), N), the power the fin delivers to the water
     (``water_power``, W), the actuator ``torque`` (N m) and ``actuator_power`` (W).
     ``anchored=True`` holds the body fixed (the "mathematical model" of section 3.2.1).
-    The command is the servo's target angle (rad) or the electromagnetic coil's voltage (V).
+    The command is the servo's target angle (rad) or the electromagnetic coil's voltage (V):
+    the actuator is read only through its interface (``torque_driven``, then
+    ``hinge_acceleration(command, phi0, dphi0, xp)`` or ``hinge_torque(command, phi0, dphi0,
+    free_acc, per_torque, xp)`` and ``rotor_inertia``), so a new actuator is a new class.
     O(N) articulated-body recursion (module docstring); ``tests/dense_oracle.py`` is the
     dense mass-matrix solve it reproduces.
     """
     T = velocity_terms(fish, q, qd, xp)
     N, L = T.N, T.L
-    em = isinstance(fish.actuator, ElectromagneticActuator)  # static: each kind compiles its own RHS
+    em = fish.actuator.torque_driven  # static: each kind compiles its own RHS
     tau = T.joint_torque  # passive joints' spring + damper torques (entry 0: the hinge)
     # constant inertias of segment i about its base (per fish)
     muL = [T.mu[i] * L[i] for i in range(N)]
@@ -107,7 +103,7 @@ def dynamics(fish: Fish, q, qd, command, xp=np, anchored: bool = False):
     d0x, d0y = T.rx[0], T.ry[0]
     demand = None
     if not em:
-        demand = servo_acceleration(fish.actuator, command, T.phi[0], T.dphi[0], xp)
+        demand = fish.actuator.hinge_acceleration(command, T.phi[0], T.dphi[0], xp)
     if not anchored:
         Mxx, Mxy, Myy = T.body_mass
         if em:  # projected hinge: 2 x 2 block; its wrench is free + torque x (U / D, 1)
@@ -144,7 +140,7 @@ def dynamics(fish: Fish, q, qd, command, xp=np, anchored: bool = False):
             (fax, fay, fam), (pax, pay, pam) = at_hinge
             free_acc = (res[0] - Ux[0] * fax - Uy[0] * fay) / D[0] - fam
             per_torque = (1.0 - Ux[0] * pax - Uy[0] * pay) / D[0] - pam
-        torque = electromagnetic_torque(fish.actuator, command, T.phi[0], T.dphi[0], free_acc, per_torque, xp)
+        torque = fish.actuator.hinge_torque(command, T.phi[0], T.dphi[0], free_acc, per_torque, xp)
         hinge_acc = free_acc + torque * per_torque
         if anchored:
             body_acc, ax, ay, am = [0.0, 0.0, 0.0], 0.0, 0.0, 0.0

@@ -20,7 +20,9 @@ segment inertias), shared with the dense mass-matrix solve kept as the test orac
 
 The actuator is a position ``Servo`` (chapters 3, 4, 6, 7: it prescribes the hinge
 acceleration) or an ``ElectromagneticActuator`` (chapter 5: coil torque from a voltage,
-centering magnet, hard stop); ``dynamics`` dispatches on its Python type.
+centering magnet, hard stop); ``dynamics`` reads an actuator only through its interface:
+``torque_driven`` (static), then ``hinge_acceleration`` or ``hinge_torque`` and
+``rotor_inertia``.
 
 The right-hand side is written once against a NumPy-like namespace ``xp`` with any
 leading batch axes, so the same source runs as the JAX simulator (``xp = jax.numpy``)
@@ -191,8 +193,16 @@ class Servo:
     velocity_time_constant: float = 0.005  # s (ours: a fast hobby servo)
     position_time_constant: float = 0.010  # s (ours: 2x the velocity loop, zeta = 0.71)
 
+    #: the actuator interface ``articulated.dynamics`` reads: a servo prescribes the hinge
+    #: acceleration (``hinge_acceleration``); a torque-driven actuator gives ``hinge_torque``
+    torque_driven = False
+
     def __post_init__(self):
         validate.check_fields(self, self._limits)
+
+    def hinge_acceleration(self, command, phi0, dphi0, xp):
+        """The prescribed hinge acceleration, rad/s^2 (``servo_acceleration``)."""
+        return servo_acceleration(self, command, phi0, dphi0, xp)
 
 
 def check_concrete(owner: str, checks):
@@ -254,8 +264,17 @@ class ElectromagneticActuator:
     amplitude_limit: float = float(np.deg2rad(38.0))  # rad ("fixed maximum amplitude of 38", 5.1.4)
     stop_frequency: float = 1500.0  # rad/s (ours: contact time scale of the hard stop; needs dt <= 1 ms)
 
+    #: torque-driven: ``articulated.dynamics`` asks ``hinge_torque`` for the hinge torque and
+    #: adds ``rotor_inertia`` to segment 0
+    torque_driven = True
+
     def __post_init__(self):
         validate.check_fields(self, self._limits)
+
+    def hinge_torque(self, command, phi0, dphi0, free_acc, per_torque, xp):
+        """The hinge torque, N m (``electromagnetic_torque``): ``free_acc`` (rad/s^2) and
+        ``per_torque`` (1/(kg m^2)) are the hinge's response without and per unit torque."""
+        return electromagnetic_torque(self, command, phi0, dphi0, free_acc, per_torque, xp)
 
     @property
     def coil_damping(self) -> Any:
@@ -268,11 +287,17 @@ class ElectromagneticActuator:
         return self.max_power * pwr
 
 
+def _is_actuator(value) -> bool:
+    """A pytree object with the actuator interface ``articulated.dynamics`` reads."""
+    method = "hinge_torque" if getattr(type(value), "torque_driven", None) else "hinge_acceleration"
+    return isinstance(getattr(type(value), "torque_driven", None), bool) and callable(getattr(value, method, None))
+
+
 @struct.dataclass
 class Fish:
     """A complete robot: body, fin and the actuator at the fin base (a ``Servo`` or an
-    ``ElectromagneticActuator``; ``dynamics`` dispatches on its Python type, so each kind
-    compiles its own right-hand side). ``servo=`` is accepted as the older keyword."""
+    ``ElectromagneticActuator``, or any actuator with their interface: ``torque_driven`` and
+    ``hinge_acceleration`` / ``hinge_torque``; each kind compiles its own right-hand side). ``servo=`` is accepted as the older keyword."""
 
     body: Body
     fin: Fin
@@ -287,6 +312,8 @@ class Fish:
         if not validate.rebuilt():
             for name, value, kinds in (("body", body, (Body,)), ("fin", fin, (Fin,)),
                                        ("actuator", actuator, (Servo, ElectromagneticActuator))):
+                if name == "actuator" and _is_actuator(value):
+                    continue
                 if not isinstance(value, kinds):
                     raise validate.ParameterTypeError(
                         f"Fish.{name} must be a {' or '.join(k.__name__ for k in kinds)}, got {type(value).__name__}")

@@ -8,7 +8,10 @@ experiments (:mod:`fishjax.experiments`), each a module with a ``main(argv)``:
 - :mod:`.sensitivity`: the queues of the model's other readings and docs/sensitivity.md
   (``fishjax sensitivity``, ``python scripts/sensitivity.py``);
 - :mod:`.publish`: copy finished runs into docs/results and regenerate docs/REPRODUCTION.md
-  and docs/runs.md (``fishjax publish``, ``python scripts/publish_results.py``).
+  and docs/runs.md (``fishjax publish``, ``python scripts/publish_results.py``);
+- :mod:`.migrate`: rewrite, once, a run's EEA and mode-discovery checkpoints of fishjax 0.8 and
+  earlier in the current format, stamped with the run's identity if it is on the current model
+  (``python scripts/migrate_checkpoints.py docs/results``).
 
 An entry point (floor 6 of docs/architecture.md, beside :mod:`fishjax.cli`, which calls it):
 importing this package imports none of them. Paths default to the checkout's (``ROOT``).

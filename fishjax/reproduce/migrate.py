@@ -5,7 +5,7 @@ format of :mod:`fishjax.search.checkpoint`, in place:
 
 Those formats record no identity (model revision, readings, settings), so a run resuming from
 them refuses them, and a published run could not be re-derived from its published checkpoints.
-A run directory's are stamped with the identity that ``fishjax run <id> --resume`` with the
+A run directory's checkpoints are stamped with the identity that ``fishjax run <id> --resume`` with the
 settings of its ``summary.json`` computes today (``experiments.common.identity``), and only if
 the run is on the current model (``revision.is_current``: computed on the current revision, or
 on one whose later revisions leave its experiment unchanged). A run on an older model is
@@ -34,11 +34,13 @@ from ..experiments.common import identity
 from ..modes import discovery
 from ..report import DRIVING
 from ..search import checkpoint
+from . import ROOT
 
 
 class MigrationRefused(ValueError):
     """A run whose checkpoints may not be stamped: not on the current model, without a summary,
-    or with a checkpoint of an EEA this module does not know."""
+    or with an EEA checkpoint this module does not know or whose best model is not the
+    published one."""
 
 
 def _eea_7_7(cfg, summary: dict, directory: Path, name: str):
@@ -55,6 +57,8 @@ def _eea_7_7(cfg, summary: dict, directory: Path, name: str):
     if not data.is_file():
         return e7_7.eea_settings(cfg, treatment), None
     with np.load(data) as z:
+        if f"best_genes_{treatment}" not in z.files:
+            return e7_7.eea_settings(cfg, treatment), None
         genes = z[f"best_genes_{treatment}"][int(r)]
     return e7_7.eea_settings(cfg, treatment), \
         lambda st: np.array_equal(np.asarray(st.models.population[jnp.argmin(st.models.fitness)]), genes)
@@ -187,6 +191,8 @@ def migrate_run(directory, dry_run: bool = False) -> tuple[list[tuple[Path, str]
 def _run_dirs(paths) -> list[Path]:
     out = []
     for p in map(Path, paths):
+        if not p.is_dir():
+            raise MigrationRefused(f"{p} is not a directory (a run's, or a results root of runs)")
         if (p / "summary.json").is_file() or any(p.glob("checkpoint_*.npz")):
             out.append(p)
         else:
@@ -196,11 +202,16 @@ def _run_dirs(paths) -> list[Path]:
 
 def main(argv=None, prog=None) -> int:
     ap = argparse.ArgumentParser(prog=prog, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("paths", nargs="*", default=["docs/results"], help="run directories or results roots")
+    ap.add_argument("paths", nargs="*", default=[str(ROOT / "docs" / "results")],
+                    help="run directories or results roots (default: the checkout's docs/results)")
     ap.add_argument("--dry-run", action="store_true", help="list what would be migrated; write nothing")
     args = ap.parse_args(argv)
     refused = 0
-    for d in _run_dirs(args.paths):
+    try:
+        dirs = _run_dirs(args.paths)
+    except MigrationRefused as err:
+        ap.error(str(err))
+    for d in dirs:
         try:
             done, left = migrate_run(d, dry_run=args.dry_run)
         except (MigrationRefused, checkpoint.CheckpointError) as err:
