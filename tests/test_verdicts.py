@@ -380,11 +380,13 @@ def test_5_2_activation_time_is_calibrated_on_the_rotor_fit():
 
 def test_5_3_morphology_optimum_is_judged_on_our_evolved_fastest_design():
     """The claim is that the evolved fastest design is a morphological optimum: our own (5.1's
-    fastest), not the Table 5.2 design our model does not find; the published run lacks those
-    sweeps, so the row is stale until 5.3 is re-run."""
+    fastest), not the Table 5.2 design our model does not find; a summary without those sweeps
+    (a run before 5.3 swept our design) is stale, never guessed."""
     published = json.loads((PUBLISHED / "5.3" / "summary.json").read_text())
     rows = v.judge("5.3", published)
-    assert _kind(rows, "evolved fastest design") == "stale"
+    assert _kind(rows, "evolved fastest design") in (R, P, N)  # the published run swept it
+    older = {k: x for k, x in published.items() if k != "morphology_slows_evolved_fastest"}
+    assert _kind(v.judge("5.3", older), "evolved fastest design") == "stale"
     assert _kind(rows, "Table 5.2 Best Speed design") == v.INFO  # the text's design in our model: shown
     for slows, expected in (((True, True, True), R), ((True, True, False), P), ((False, False, True), N),
                             ((False, False, False), N)):

@@ -1,7 +1,7 @@
 """Copy the small outputs of full / reduced runs (summary.json, controller.json, figures)
 from results/<id>/ into docs/results/<id>/ and regenerate the generated block of
 docs/REPRODUCTION.md (verdict counts per chapter and every row, from the published
-summaries only) and the cost table of docs/runs.md. Bulky raw data (data.npz) stays in results/ (except the figure data of an experiment drawn from it, ``fishjax plot``); the small search checkpoints
+summaries only), the cost table of docs/runs.md and docs/sensitivity.md. Bulky raw data (data.npz) stays in results/ (except the figure data of an experiment drawn from it, ``fishjax plot``); the small search checkpoints
 are copied so a fresh clone can resume, and chapter 7's modes, limits and sweep (its data
 product, ~2 MB compressed) are copied whole.
 
@@ -26,6 +26,7 @@ import shutil
 from pathlib import Path
 
 from .. import experiments, report, verdicts
+from . import sensitivity
 
 #: Search checkpoints are a few kB: publishing them lets a fresh clone resume a reduced run
 #: towards the full size (copy them back into results/<id>/ and add --resume).
@@ -89,5 +90,6 @@ def main(argv=None, prog=None):
     report.publish(report.report(dest_root, write=False, figures="results/"), Path(args.docs) / "REPRODUCTION.md")
     report.write_block(report.cost_table(report.load_summaries(dest_root), report.load_measured(dest_root)),
                        Path(args.docs) / "runs.md")
+    sensitivity.write(Path(args.docs))  # its primary column is the published table's
     if refused:
         raise SystemExit(f"{len(refused)} derived run(s) not published: their sources differ from the published ones")

@@ -326,6 +326,12 @@ def main(argv=None, prog=None):
         return run_queue(args.run, args.only)
     if args.collect:
         collect(docs)
+    print(write(docs))
+
+
+def write(docs: Path) -> str:
+    """Regenerate ``docs/sensitivity.md`` from the published summaries and the collected
+    queues (no simulation); returns its text."""
     text = "\n".join([
         "# Sensitivity of the verdicts to the model's open choices",
         "",
@@ -371,4 +377,4 @@ def main(argv=None, prog=None):
         "",
     ])
     (docs / "sensitivity.md").write_text(text)
-    print(text)
+    return text
