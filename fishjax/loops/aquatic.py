@@ -117,7 +117,7 @@ def simulate(morph: Morphology, action: Action, flipper_angles, *, heading=0.0, 
     batch = math.prod(shape)
     traced = any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves((morph, action, flipper_angles, heading,
                                                                             velocity)))
-    if traced or engine.resolve_backend(backend) == "jax":
+    if traced or backend == "jax":  # one jitted program (the EEA's pure-JAX plant jits it whole)
         out = _run_jax(inputs, n_samples, per)
     else:
         out = engine.run(robot_loop(n_samples, per), jax.tree.map(jnp.asarray, inputs), batch, backend)

@@ -10,7 +10,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import struct, validate
-from .guard import MAX_RATE, MAX_SPEED  # noqa: F401  (older home of the fish loops' limits)
 
 
 def seconds(name, value) -> float:

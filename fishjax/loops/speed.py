@@ -222,7 +222,8 @@ def track(
     controller_params / controller_state: ``MFACParams`` / ``MFACState`` (kind="mfac",
     from ``mfac_init``) or ``PIDParams`` / ``PIDState`` (kind="pid", from ``pid_init``);
     ``kind`` may also be any ``control.closed_loop.ClosedLoopController`` (init / step);
-    the state is batched iff ``controller_state.step`` has a leading axis (build a batch
+    the state is batched iff ``controller_state.step`` has a leading axis (a state without
+    ``step`` is copied to every member) (build a batch
     with ``jax.vmap(mfac_init)``); an unbatched state is copied to every member.
     reference_fn(t, reference_args) -> r [m/s] (scalar or (batch,)); a reference that
     needs no arguments can ignore them; ``reference_args`` may be any pytree of per-member
@@ -265,7 +266,8 @@ def track(
                                     jax.tree.map(lambda a: jnp.asarray(a, dtype), reference_args),
                                     jnp.asarray(switch_time, dtype),
                                     jnp.asarray(amplitude, dtype))
-    state_batched = jnp.ndim(controller_state.step) == 1
+    # batched iff its ``step`` counter has a leading axis; a state without one is per member
+    state_batched = jnp.ndim(getattr(controller_state, "step", 0)) == 1
     if state_batched:
         n = jnp.shape(controller_state.step)[0]
         if unbatched:
