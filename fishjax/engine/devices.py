@@ -18,9 +18,10 @@ MAX_CHUNK = 16384  # members per compiled JAX call; larger batches run in chunks
 
 
 def _bucket(n: int) -> int:
-    """Padded chunk size: n rounded up to a power of two, so every batch size between two
-    powers shares one compiled shape (the padding members are sliced off)."""
-    return 1 << (int(n) - 1).bit_length()
+    """Padded batch size: n rounded up to a multiple of 2^(floor(log2 n) - 2) (at most 25 %
+    padding), so nearby batch sizes share one compiled shape."""
+    step = 1 << max(n.bit_length() - 3, 0)
+    return -(-n // step) * step
 
 
 _THREAD_PREFIX = "fishjax-device"

@@ -107,11 +107,10 @@ class _Kernel:
         return jax.tree.unflatten(tree, leaves)
 
     def __call__(self, loop, params, batch):
-        # init and finish run on the batch padded to a power of two m of at least one block
-        # of lanes (repeating the last member), so each compiles once per bucket, not once
-        # per batch size (a finish compile costs ~0.8 s); the C loop runs the batch rounded
-        # up to its lanes
-        m = max(1 << (batch - 1).bit_length(), self.lanes)
+        # init and finish run on the batch padded to a power of two m (repeating the last
+        # member), so each compiles once per bucket, not once per batch size (a finish
+        # compile costs ~0.8 s); the C loop runs the batch rounded up to its lanes
+        m = 1 << (batch - 1).bit_length()
         pad = lambda tree, axes: jax.tree.unflatten(jax.tree.structure(tree), [
             x if a is None else _pad_members(x, a, m) for x, a in zip(jax.tree.leaves(tree), axes)])
         every_leaf_first = lambda tree: [0] * len(jax.tree.leaves(tree))
