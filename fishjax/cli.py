@@ -56,6 +56,16 @@ def _error_line(err: BaseException) -> str:
     return text if isinstance(err, UsageError) else f"{type(err).__name__}: {text}"
 
 
+
+def published_dir() -> str:
+    """Where the published runs are: ``docs/results`` of the current directory, else of the
+    checkout this fishjax is installed from (so ``show`` / ``plot`` / ``animate`` work from
+    anywhere in an editable install)."""
+    here = os.path.join("docs", "results")
+    checkout = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "docs", "results")
+    return here if os.path.isdir(here) or not os.path.isdir(checkout) else checkout
+
+
 def main(argv=None):
     """Run the command line ``argv`` (default ``sys.argv[1:]``); returns the exit code.
     Errors after parsing print one line (the traceback only with ``--debug``)."""
@@ -76,7 +86,7 @@ def main(argv=None):
     sp = sub.add_parser("show", help="an experiment's settings (full and quick), its cost in member-steps and its "
                                      "published verdicts", parents=[debug])
     sp.add_argument("id")
-    sp.add_argument("--published", default=os.path.join("docs", "results"), metavar="DIR",
+    sp.add_argument("--published", default=None, metavar="DIR",
                     help="where the published runs are (default docs/results)")
     rp = sub.add_parser("run", help="run one experiment", parents=[debug])
     rp.add_argument("id")
@@ -160,7 +170,7 @@ def _main(args):
     if args.cmd == "animate":
         return _animate(args, experiments)
     if args.cmd == "plot":
-        source = args.source or os.path.join("docs", "results", args.id)
+        source = args.source or os.path.join(published_dir(), args.id)
         for name in experiments.redraw(args.id, source, args.out):
             print(os.path.join(args.out or source, name))
         return 0
@@ -178,6 +188,7 @@ def _main(args):
 
         from .report import load_measured, show_text
 
+        args.published = args.published or published_dir()
         path = os.path.join(args.published, args.id, "summary.json")
         published = json.loads(open(path).read()) if os.path.isfile(path) else None
         sys.stdout.write(show_text(exp, published, path, load_measured(args.published)))
@@ -211,6 +222,9 @@ def _main(args):
     from .report import verdict_table
 
     sys.stdout.write(verdict_table(s.get("rows", [])))
+    if args.quick:
+        print("(a quick run at smoke scale: its verdicts are not the reproduction's; the published ones: "
+              f"fishjax show {args.id}, docs/REPRODUCTION.md)")
     print(f"wrote {out}/summary.json ({s['wall_s']:.1f} s)")
     return 0
 
@@ -234,7 +248,7 @@ def _animate(args, experiments):
     if args.what in plot.DESIGNS:
         s = plot.design(args.what, args.duration, args.record_dt)
     elif experiments.has_swim(args.what):
-        places = [os.path.join("docs", "results", args.what), os.path.join("results", args.what)]
+        places = [os.path.join(published_dir(), args.what), os.path.join("results", args.what)]
         source = args.source or next((d for d in places if os.path.isdir(d)), places[0])
         s = experiments.recorded_swim(args.what, source, duration=args.duration, record_dt=args.record_dt)
     else:

@@ -98,21 +98,41 @@ def _measure(what, kind: str, i: int):
     raise ValueError(f"{kind} {i} must be a metric name or a function (metrics, params) -> [N], got {what!r}")
 
 
+def _is_triple(x) -> bool:
+    return isinstance(x, (tuple, list)) and len(x) == 3 and isinstance(x[1], str)
+
+
 def _constraint(spec, i: int):
     """A constraint ``g(metrics, params) -> [N]`` (``g <= 0`` feasible) from a function or a
     ``(measure, "<=" | ">=", bound)`` triple (g = value - bound, or bound - value)."""
-    if isinstance(spec, tuple):
-        if len(spec) != 3 or spec[1] not in _SENSES:
+    if isinstance(spec, (tuple, list)):
+        if not _is_triple(spec) or spec[1] not in _SENSES:
             raise ValueError(f"constraint {i} must be (measure, '<=' or '>=', bound) or a function, got {spec!r}")
-        value, sign, bound = _measure(spec[0], "constraint", i), _SENSES[spec[1]], float(spec[2])
+        try:
+            bound = float(spec[2])
+        except (TypeError, ValueError):
+            raise ValueError(f"constraint {i}: the bound must be a number in the measure's unit, got {spec[2]!r}") \
+                from None
+        value, sign = _measure(spec[0], "constraint", i), _SENSES[spec[1]]
         return lambda metrics, params: sign * (np.asarray(value(metrics, params), np.float64) - bound)
     return _measure(spec, "constraint", i)
 
 
 def _as_list(x) -> list:
     """One measure (a name, a function or a bound triple) as a list of one; a sequence as a list."""
-    single = isinstance(x, str) or callable(x) or (isinstance(x, tuple) and len(x) == 3 and x[1] in _SENSES)
-    return [x] if single else list(x)
+    return [x] if isinstance(x, str) or callable(x) or _is_triple(x) else list(x)
+
+
+def _check_swim(duration, window_start, max_dt, dt, record_dt):
+    """The swim settings (s), checked when the problem is made rather than at its first swim."""
+    for name, value in (("duration", duration), ("max_dt", max_dt), ("record_dt", record_dt)) + \
+            ((("dt", dt),) if dt is not None else ()):
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.number)) or not np.isfinite(value) \
+                or value <= 0:
+            raise ValueError(f"{name} must be a positive finite number of seconds, got {value!r}")
+    if window_start is not None and not (isinstance(window_start, (int, float, np.number))
+                                         and 0.0 <= window_start < duration):
+        raise ValueError(f"window_start must lie in [0, duration = {duration:g}) s, got {window_start!r}")
 
 
 def fish_problem(design: Callable, space: GeneSpace, objectives: Measure | Sequence[Measure] = "speed", *,
@@ -137,6 +157,7 @@ def fish_problem(design: Callable, space: GeneSpace, objectives: Measure | Seque
         raise ValueError(f"space must be a fishjax.GeneSpace, got {type(space).__name__}")
     if not callable(design):
         raise ValueError(f"design must be a function params -> (fish, controller), got {design!r}")
+    _check_swim(duration, window_start, max_dt, dt, record_dt)
     objs = [_measure(o, "objective", i) for i, o in enumerate(_as_list(objectives))]
     if not objs:
         raise ValueError("objectives must name at least one metric or function")

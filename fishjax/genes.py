@@ -12,6 +12,7 @@ the search reports its answer in it (``RunResult.best_design``, :meth:`GeneSpace
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import jax.numpy as jnp
@@ -27,6 +28,8 @@ class Gene:
     unit: str = ""  # the unit of lower, upper and the decoded value ("" for a pure number)
 
     def __post_init__(self):
+        if not (math.isfinite(self.lower) and math.isfinite(self.upper)):
+            raise ValueError(f"gene {self.name!r}: bounds must be finite, got [{self.lower}, {self.upper}]")
         if not self.upper > self.lower:
             raise ValueError(f"gene {self.name!r}: upper {self.upper} must exceed lower {self.lower}")
         if self.scale not in ("linear", "log"):
@@ -55,15 +58,29 @@ class Gene:
 class GeneSpace:
     genes: tuple[Gene, ...]
 
+    def __post_init__(self):
+        if not self.genes:
+            raise ValueError("a GeneSpace needs at least one gene")
+        names = [g.name for g in self.genes]
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:
+            raise ValueError(f"gene names must be unique, got {twice} more than once")
+
     @classmethod
     def create(cls, table: dict, **options) -> "GeneSpace":
         """``table``: name -> (lower, upper), (lower, upper, unit) or (lower, upper, dict of
         Gene options such as ``{"scale": "log", "unit": "Pa"}``)."""
         genes = []
         for name, spec in table.items():
+            if not isinstance(spec, (tuple, list)) or len(spec) not in (2, 3):
+                raise ValueError(f"gene {name!r}: give (lower, upper), (lower, upper, unit) or (lower, upper, "
+                                 f"options), got {spec!r}")
             lo, hi, *rest = spec
             extra = rest[0] if rest else {}
-            extra = {"unit": extra} if isinstance(extra, str) else extra
+            extra = {"unit": extra} if isinstance(extra, str) else dict(extra)
+            unknown = sorted(set({**options, **extra}) - {"scale", "integer", "unit"})
+            if unknown:
+                raise ValueError(f"gene {name!r}: unknown options {unknown}; known: scale, integer, unit")
             genes.append(Gene(name, float(lo), float(hi), **{**options, **extra}))
         return cls(tuple(genes))
 

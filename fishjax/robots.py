@@ -10,6 +10,7 @@ C_D calibrated so the dissertation's headline speeds come out in range (docs/mod
 from __future__ import annotations
 
 import jax.numpy as jnp
+from jax.typing import ArrayLike
 
 from . import readings, validate
 from .physics.fin import FIN_DENSITY, WATER_DENSITY, joint_share, rectangular_fin
@@ -32,7 +33,7 @@ def servo_prototype_body() -> Body:
     )
 
 
-def servo_prototype(n_segments: int = 3, modulus: float = 1.9 * GPA, **fin_kwargs) -> Fish:
+def servo_prototype(n_segments: int = 3, modulus: ArrayLike | None = 1.9 * GPA, **fin_kwargs) -> Fish:
     """Chapter-3 servo prototype with its 8.0 x 2.5 x 0.1 cm fin (section 3.1.1).
 
     Default modulus 1.9 GPa (the simulator optimum reported in section 3.2.1); 3 segments
@@ -74,7 +75,7 @@ def mfac_fish_body() -> Body:
 
 
 def mfac_fish(n_segments: int = 5, length: float = 7.6 * CM, depth: float = 2.5 * CM,
-              modulus: float = 3.0 * GPA, **fin_kwargs) -> Fish:
+              modulus: ArrayLike | None = 3.0 * GPA, **fin_kwargs) -> Fish:
     """Chapter-6 MFAC fish: 7.6 cm ABS fin, 3.0 GPa (sections 6.2.1-6.2.2); tail up to 3.5 Hz.
 
     The fin depth is not given for chapter 6: 2.5 cm (the chapter-3 fin's), the deepest that

@@ -113,6 +113,23 @@ def test_bad_input_is_named():
     res = fs.run_scan(fs.DE(8, 2), fs.sphere(2), jax.random.key(0), 2)
     with pytest.raises(ValueError, match=r"replicate must lie in \[0, 0\]"):
         res.front(1)
+    with pytest.raises(ValueError, match="key must be a jax.random.key"):
+        fs.run_scan(fs.DE(8, 2), fs.sphere(2), 0, 2)
+    # swim settings and constraint triples are checked when the problem is made, not mid-run
+    with pytest.raises(ValueError, match="duration must be a positive finite number of seconds"):
+        fj.fish_problem(design, SPACE, duration=-1.0)
+    with pytest.raises(ValueError, match=r"window_start must lie in \[0, duration = 1\) s"):
+        fj.fish_problem(design, SPACE, duration=1.0, window_start=3.0)
+    with pytest.raises(ValueError, match="constraint 0 must be .measure, '<=' or '>=', bound."):
+        fj.fish_problem(design, SPACE, constraints=("actuator_power", "<", 1e-3), duration=1.0)
+    with pytest.raises(ValueError, match="constraint 0: the bound must be a number"):
+        fj.fish_problem(design, SPACE, constraints=[("actuator_power", "<=", "1mW")], duration=1.0)
+    with pytest.raises(ValueError, match=r"gene names must be unique, got \['a'\]"):
+        fj.GeneSpace((fj.Gene("a", 0, 1), fj.Gene("a", 0, 2)))
+    with pytest.raises(ValueError, match="bounds must be finite"):
+        fj.GeneSpace.create({"a": (0, float("inf"))})
+    with pytest.raises(ValueError, match=r"gene 'a': unknown options \['scal'\]"):
+        fj.GeneSpace.create({"a": (1, 2, {"scal": "log"})})
 
 
 def test_the_readme_own_fish_example_runs_and_prints_its_design_in_units(tmp_path, monkeypatch, capsys):

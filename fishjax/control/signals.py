@@ -14,6 +14,7 @@ from typing import Protocol
 
 import jax
 import jax.numpy as jnp
+from jax.typing import ArrayLike
 
 from .. import struct, validate
 from ..validate import angular_frequency_meant, degrees_meant, nonnegative, positive, real
@@ -65,9 +66,9 @@ class Sinusoid:
     _limits = dict(amplitude=real("rad"), frequency=nonnegative("Hz"), bias=real("rad"))
     _plausible = dict(amplitude=ANGLE, frequency=FREQUENCY, bias=ANGLE)
 
-    amplitude: float
-    frequency: float
-    bias: float = 0.0
+    amplitude: ArrayLike
+    frequency: ArrayLike
+    bias: ArrayLike = 0.0
 
     def __post_init__(self):
         validate.check_fields(self, self._limits, self._plausible)
@@ -108,7 +109,7 @@ class Matsuoka:
     c: float  # tonic input, -
     tau: float  # rising time constant, s
     T: float  # adaptation time constant, s
-    gain: float = 1.0  # rad per unit output
+    gain: ArrayLike = 1.0  # rad per unit output
 
     def __post_init__(self):
         validate.check_fields(self, self._limits, self._plausible)
@@ -147,8 +148,8 @@ class PWRSquareWave:
     _limits = dict(frequency=positive("Hz"), pwr=nonnegative("-", 1.0), voltage=nonnegative("V"))
     _plausible = dict(frequency=FREQUENCY)
 
-    frequency: float  # Hz
-    pwr: float  # pulse-width ratio, -, in [0, 1]
+    frequency: ArrayLike  # Hz
+    pwr: ArrayLike  # pulse-width ratio, -, in [0, 1]
     voltage: float = 3.3  # V (section 5.1.5)
 
     def __post_init__(self):

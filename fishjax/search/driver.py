@@ -63,6 +63,9 @@ def _raw_keys(key, num_replicates):
     key = jnp.asarray(key) if not isinstance(key, jax.Array) else key
     if jnp.issubdtype(key.dtype, jax.dtypes.prng_key):
         key = jax.random.key_data(key)
+    if key.ndim not in (1, 2) or not jnp.issubdtype(key.dtype, jnp.unsignedinteger):
+        raise ValueError("key must be a jax.random.key(seed) (or PRNGKey), or [num_replicates, ...] such keys, "
+                         f"got {key.dtype}{list(key.shape)}")
     if key.ndim == 1:
         return prng.fold_in(key, np.arange(num_replicates))
     if key.shape[0] != num_replicates:
