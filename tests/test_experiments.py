@@ -10,6 +10,8 @@ from quick_runs import check_quick_outputs, run_quick
 
 from fishjax import cli, experiments
 
+pytestmark = pytest.mark.slow  # quick experiments: the fast tier (-m 'not slow') leaves them out
+
 
 def test_list_cli():
     out = subprocess.run([sys.executable, "-m", "fishjax.cli", "list"], capture_output=True, text=True, check=True).stdout
@@ -118,13 +120,15 @@ def test_report_into_replaces_only_its_block(tmp_path):
 
 
 def test_run_prints_its_verdicts(results, tmp_path, capsys):
-    """`fishjax run` ends with the run's claims: quantity, ours, dissertation, verdict (its kind)."""
+    """`fishjax run` ends with the run's claims: quantity, ours, dissertation, verdict (its kind),
+    and for a quick run a line saying its verdicts are not the reproduction's."""
     n = experiments.get("3.2").quick["evaluations"] // 2  # the partial run of the resume test: same compile
     assert cli.main(["run", "3.2", "--quick", "--no-progress", "--out", str(tmp_path), "--set", f"evaluations={n}"]) == 0
     out = capsys.readouterr().out.splitlines()
     s = json.loads((tmp_path / "summary.json").read_text())
     assert out[0].split() == ["quantity", "ours", "dissertation", "verdict"]
-    assert len(out) == len(s["rows"]) + 2 and out[-1].startswith(f"wrote {tmp_path}/summary.json")
+    assert len(out) == len(s["rows"]) + 3 and out[-1].startswith(f"wrote {tmp_path}/summary.json")
+    assert out[-2].startswith("(a quick run at smoke scale: its verdicts are not the reproduction's")
     for line, r in zip(out[1:], s["rows"]):
         assert line.startswith(r["quantity"]) and line.split()[-1] == r["verdict"].split(":")[0]
         assert cli._fmt(r["fishjax"]) in line and cli._fmt(r["dissertation"]) in line
