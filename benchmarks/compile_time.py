@@ -42,11 +42,11 @@ def outputs(kind, backend, batch, duration):
         return fj.track(fish, pid, state, None, duration, kind="pid", reference_args=0.1,
                         dt=2e-3, window_start=0.5 * duration, backend=backend)
     if kind == "follow":
-        from fishjax.control import mimo
+        from fishjax.control import closed_loop, mimo
 
         fish = fj.robots.chapter7_fish(0.08, 0.026, jnp.linspace(1e9, 3e9, batch), 3)
         p = mimo.pid_pair()
-        return fj.follow(fish, p, mimo.mimo_init("pid", p), [[1.0, 0.0], [1.0, 1.0]], duration, kind="pid",
+        return fj.follow(fish, p, closed_loop.mimo_init("pid", p), [[1.0, 0.0], [1.0, 1.0]], duration, kind="pid",
                          backend=backend)
     if kind == "aquatic":
         from fishjax.loops import aquatic

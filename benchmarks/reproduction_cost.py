@@ -38,7 +38,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from fishjax import engine, robots
-from fishjax.control import mimo
+from fishjax.control import closed_loop, mimo
 from fishjax.control.mfac import MFACParams, mfac_init
 from fishjax.loops import aquatic as aquatic_loop
 from fishjax.loops import track
@@ -68,7 +68,7 @@ def _waypoints():
     n = 64
     fish = jax.vmap(lambda e: robots.chapter7_fish(0.08, 0.026, e, 3))(jnp.linspace(2e9, 4e9, n))
     p = jax.tree.map(lambda x: jnp.broadcast_to(x, (n,) + jnp.shape(x)), mimo.MIMOMFACParams.create())
-    state = jax.vmap(lambda q: mimo.mimo_init("mfac", q))(p)
+    state = jax.vmap(lambda q: closed_loop.mimo_init("mfac", q))(p)
     course = np.broadcast_to(np.asarray([[0.5, 0.2], [1.0, 0.0]]), (n, 2, 2))
     return lambda: wp.follow(fish, p, state, course, 10.0, kind="mfac", dt=2e-3)
 

@@ -70,6 +70,7 @@ def _open_loop_cases():
 CASE_NAMES = [c[0] for c in _open_loop_cases()]
 
 
+@pytest.mark.slow  # the fast tier (-m 'not slow') leaves it out
 @pytest.mark.parametrize("name", CASE_NAMES)
 def test_kernel_reproduces_the_jax_definition_in_float64(name):
     with jax.enable_x64(True):
@@ -86,6 +87,7 @@ def test_kernel_reproduces_the_jax_definition_in_float64(name):
         assert _scaled_error(out["record"][k], ref["record"][k]) < 1e-9, (name, k)
 
 
+@pytest.mark.slow  # the fast tier (-m 'not slow') leaves it out
 def test_kernel_agrees_with_jax_in_float32_within_its_own_rounding():
     _, fish, ctrl, kw = _open_loop_cases()[0]
     ref = fj.evaluate(fish, ctrl, duration=1.0, backend="jax", **kw)
@@ -112,6 +114,7 @@ def test_one_nan_member_is_flagged_and_leaves_the_others_bit_identical():
         np.testing.assert_array_equal(out[k][others], clean[k][others])
 
 
+@pytest.mark.slow  # the fast tier (-m 'not slow') leaves it out
 def test_diverging_members_are_flagged_identically():
     """At a 10 ms step the stiffest fins diverge, the rest swim: both paths flag the same
     members, in float64 and float32. (At the very edge of stability rounding decides: at
@@ -307,7 +310,7 @@ def test_two_processes_building_one_kernel_at_once_both_get_a_working_library(tm
 def test_the_waypoint_and_aquatic_loops_run_the_jax_definition_on_the_kernel():
     """The two loops the open-loop and speed-loop cases above leave out: a waypoint course
     (MIMO MFAC, turning) and the aquatic robot (7.7), float64, kernel vs lax.scan."""
-    from fishjax.control import mimo
+    from fishjax.control import closed_loop, mimo
     from fishjax.loops import aquatic as aquatic_loop
     from fishjax.loops import waypoints as wp
     from fishjax.modes.aquatic import AQUATIC
@@ -315,7 +318,7 @@ def test_the_waypoint_and_aquatic_loops_run_the_jax_definition_on_the_kernel():
     with jax.enable_x64(True):
         fish = jax.tree.map(lambda x: jnp.asarray(x, jnp.float64), fj.robots.chapter7_fish(0.08, 0.026, 3e9, 3))
         p = mimo.MIMOMFACParams.create()
-        runs = {b: wp.follow(fish, p, mimo.mimo_init("mfac", p), [[0.5, 0.2], [1.0, 0.0]], 4.0, kind="mfac",
+        runs = {b: wp.follow(fish, p, closed_loop.mimo_init("mfac", p), [[0.5, 0.2], [1.0, 0.0]], 4.0, kind="mfac",
                              backend=b) for b in ("jax", "cpu-kernel")}
         for k in ("cross_track", "energy"):
             assert _scaled_error(runs["cpu-kernel"][k], runs["jax"][k]) < 1e-9, k

@@ -122,6 +122,7 @@ def test_aquatic_shape_flippers_turn():
     assert np.ptp(left.get_xy()[:, 1]) == pytest.approx(span + chord)  # shorter seen from above
 
 
+@pytest.mark.slow  # the fast tier (-m 'not slow') leaves it out
 def test_record_shape_on_both_backends():
     """The fish's shape is recorded by the C kernel and by JAX alike; asking for it changes no metric."""
     fish, ctrl = robots.servo_prototype(2), Sinusoid(math.radians(30.0), 2.0)
@@ -143,11 +144,12 @@ def test_record_shape_on_both_backends():
     assert np.ptp(recs["jax"]["joints"][:, 1]) > 1e-3  # the fin bends
 
 
+@pytest.mark.slow  # the fast tier (-m 'not slow') leaves it out
 def test_closed_loops_record_shape():
     """``track`` and ``follow`` record the shape on the C kernel, their outputs unchanged (the
     JAX path runs the same ``sample``; its parity with the kernel is the open loop's test
     above and tests/test_kernel.py's)."""
-    from fishjax.control import mimo
+    from fishjax.control import closed_loop, mimo
     from fishjax.control.mfac import MFACParams, mfac_init
 
     p = MFACParams.typical()
@@ -155,7 +157,7 @@ def test_closed_loops_record_shape():
     runs = dict(
         track=lambda **kw: fishjax.track(robots.mfac_fish(1), p, mfac_init(jax.random.key(0), p), None, 0.1,
                                          reference_args=0.1, dt=2e-3, record_dt=0.02, **kw),
-        follow=lambda **kw: fishjax.follow(robots.chapter7_fish(n_segments=1), pid, mimo.mimo_init("pid", pid), [(0.3, 0.1)], 0.1,
+        follow=lambda **kw: fishjax.follow(robots.chapter7_fish(n_segments=1), pid, closed_loop.mimo_init("pid", pid), [(0.3, 0.1)], 0.1,
                                            kind="pid", record_dt=0.02, **kw))
     for name, run in runs.items():
         plain, shaped = run(backend="cpu-kernel"), run(backend="cpu-kernel", record_shape=True)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import fishjax as fj
-from fishjax.control import mimo
+from fishjax.control import closed_loop, mimo
 from fishjax.loops import waypoints as wp
 from fishjax.loops.speed import DEFAULT_AMPLITUDE
 
@@ -35,7 +35,7 @@ def test_mimo_mfac_learns_a_coupled_linear_plant_and_tracks_it():
 
 def _follow(course, kind="mfac", duration=25.0, **kw):
     p = mimo.MIMOMFACParams.create() if kind == "mfac" else mimo.pid_pair()
-    return wp.follow(FISH, p, mimo.mimo_init(kind, p), course, duration, kind=kind, **kw)
+    return wp.follow(FISH, p, closed_loop.mimo_init(kind, p), course, duration, kind=kind, **kw)
 
 
 # mfac at model revision 2: max 17, mean 5.0 deg
@@ -86,6 +86,7 @@ def test_bad_guidance_settings_are_refused():
         mimo.decode_mimo(np.zeros((2, 5)))
 
 
+@pytest.mark.slow  # the fast tier (-m 'not slow') leaves it out
 def test_x1_quick_experiment_writes_its_outputs(tmp_path):
     from fishjax.experiments import run_experiment
 

@@ -104,3 +104,9 @@ def controller(kind, channels: int = 1) -> ClosedLoopController:
     if kind not in known:
         raise ValueError(f"kind must be {' or '.join(repr(k) for k in known)}, got {kind!r}")
     return known[kind]
+
+
+def mimo_init(kind, params):
+    """Initial state of a two-channel (speed, heading) ``kind`` controller ("mfac", "pid" or a
+    controller object) for :func:`fishjax.follow`."""
+    return controller(kind, 2).init(params)

@@ -24,7 +24,7 @@ The 2 x 2 algebra is written out entry by entry (elementwise: the C kernel lower
 
 ``control.closed_loop.MIMOMFAC`` and ``PIDPair`` are the two as closed-loop controllers
 (init / step, one physics step with sample-and-hold, as ``mfac_control``);
-``mimo_control(kind, params, state, y, r, dt) -> (state, u)`` looks ``kind`` up there.
+``control.closed_loop.mimo_init(kind, params)`` starts one from that registry.
 """
 from __future__ import annotations
 
@@ -156,22 +156,6 @@ def pid_pair(*, k_p=(10.0, 1.0), k_i=(5.0, 0.0), k_d=(0.0, 0.5), t_s=0.1, u_min=
 
 def pid_pair_init(params: PIDPair) -> PIDPair:
     return PIDPair(pid_init(params.speed), pid_init(params.heading))
-
-
-def mimo_init(kind, params):
-    """Initial state of a ``kind`` ("mfac" or "pid", or a controller object) controller
-    (``control.closed_loop``)."""
-    from .closed_loop import controller  # the registry imports this module
-
-    return controller(kind, 2).init(params)
-
-
-def mimo_control(kind, params, state, y, r, dt):
-    """One physics step of dt [s] with sample-and-hold: (state, u [2] (Hz, rad))."""
-    from .closed_loop import controller
-
-    u, state = controller(kind, 2).step(params, state, y, r, dt)
-    return state, u
 
 
 #: MIMO MFAC genes in [0, 1] (our ranges): name -> (low, high, log-uniform?)

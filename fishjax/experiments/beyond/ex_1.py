@@ -27,7 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ... import robots
-from ...control import mimo
+from ...control import closed_loop, mimo
 from ...loops import waypoints
 from ...loops.batch import broadcast_batch
 from ...loops.speed import DEFAULT_AMPLITUDE as AMPLITUDE
@@ -74,7 +74,7 @@ def run_controllers(kind, params, names, courses, cfg, **kw):
     S = len(names)
     rep = lambda x: jnp.repeat(jnp.asarray(x), S, axis=0)
     p = jax.tree.map(rep, params)
-    state = jax.vmap(lambda q: mimo.mimo_init(kind, q))(p)
+    state = jax.vmap(lambda q: closed_loop.mimo_init(kind, q))(p)
     (f,), _, _ = broadcast_batch(fish(names))  # every leaf with the scenario axis [S]
     f = jax.tree.map(lambda x: jnp.tile(x, (C,) + (1,) * (x.ndim - 1)), f)
     out = waypoints.follow(f, p, state, np.tile(courses, (C, 1, 1)), float(cfg["duration"]), kind=kind,
@@ -117,7 +117,7 @@ def test_swims(kind, params, cfg, record_dt=0.1, **follow_kw):
     ``record_dt`` s, ``follow_kw`` to ``waypoints.follow``."""
     course = np.asarray(SLALOM, float)
     courses = np.stack([course, course, course * (1, -1)])
-    state = jax.vmap(lambda q: mimo.mimo_init(kind, q))(jax.tree.map(lambda x: jnp.repeat(x, 3, 0), params))
+    state = jax.vmap(lambda q: closed_loop.mimo_init(kind, q))(jax.tree.map(lambda x: jnp.repeat(x, 3, 0), params))
     p = jax.tree.map(lambda x: jnp.repeat(x, 3, 0), params)
     switch = np.asarray([np.inf, float(cfg["switch_time"]), np.inf])
     out = waypoints.follow(fish(["base"] * 3), p, state, courses, float(cfg["duration"]), kind=kind,
