@@ -563,11 +563,15 @@ def _gif_writer():
 # ----------------------------------------------------------------------------- search results
 
 
-def _save_figure(fig, path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    return path
+def _finish(fig, ax, path):
+    """Grid, legend and layout of a search figure; a PNG at ``path`` if given. Returns ``fig``."""
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    if path is not None:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path, dpi=120)
+    return fig
 
 
 def _label(problem, j: int) -> str:
@@ -597,12 +601,7 @@ def convergence(result, path=None, *, objective: int = 0, labels: dict | None = 
     ax.set_xlabel("generation")
     ax.set_ylabel(labels.get("y") or (_label(result.problem, objective) if result.problem else "objective"))
     ax.set_title(labels.get("title") or (result.problem.name if result.problem else ""))
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    if path is not None:
-        _save_figure(fig, path)
-    return fig
+    return _finish(fig, ax, path)
 
 
 def front(result, path=None, *, objectives=(0, 1), labels: dict | None = None):
@@ -633,9 +632,4 @@ def front(result, path=None, *, objectives=(0, 1), labels: dict | None = None):
     ax.set_xlabel(labels.get("x") or _label(problem, i))
     ax.set_ylabel(labels.get("y") or _label(problem, j))
     ax.set_title(labels.get("title") or problem.name)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    if path is not None:
-        _save_figure(fig, path)
-    return fig
+    return _finish(fig, ax, path)

@@ -140,13 +140,18 @@ def rebuilt() -> bool:
     frame = sys._getframe(1)
     while frame is not None:
         module = frame.f_globals.get("__name__", "")
-        code = frame.f_code
-        through = (module in _THROUGH_MODULES or code.co_filename.startswith("<")
-                   or (code.co_name in _THROUGH_FUNCTIONS and module.startswith("fishjax.")))
-        if not through:
+        if not _through(frame):
             return any(module == p or module.startswith(p + ".") for p in _REBUILDERS)
         frame = frame.f_back
     return False
+
+
+def _through(frame) -> bool:
+    """Whether ``frame`` is part of an object's construction (this module, generated or
+    JAX-internal code, fishjax's ``__init__`` / ``__post_init__`` / ``replace``), not its caller."""
+    module, code = frame.f_globals.get("__name__", ""), frame.f_code
+    return (module in _THROUGH_MODULES or code.co_filename.startswith("<")
+            or (code.co_name in _THROUGH_FUNCTIONS and module.startswith("fishjax.")))
 
 
 # ------------------------------------------------------------------ concrete checks
@@ -284,11 +289,7 @@ def _caller_level() -> int:
     level = 1
     frame: types.FrameType | None = sys._getframe(1)
     while frame is not None:
-        module = frame.f_globals.get("__name__", "")
-        code = frame.f_code
-        through = (module in _THROUGH_MODULES or code.co_filename.startswith("<")
-                   or (code.co_name in _THROUGH_FUNCTIONS and module.startswith("fishjax.")))
-        if not through:
+        if not _through(frame):
             return level
         level, frame = level + 1, frame.f_back
     return level
