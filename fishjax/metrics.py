@@ -52,8 +52,10 @@ def record_times(record):
     return jnp.broadcast_to(jnp.reshape(t, jnp.shape(t) + (1,) * (x.ndim - jnp.ndim(t))), x.shape)
 
 
-def summarize(result):
-    """Metrics dict from the output of ``loops.swim.simulate`` (components first, batch last)."""
+def summarize(result, n_records=None):
+    """Metrics dict from the output of ``loops.swim.simulate`` (components first, batch last).
+    ``n_records``: the records' count (an int32 scalar, may be traced) when they are padded
+    on axis 0 (the padding, finite, is left out of the fit: the same bits as unpadded)."""
     sums, T = result["sums"], result["window"]
     start, end = result["pose_start"], result["pose_end"]
     disp = end[:2] - start[:2]
@@ -61,8 +63,14 @@ def summarize(result):
     d = disp / jnp.maximum(dist, 1e-12)
     rec = result["record"]
     t = record_times(rec)
-    duration = t[-1] + (t[1] - t[0]) if t.shape[0] > 1 else t[-1]
-    in_window = (t >= duration - T - 1e-9).astype(rec["x"].dtype)
+    if n_records is None:
+        duration = t[-1] + (t[1] - t[0]) if t.shape[0] > 1 else t[-1]
+        in_window = (t >= duration - T - 1e-9).astype(rec["x"].dtype)
+    else:
+        last = t[n_records - 1]
+        duration = last if t.shape[0] == 1 else jnp.where(n_records > 1, last + (t[1] - t[0]), last)
+        valid = (jnp.arange(t.shape[0]) < n_records).reshape((-1,) + (1,) * (t.ndim - 1))
+        in_window = ((t >= duration - T - 1e-9) & valid).astype(rec["x"].dtype)
     water = sums["water_work"] / T
     effective = (d[:, None] * sums["force_velocity"] * d[None, :]).sum((0, 1)) / T
     thrust = sums["fin_impulse"][0] * jnp.cos(start[2]) + sums["fin_impulse"][1] * jnp.sin(start[2])

@@ -39,3 +39,12 @@ if os.environ.get("FISHJAX_COUNT_COMPILES"):
         os.makedirs(out, exist_ok=True)
         with open(os.path.join(out, f"{os.environ.get('PYTEST_XDIST_WORKER', 'main')}.json"), "w") as f:
             json.dump(_counts, f)
+
+
+def pytest_collection_modifyitems(config, items):
+    """Every test not marked ``slow`` is marked ``fast``: ``-m fast`` is the same tier as ``-m "not slow"``."""
+    import pytest
+
+    for item in items:
+        if item.get_closest_marker("slow") is None:
+            item.add_marker(pytest.mark.fast)

@@ -248,6 +248,7 @@ def test_position_inference_improves_the_fit_of_the_true_model():
 # ------------------------------------------------------------------------------ experiment 7.7
 
 
+@pytest.mark.slow  # the fast tier (-m 'not slow') leaves it out
 def test_7_7_quick_experiment_end_to_end(tmp_path):
     """7.7 --quick through the CLI: outputs, one score per run and treatment, the scores
     re-derived from the saved battery errors, and each run's checkpoint holds its rounds."""

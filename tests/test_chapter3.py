@@ -13,6 +13,8 @@ from fishjax.design import evaluate_designs
 from fishjax.experiments import chapter3 as c3
 from fishjax.search.operators import single_point_crossover
 
+pytestmark = pytest.mark.slow  # quick experiments: the fast tier (-m 'not slow') leaves them out
+
 IDS = ["3.1", "3.3", "3.4", "3.6", "3.7", "3.8", "3.9"]
 
 

@@ -14,6 +14,8 @@ from fishjax.control.signals import PWRSquareWave
 from fishjax.experiments.chapter5 import e5_1
 from fishjax.physics.model import ElectromagneticActuator, Fish, Servo
 
+pytestmark = pytest.mark.slow  # quick experiments: the fast tier (-m 'not slow') leaves them out
+
 CFG = e5_1.NSGA_QUICK
 LIMIT_DEG = 38.0
 # (frequency Hz, PWR, length cm, height cm, spring N m/rad); 16 members = one compiled shape

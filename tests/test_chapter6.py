@@ -16,6 +16,8 @@ from fishjax.experiments.chapter6.response import classify_response, speed_frequ
 from fishjax.experiments.chapter6.speed_control import run_controllers, scenario_fish
 from fishjax.loops.speed import track
 
+pytestmark = pytest.mark.slow  # quick experiments: the fast tier (-m 'not slow') leaves them out
+
 CM = units.CM
 DT, SEGS = 5e-3, 3
 

@@ -14,6 +14,8 @@ from fishjax.modes import open_loop_speed
 from fishjax.search import CheckpointError
 from fishjax.units import CM, GPA
 
+pytestmark = pytest.mark.slow  # quick experiments: the fast tier (-m 'not slow') leaves them out
+
 R, P, N, C, D = v.REPRODUCED, v.PARTLY, v.NOT, v.CALIBRATED, v.DEFINITION
 BASE = np.asarray(modes.CHAPTER7.base, float)
 

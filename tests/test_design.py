@@ -132,6 +132,7 @@ def test_bad_input_is_named():
         fj.GeneSpace.create({"a": (1, 2, {"scal": "log"})})
 
 
+@pytest.mark.slow  # the fast tier (-m 'not slow') leaves it out
 def test_the_readme_own_fish_example_runs_and_prints_its_design_in_units(tmp_path, monkeypatch, capsys):
     """The README's 'Search your own fish' code, as written: it prints the best design in Pa
     and Hz and a speed, and writes its two figures."""

@@ -24,6 +24,8 @@ from fishjax.control.mfac import MFACParams, mfac_init
 from fishjax.control.signals import Sinusoid
 from fishjax.loops.speed import track
 
+pytestmark = pytest.mark.slow  # Dask clusters and experiments on them: the fast tier (-m "not slow") leaves them out
+
 
 @pytest.fixture(scope="module")
 def client():

@@ -74,6 +74,7 @@ def test_the_default_step_follows_the_segments_not_the_batch_size():
     assert one["speed"] == fj.evaluate(robots.servo_prototype(15), SLOW, 0.5, dt=default_dt(15))["speed"]
 
 
+@pytest.mark.slow  # the fast tier (-m 'not slow') leaves it out
 def test_track_default_step_swims_a_stiff_fin_and_keeps_1_ms_for_the_others():
     pid = PIDParams.create(k_p=10.0, k_i=10.0, t_s=0.1)
     fish = robots.mfac_fish(15, modulus=jnp.asarray([3.0e9, STIFFEST]))

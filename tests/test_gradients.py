@@ -23,6 +23,7 @@ def chapter3(duration, remat=True, has_aux=True):
     return lambda th: f(*build({"modulus": th["e"] * GPA, "amplitude": th["a"], "frequency": th["f"]}))
 
 
+@pytest.mark.slow  # the fast tier (-m 'not slow') leaves it out
 def test_gradient_matches_central_differences_and_divergence_is_flagged():
     with jax.enable_x64(True):
         raw = jax.jit(jax.value_and_grad(chapter3(1.0), has_aux=True))  # plain JAX autodiff of metric_fn
@@ -61,6 +62,7 @@ def _residual_bytes(fn, th):
     return sum(int(np.prod(x.shape)) * np.dtype(x.dtype).itemsize for x in jax.tree.leaves(pullback))
 
 
+@pytest.mark.slow  # the fast tier (-m 'not slow') leaves it out
 def test_remat_memory_grows_with_records_not_steps():
     th = {"e": jnp.float32(1.9), "a": jnp.float32(0.5), "f": jnp.float32(0.9)}
     scalar = lambda T, remat: (lambda th: chapter3(T, remat)(th)[0])
@@ -73,6 +75,7 @@ def test_remat_memory_grows_with_records_not_steps():
     # carries per step; tracing it costs another ~5 s, so only the remat side is traced here
 
 
+@pytest.mark.slow  # the fast tier (-m 'not slow') leaves it out
 def test_adam_improves_speed_from_poor_start():
     """Chapter-3 problem 3.2 (speed vs Young's modulus, 30 deg at 0.9 Hz, gene g in [0, 1] ->
     E = 5 GPa x g) from stiff starts (4-5 GPa: 1.65-1.7 cm/s in 3 s swims; the optimum is

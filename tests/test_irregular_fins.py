@@ -136,6 +136,7 @@ def test_gene_spaces_nest_the_baseline():
     np.testing.assert_allclose(np.asarray(g_fn(jnp.asarray(g)))[:, 0], -margin / CM, rtol=1e-5, atol=1e-5)
 
 
+@pytest.mark.slow  # the fast tier (-m 'not slow') leaves it out
 def test_quick_experiment_end_to_end(tmp_path):
     s = run_experiment("3.10", tmp_path, quick=True, progress=False, treatments=["baseline", "irregular"])
     for f in s["files"]:

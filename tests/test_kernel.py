@@ -171,7 +171,8 @@ def test_batches_of_one_bucket_share_one_compiled_finish_and_keep_each_member_s_
                                  fj.Sinusoid(amplitude=np.full(b, 0.5), frequency=freqs[:b], bias=np.full(b, 0.1)),
                                  duration=1.0, dt=2e-3, backend="cpu-kernel")
     full = swim(8)
-    compiled = lambda: sum(k.init._cache_size() + k.finish._cache_size() for k in engine._kernels.values())
+    compiled = lambda: sum(k.init._cache_size() + k.finish._cache_size() + (k.finish_padded._cache_size() if k.finish_padded else 0)
+                           for k in engine._kernels.values())
     before = compiled()
     for b in (5, 6, 7):
         part = swim(b)

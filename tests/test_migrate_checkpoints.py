@@ -18,6 +18,8 @@ from fishjax.physics import aquatic as aq
 from fishjax.reproduce import migrate
 from fishjax.search import CheckpointError, eea
 
+pytestmark = pytest.mark.slow  # quick experiments: the fast tier (-m 'not slow') leaves them out
+
 HALF = aq.Morphology(left_flipper_length=0.04)
 TINY = eea.EEA(plant=AQUATIC, action_population=3, action_generations=1, model_population=3, model_generations=2,
                max_experiments=3, duration=0.5, dt=0.05, n_samples=2)

@@ -85,6 +85,7 @@ def test_departure_detector_fires_after_the_damage_and_not_without_it():
 TORN = (4.0 * CM, 1.3 * CM, 2.0 * GPA)  # 8.1's "torn short" fin
 
 
+@pytest.mark.slow  # the fast tier (-m 'not slow') leaves it out
 def test_recovery_loop_detects_a_torn_fin_and_self_models_it(tmp_path):
     """Quick scale, the published 7.4 controller: the fin torn to 4 x 1.3 cm at 2 GPa leaves
     its mode; the loop detects the departure after the damage, self-models the fin closer to

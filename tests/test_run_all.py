@@ -83,6 +83,7 @@ def test_every_module_of_the_experiments_registers_whatever_its_name():
     assert {e.id: (e.model, e.requires) for e in experiments.list_experiments()} == declared
 
 
+@pytest.mark.slow  # the fast tier (-m 'not slow') leaves it out
 def test_the_commands_are_the_package_modules(tmp_path, capsys):
     """`fishjax queue` and scripts/run_all.py are fishjax.reproduce.queue (the same output)."""
     args = ["--list", "--chapter", "5", "--out", str(tmp_path), "--published", str(tmp_path / "none")]

@@ -24,6 +24,7 @@ def _diff_coefficients(mutants, best, pop, F):
     return np.rint((mutants - best) / F).astype(int)
 
 
+@pytest.mark.slow  # the fast tier (-m 'not slow') leaves it out
 def test_differs_from_evosax_indices_and_bounds():
     from evosax.algorithms import DifferentialEvolution
 

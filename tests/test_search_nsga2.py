@@ -173,6 +173,7 @@ def _pymoo_median_hv(name):
     return float(np.median(hv))
 
 
+@pytest.mark.slow  # the fast tier (-m 'not slow') leaves it out
 @pytest.mark.parametrize("name", list(PYMOO_CASES))
 def test_nsga2_matches_pymoo_hypervolume(name):
     """Final hypervolume, same problem and budget as pymoo's NSGA2 (its defaults), 3 seeds

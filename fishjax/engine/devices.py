@@ -37,7 +37,8 @@ def across_devices(run, n: int, devices=None, max_chunk: int = MAX_CHUNK):
 
     ``index`` is an int array of member indices of one chunk; every chunk has the same
     length (padded by repeating member n - 1, so one compiled shape serves them all) and
-    runs under ``jax.default_device`` of its device, one host thread per device. ``run``
+    runs under ``jax.default_device`` of its device (and the caller's ``jax_enable_x64``),
+    one host thread per device. ``run``
     returns a pytree of arrays with the chunk on axis 0. Returns the chunks' outputs as
     NumPy arrays, concatenated and trimmed to ``n`` members.
     """
@@ -48,10 +49,12 @@ def across_devices(run, n: int, devices=None, max_chunk: int = MAX_CHUNK):
     n_chunks = -(-n // chunk)
     work = [np.minimum(np.arange(c * chunk, (c + 1) * chunk), n - 1) for c in range(n_chunks)]
 
+    x64 = bool(jax.config.jax_enable_x64)  # the caller's (a ``jax.enable_x64`` context is per thread)
+
     def on_device(d):
         outs = []
         for index in work[d::len(devices)]:
-            with jax.default_device(devices[d]):
+            with jax.default_device(devices[d]), jax.enable_x64(x64):
                 outs.append(jax.tree.map(np.asarray, run(index)))
         return outs
 

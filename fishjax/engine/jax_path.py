@@ -4,7 +4,9 @@
 records and steps by ``lax.while_loop`` with the record count and steps per record as
 runtime values, records written into a buffer padded to a power of two) and, separately,
 ``finish`` on the records sliced to their count, so a new duration recompiles only
-``finish``. ``scan`` (static lengths, ``lax.scan``) is the path reverse-mode AD needs.
+``finish`` -- or nothing, for a loop with ``finish_padded`` (the padded records and the
+count as a runtime value; its record-length outputs sliced here). ``scan`` (static lengths,
+``lax.scan``) is the path reverse-mode AD needs.
 """
 from __future__ import annotations
 
@@ -91,6 +93,35 @@ def _finish_program(finish, layout):
     return jax.jit(program, static_argnums=3)
 
 
+@functools.lru_cache(maxsize=64)
+def _padded_finish_program(finish_padded, layout):
+    """The jitted ``Loop.finish_padded``: padded records and a runtime record count."""
+
+    def program(params, carry, records, n_records):
+        return finish_padded(layout(params), carry, records, n_records)
+
+    return jax.jit(program)
+
+
+_record_axes_cache = {}
+
+
+def _record_axes(program, args, n_pad):
+    """Per output leaf of ``program(params, carry, records, n)``, the axis that has the
+    records' padded length (None: none), found from its shapes at ``n_pad`` and ``2 n_pad``."""
+    params, carry, records, n = args
+    key = (program, jax.tree.structure(args), tuple((np.shape(x), np.dtype(x.dtype)) for x in jax.tree.leaves(args)))
+    if key not in _record_axes_cache:
+        at = lambda m: jax.tree.leaves(jax.eval_shape(program, params, carry, jax.tree.map(
+            lambda r: jax.ShapeDtypeStruct((m,) + r.shape[1:], r.dtype), records), n))
+        axes = []
+        for a, b in zip(at(n_pad), at(2 * n_pad)):
+            diff = [i for i, (x, y) in enumerate(zip(a.shape, b.shape)) if x != y]
+            axes.append(diff[0] if diff else None)
+        _record_axes_cache[key] = axes
+    return _record_axes_cache[key]
+
+
 def run_jax(loop: Loop, params, batch: int, devices=None):
     """``loop`` for ``batch`` members on the JAX path (members picked on the host, so a new
     batch size compiles no gather)."""
@@ -103,6 +134,20 @@ def run_jax(loop: Loop, params, batch: int, devices=None):
     finish = _finish_program(loop.finish, loop.layout)
     n_pad = 1 << (loop.n_records - 1).bit_length()
     lengths = np.int32(loop.n_records), np.int32(loop.per_record)
+
+    if loop.finish_padded is not None:  # the record count a runtime value: one program for every duration
+        padded = _padded_finish_program(loop.finish_padded, loop.layout)
+
+        def run(index):
+            p = pick(index)
+            args = (p, *body(p, *lengths, n_pad), lengths[0])
+            out = padded(*args)
+            axes = _record_axes(padded, args, n_pad)
+            return jax.tree.unflatten(jax.tree.structure(out), [
+                np.asarray(x) if a is None else np.asarray(x)[(slice(None),) * a + (slice(loop.n_records),)]
+                for x, a in zip(jax.tree.leaves(out), axes)])
+
+        return across_devices(run, batch, devices)
 
     def run(index):
         p = pick(index)

@@ -8,6 +8,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .jax_path import _record_axes
 from .loop import Loop
 
 KERNEL_CHUNK = 1 << 16  # members per kernel call: bounds the host buffers of huge batches
@@ -71,6 +72,10 @@ class _Kernel:
 
         self.init = jax.jit(init)
         self.finish = jax.jit(finish)
+        self.finish_padded = None
+        if loop.finish_padded is not None:  # records padded to a power of two: one finish for every duration
+            finish_padded = loop.finish_padded
+            self.finish_padded = jax.jit(lambda p, c, r, n: finish_padded(loop.layout(p), c, r, n))
         self.record_axes = [None if a is None else a + 1 for a in self.sample_axes]  # records: (n_records, ...)
         self._out_axes = {}
 
@@ -127,18 +132,30 @@ class _Kernel:
         carry_end = self._unsoa(cf, ci, carry_avals, self.carry_axes, self.c_slots, self.carry_tree, batch)
         records = self._unsoa(rf, ri, self.r_slots.avals, self.sample_axes, self.r_slots, self.sample_tree, batch,
                               lead=(loop.n_records,))
-        inputs = (params, pad(carry_end, self.carry_axes), pad(records, self.record_axes))
-        out = self.finish(*inputs)
-        axes = self._finish_axes(inputs, every_leaf_first(params) + self.carry_axes + self.record_axes)
+        in_axes = every_leaf_first(params) + self.carry_axes + self.record_axes
+        if self.finish_padded is None:
+            inputs = (params, pad(carry_end, self.carry_axes), pad(records, self.record_axes))
+            out = self.finish(*inputs)
+            axes = self._finish_axes(self.finish, inputs, in_axes)
+            record_axes = [None] * len(axes)
+        else:
+            n_pad = 1 << (loop.n_records - 1).bit_length()
+            records = jax.tree.map(lambda r: np.concatenate([r, np.zeros((n_pad - r.shape[0],) + r.shape[1:], r.dtype)]),
+                                   records)
+            inputs = (params, pad(carry_end, self.carry_axes), pad(records, self.record_axes), np.int32(loop.n_records))
+            out = self.finish_padded(*inputs)
+            axes = self._finish_axes(self.finish_padded, inputs, in_axes + [None])
+            record_axes = _record_axes(self.finish_padded, inputs, n_pad)
+        cut = lambda x, a, r: x[tuple(slice(batch) if i == a else slice(loop.n_records) if i == r else slice(None)
+                                      for i in range(np.ndim(x)))]
         return jax.tree.unflatten(jax.tree.structure(out), [
-            np.asarray(x) if a is None else np.asarray(x)[(slice(None),) * a + (slice(batch),)]
-            for x, a in zip(jax.tree.leaves(out), axes)])
+            cut(np.asarray(x), a, r) for x, a, r in zip(jax.tree.leaves(out), axes, record_axes)])
 
-    def _finish_axes(self, inputs, in_axes):
+    def _finish_axes(self, finish, inputs, in_axes):
         """Per output leaf of ``finish``, its member axis (once per input shape)."""
-        key = tuple(np.shape(x) for x in jax.tree.leaves(inputs))
+        key = (finish, tuple(np.shape(x) for x in jax.tree.leaves(inputs)))
         if key not in self._out_axes:
-            self._out_axes[key] = _batch_axes(self.finish, inputs, in_axes)
+            self._out_axes[key] = _batch_axes(finish, inputs, in_axes)
         return self._out_axes[key]
 
 
@@ -156,7 +173,7 @@ _kernels_lock = threading.Lock()
 def _kernel(loop: Loop, params):
     """The kernel of ``loop``'s functions at this parameter structure (loops that differ
     only in their lengths share one)."""
-    key = (loop.init, loop.step, loop.sample, loop.finish, loop.layout, jax.tree.structure(params), tuple((x.shape[1:], np.dtype(x.dtype)) for x in jax.tree.leaves(params)))
+    key = (loop.init, loop.step, loop.sample, loop.finish, loop.finish_padded, loop.layout, jax.tree.structure(params), tuple((x.shape[1:], np.dtype(x.dtype)) for x in jax.tree.leaves(params)))
     with _kernels_lock:
         if key not in _kernels:
             _kernels[key] = _Kernel(loop, params)

@@ -21,6 +21,10 @@ class Loop:
     per_record: int
     layout: Callable = lambda params: params  # batch-first params -> the functions' layout
     kind: str = "loop"  # what it simulates ("swim", "speed", "waypoints", "aquatic"): the cost counter's key
+    # optional: (params, carry, records padded on axis 0, n_records int32 scalar) -> finish's outputs, each
+    # record-length axis as long as the padded records (``run`` slices it to n_records); the same bits as
+    # ``finish`` of the unpadded records, so a new duration compiles no new finish (either backend)
+    finish_padded: Callable | None = None
 
 
 _steps_run: collections.Counter = collections.Counter()

@@ -44,32 +44,49 @@ def robot_loop(n_samples: int, per_sample: int) -> Loop:
     """The robot's simulation as an ``engine.Loop`` over ``RobotInputs`` (batch-first): RK4
     steps of ``physics.aquatic.rhs`` per member; the IMU sampled after every ``per_sample`` steps (the
     engine samples at the start of each interval, so ``finish`` drops the t = 0 record and
-    appends the final state). ``finish`` returns ``simulate``'s outputs but ``time``."""
+    appends the final state). ``finish`` returns ``simulate``'s outputs but ``time``. The
+    functions are the same for every length, so every duration shares one compiled program."""
+    return Loop(init=_robot_init, step=_robot_step, sample=_robot_sample, finish=_robot_finish,
+                n_records=n_samples, per_record=per_sample, kind="aquatic", finish_padded=_robot_finish_padded)
 
-    def init(p):
-        zero = jnp.zeros(p.y0.shape[:1], p.y0.dtype)
-        return RobotCarry(p.y0, zero, zero)
 
-    def one_step(m, a, c, dt, k):
-        y, _ = rk4_step(lambda t, yy: rhs(m, a, t, yy), k * dt, c.y, dt)
-        vmax = jnp.maximum(c.max_speed, jnp.sqrt(y[3] ** 2 + y[4] ** 2))
-        return RobotCarry(y, vmax, jnp.maximum(c.max_rate, jnp.abs(y[5])))
+def _robot_init(p):
+    zero = jnp.zeros(p.y0.shape[:1], p.y0.dtype)
+    return RobotCarry(p.y0, zero, zero)
 
-    def step(p, carry, k):
-        return jax.vmap(one_step, in_axes=(0, 0, 0, 0, None))(p.morph, p.action, carry, p.clock.dt, k)
 
-    def sample(p, carry, j):
-        return carry.y
+def _one_step(m, a, c, dt, k):
+    y, _ = rk4_step(lambda t, yy: rhs(m, a, t, yy), k * dt, c.y, dt)
+    vmax = jnp.maximum(c.max_speed, jnp.sqrt(y[3] ** 2 + y[4] ** 2))
+    return RobotCarry(y, vmax, jnp.maximum(c.max_rate, jnp.abs(y[5])))
 
-    def finish(p, carry, records):
-        states = jnp.concatenate([jnp.moveaxis(records, 0, 1)[:, 1:], carry.y[:, None]], axis=1)  # [B, n, 8]
-        ok = feasible([states], carry.max_speed, carry.max_rate, AQUATIC, (p.morph, p.action), batch_last=False)
-        obs = jnp.where(ok[:, None, None], states[..., :6], jnp.nan)
-        return dict(observation=obs, flipper=states[..., 6:],
-                    energy=kinetic_energy(obs[..., 3], obs[..., 4], obs[..., 5]), diverged=~ok)
 
-    return Loop(init=init, step=step, sample=sample, finish=finish, n_records=n_samples, per_record=per_sample,
-                kind="aquatic")
+def _robot_step(p, carry, k):
+    return jax.vmap(_one_step, in_axes=(0, 0, 0, 0, None))(p.morph, p.action, carry, p.clock.dt, k)
+
+
+def _robot_sample(p, carry, j):
+    return carry.y
+
+
+def _robot_finish(p, carry, records):
+    states = jnp.concatenate([jnp.moveaxis(records, 0, 1)[:, 1:], carry.y[:, None]], axis=1)  # [B, n, 8]
+    return _observe(p, carry, states)
+
+
+def _robot_finish_padded(p, carry, records, n_records):
+    """``_robot_finish`` of records padded on axis 0: the final state at sample n_records - 1,
+    the padding (zeros, or the final state) after it."""
+    states = jnp.concatenate([jnp.moveaxis(records, 0, 1)[:, 1:], carry.y[:, None]], axis=1)  # [B, n_pad, 8]
+    last = (jnp.arange(states.shape[1]) == n_records - 1)[None, :, None]
+    return _observe(p, carry, jnp.where(last, carry.y[:, None], states))
+
+
+def _observe(p, carry, states):
+    ok = feasible([states], carry.max_speed, carry.max_rate, AQUATIC, (p.morph, p.action), batch_last=False)
+    obs = jnp.where(ok[:, None, None], states[..., :6], jnp.nan)
+    return dict(observation=obs, flipper=states[..., 6:],
+                energy=kinetic_energy(obs[..., 3], obs[..., 4], obs[..., 5]), diverged=~ok)
 
 
 @struct.dataclass
@@ -117,9 +134,9 @@ def simulate(morph: Morphology, action: Action, flipper_angles, *, heading=0.0, 
     batch = math.prod(shape)
     traced = any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves((morph, action, flipper_angles, heading,
                                                                             velocity)))
-    if traced or backend == "jax":  # one jitted program (the EEA's pure-JAX plant jits it whole)
+    if traced:  # one jitted program (the EEA's pure-JAX plant jits it whole)
         out = _run_jax(inputs, n_samples, per)
-    else:
+    else:  # both backends through engine.run: on JAX one compiled loop for every duration
         out = engine.run(robot_loop(n_samples, per), jax.tree.map(jnp.asarray, inputs), batch, backend)
     out = {k: jnp.asarray(x).reshape(shape + x.shape[1:]) for k, x in out.items()}
     out["time"] = jnp.arange(1, n_samples + 1) * (per * dt)

@@ -125,7 +125,17 @@ class TrackingSignals:
 def _tracking_loop(ctrl, reference_fn, measure, anchored, n_records, per_record, record_shape=False):
     """The closed speed loop as an ``engine.Loop`` over ``TrackingInputs``: fish leaves
     batch-last, the rest batch-first (the controller's step is vmapped over members);
-    ``record_shape`` adds ``loops.swim.shape_record`` to the record."""
+    ``record_shape`` adds ``loops.swim.shape_record`` to the record. Its functions do not
+    depend on the lengths (``_tracking_functions``), so every duration shares one compiled
+    program."""
+    init, step, sample, finish, finish_padded = _tracking_functions(ctrl, reference_fn, measure, anchored, record_shape)
+    return Loop(init=init, step=step, sample=sample, finish=finish, n_records=n_records,
+                per_record=per_record, layout=fish_last, kind="speed", finish_padded=finish_padded)
+
+
+@functools.lru_cache(maxsize=32)
+def _tracking_functions(ctrl, reference_fn, measure, anchored, record_shape):
+    """``(init, step, sample, finish, finish_padded)`` of the closed speed loop (see ``_tracking_loop``)."""
     control = jax.vmap(ctrl.step)
 
     def reference(p, t):  # one member per call: a reference may be any scalar function of (t, its args)
@@ -190,8 +200,10 @@ def _tracking_loop(ctrl, reference_fn, measure, anchored, n_records, per_record,
         return dict(mae=nan_if_bad(sums.abs_error / p.clock.window), feasible=ok,
                     max_speed=nan_if_bad(sums.max_speed), record=record)
 
-    return Loop(init=init, step=step, sample=sample, finish=finish, n_records=n_records,
-                per_record=per_record, layout=fish_last, kind="speed")
+    def finish_padded(p, carry, rec, n_records):  # the records only moved: padded ones are sliced off after
+        return finish(p, carry, rec)
+
+    return init, step, sample, finish, finish_padded
 
 
 def track(

@@ -97,7 +97,8 @@ def _swim_loop(n_records, per_record, anchored, integrator, record_shape=False):
         raise ValueError(f"integrator must be 'rk4' or 'euler', got {integrator!r}")
     sample = _sample_shape if record_shape else _sample
     return Loop(init=_init, step=_stepper(anchored, integrator), sample=sample, finish=_finish,
-                n_records=n_records, per_record=per_record, layout=batch_last, kind="swim")
+                n_records=n_records, per_record=per_record, layout=batch_last, kind="swim",
+                finish_padded=_finish_padded)
 
 
 def _init(p):
@@ -202,15 +203,20 @@ def raw_result(carry: SwimCarry, record, window, params=()):
     )
 
 
-def _finish(p, carry, record):
+def _finish(p, carry, record, n_records=None):
     # a traced parameter outside its valid range (the constructors reject concrete ones) is
     # reported like a diverged swim, never returned as data
     raw = raw_result(carry, record, p.clock.window, (p.fish, p.controller))
-    out = summarize(raw)
+    out = summarize(raw, n_records)
     record = dict(record)
     record["t"] = record_times(record)
     out["record"] = {k: jnp.moveaxis(v, -1, 0) for k, v in record.items()}  # (batch, samples[, core])
     return out
+
+
+def _finish_padded(p, carry, record, n_records):
+    """``_finish`` of records padded on axis 0 (``n_records`` of them real; ``Loop.finish_padded``)."""
+    return _finish(p, carry, record, n_records)
 
 
 def simulate(

@@ -129,6 +129,17 @@ class CourseSignals:
 
 @functools.lru_cache(maxsize=16)
 def _follow_loop(ctrl, n_wp, anchored, n_records, per_record, record_shape=False):
+    """The waypoint loop as an ``engine.Loop`` over ``CourseInputs``; its functions do not
+    depend on the lengths (``_follow_functions``), so every duration shares one compiled
+    program."""
+    init, step, sample, finish, finish_padded = _follow_functions(ctrl, n_wp, anchored, record_shape)
+    return Loop(init=init, step=step, sample=sample, finish=finish, n_records=n_records, per_record=per_record,
+                layout=fish_last, kind="waypoints", finish_padded=finish_padded)
+
+
+@functools.lru_cache(maxsize=16)
+def _follow_functions(ctrl, n_wp, anchored, record_shape):
+    """``(init, step, sample, finish, finish_padded)`` of the waypoint loop (see ``_follow_loop``)."""
     control = jax.vmap(ctrl.step)
 
     def guidance(p, q, idx):
@@ -204,8 +215,10 @@ def _follow_loop(ctrl, n_wp, anchored, n_records, per_record, record_shape=False
                     energy=bad(sums.energy), feasible=ok,
                     record={k: jnp.moveaxis(v, -1, 0) for k, v in rec.items()})  # (batch, samples[, core])
 
-    return Loop(init=init, step=step, sample=sample, finish=finish, n_records=n_records, per_record=per_record,
-                layout=fish_last, kind="waypoints")
+    def finish_padded(p, carry, rec, n_records):  # the records only moved: padded ones are sliced off after
+        return finish(p, carry, rec)
+
+    return init, step, sample, finish, finish_padded
 
 
 def follow(fish: Fish, controller_params: Any, controller_state: Any, waypoints: npt.ArrayLike, duration: float = 60.0,
