@@ -166,3 +166,51 @@ def test_an_eea_checkpoint_is_stamped_only_if_its_best_model_is_the_published_on
     legacy_eea(other / "checkpoint_x.npz", state)
     with pytest.raises(migrate.MigrationRefused, match="EEA settings this migration does not know"):
         migrate.migrate_run(other)
+
+
+def _strip_identity(path):
+    """The driver checkpoint at ``path`` as the driver wrote it before checkpoints recorded an
+    identity: the fingerprint ``<algorithm>|<problem>|<dimensions>|R=<replicates>``, no parts."""
+    with np.load(path) as z:
+        d = {k: z[k] for k in z.files if k != "fingerprint_parts"}
+    d["fingerprint"] = np.str_(str(d["fingerprint"]).rsplit("|", 1)[0])
+    np.savez(path, **d)
+
+
+def test_an_identity_less_driver_checkpoint_is_stamped_and_resumes_bit_identically(tmp_path):
+    """3.3 (revision 3, the current model for it): a driver checkpoint without an identity is
+    refused by a resumed run, stamped with the identity ``fishjax run 3.3 --quick --resume``
+    computes (its arrays kept), and then resumes bit-identically; one of a run on revision 2
+    (which revision 3 changed) is refused, untouched."""
+    from fishjax import search
+
+    algo, problem, key = search.GA(6, 3), search.sphere(3), jax.random.key(4)
+    whole = search.run(algo, problem, key, 4, 2, progress=False)
+    for revision in (2, 3):
+        d = tmp_path / f"revision{revision}"
+        cfg = _published(d, "3.3", revision)
+        path = d / "checkpoint_modulus.npz"
+        search.run(algo, problem, key, 2, 2, checkpoint_path=str(path), identity=identity(cfg), progress=False)
+        _strip_identity(path)
+    path = tmp_path / "revision3" / "checkpoint_modulus.npz"
+    with pytest.raises(CheckpointError, match="belongs to another run.*records no identity"):
+        search.run(algo, problem, key, 4, 2, checkpoint_path=str(path), identity=identity(cfg), progress=False)
+    old = tmp_path / "revision2" / "checkpoint_modulus.npz"
+    before = old.read_bytes()
+    with pytest.raises(migrate.MigrationRefused, match="3.3 was computed on model revision 2, and revision 3 changed"):
+        migrate.migrate_run(old.parent)
+    assert old.read_bytes() == before
+    with np.load(path) as z:
+        kept = {k: z[k] for k in z.files if k != "fingerprint"}
+    assert migrate.migrate_run(path.parent, dry_run=True) == ([(path, "driver")], [])
+    assert migrate.migrate_run(path.parent) == ([(path, "driver")], [])
+    assert migrate.migrate_run(path.parent) == ([], [])  # once
+    with np.load(path) as z:
+        assert str(z["fingerprint"]) == "|".join([repr(algo), problem.name, "3", "R=2", identity(cfg)])
+        assert json.loads(str(z["fingerprint_parts"]))["identity"] == identity(cfg)
+        for k, v in kept.items():
+            np.testing.assert_array_equal(z[k], v)
+    resumed = search.run(algo, problem, key, 4, 2, checkpoint_path=str(path), identity=identity(cfg), progress=False)
+    for name in ("best", "median", "feasible_fraction"):
+        np.testing.assert_array_equal(getattr(resumed, name), getattr(whole, name))
+    _leaves_equal(resumed.state, whole.state)

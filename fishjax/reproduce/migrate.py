@@ -1,5 +1,6 @@
 """Rewrite, once, the EEA and mode-discovery checkpoints of fishjax 0.8 and earlier in the
-format of :mod:`fishjax.search.checkpoint`, in place:
+format of :mod:`fishjax.search.checkpoint`, and stamp the search-driver checkpoints written before
+checkpoints recorded an identity, in place:
 
     python scripts/migrate_checkpoints.py docs/results [--dry-run]   # a results root or run directories
 
@@ -13,8 +14,12 @@ refused, to be re-run rather than stamped. A discovery checkpoint records its se
 (``modes.discovery.migrate_legacy``); an EEA checkpoint holds its key and target, and its
 settings are those the experiment builds from the run's (:data:`EEAS`, ``EEA.migrate_legacy``),
 and its best model must be the one the published run reports (7.7's ``best_genes``, 8.1's
-``self_model``). An EEA checkpoint of a mission the summary records as undetected (8.1) is not
-part of the published run and is left as it is, reported. Checkpoints in the format already,
+``self_model``). A driver checkpoint (``search.run``) without an identity (a fingerprint
+``<algorithm>|<problem>|<dimensions>|R=<replicates>``) gets that identity appended, its leaves,
+keys, generation and records kept as written (:func:`stamp_driver`), and only if its records are
+those of the published run where its data show them (:data:`DRIVER_RECORDS`). An EEA checkpoint of a
+mission the summary records as undetected (8.1) is not part of the published run and is left as
+it is, reported. Checkpoints in the format already (and driver checkpoints with an identity),
 and the other files named ``checkpoint_*`` (8.1's finished missions and figure data), are left
 as they are too. A run's checkpoints are migrated all or none. The command prints the
 ``fishjax run`` that re-derives each migrated run.
@@ -23,6 +28,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import re
 import shlex
 from pathlib import Path
 
@@ -123,6 +130,70 @@ def command(directory, summary: dict) -> str:
                      f"--out {shlex.quote(str(directory))}", *sets])
 
 
+#: experiment id -> {a record of its driver checkpoints: the data.npz array it must equal}: a
+#: checkpoint whose records are not the published run's (written by an earlier computation, e.g.
+#: 5.1's of revision 2 beside its revision-3 data) is not stamped.
+DRIVER_RECORDS = {"5.1": {"hist_genomes": "genes", "hist_objectives": "objectives", "hist_constraints": "constraints"}}
+
+
+def _check_driver(summary: dict, directory: Path, path: Path) -> None:
+    """:class:`MigrationRefused` unless the driver checkpoint at ``path`` holds the records behind
+    the published run (:data:`DRIVER_RECORDS`)."""
+    pairs = DRIVER_RECORDS.get(summary["id"], {})
+    if not pairs:
+        return
+    data = directory / "data.npz"
+    with np.load(path, allow_pickle=False) as z, np.load(data, allow_pickle=False) as d:
+        for rec, name in pairs.items():
+            if not np.array_equal(z[f"rec_{rec}"], d[name], equal_nan=True):
+                raise MigrationRefused(f"{path}: its {rec} are not the published run's ({data.name} {name}): the "
+                                       f"checkpoint is of an earlier computation; re-run {summary['id']} rather than "
+                                       f"stamp it")
+
+
+#: The fingerprint parts of a driver checkpoint (``search.driver._fingerprint``) besides its identity.
+DRIVER_PARTS = ("algorithm", "problem", "dimensions", "replicates")
+_DRIVER_TAIL = re.compile(r"\|(\d+)\|R=(\d+)$")  # "|<dimensions>|R=<replicates>", the end of one without identity
+
+
+def _driver_parts(path) -> dict | None:
+    """The fingerprint parts of the driver checkpoint at ``path`` if it records no identity
+    (written before checkpoints recorded one), else None (one with an identity, or not a
+    driver checkpoint)."""
+    with np.load(path, allow_pickle=False) as z:
+        if not all(k in z.files for k in ("generation", "keys", "fingerprint", "rec_best")):
+            return None
+        text = str(z["fingerprint"])
+        parts = json.loads(str(z["fingerprint_parts"])) if "fingerprint_parts" in z.files else None
+    if parts is not None:
+        return parts if tuple(parts) == DRIVER_PARTS else None
+    end = _DRIVER_TAIL.search(text)
+    algorithm, _, problem = text[:end.start()].rpartition("|") if end else ("", "", "")
+    if not algorithm or not problem:
+        return None
+    dims, reps = end.group(1), f"R={end.group(2)}"
+    return dict(algorithm=algorithm, problem=problem, dimensions=dims, replicates=reps)
+
+
+def stamp_driver(path, ident: str) -> bool:
+    """Append ``ident`` to the fingerprint of the identity-less driver checkpoint at ``path``, in
+    place (atomically): the fingerprint a run of ``identity=ident`` computes (its parts, and the
+    same joined by ``|``); every other array is kept as written. False (untouched) if it is not one."""
+    parts = _driver_parts(path)
+    if parts is None:
+        return False
+    with np.load(path, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    parts = dict(parts, identity=ident)
+    arrays["fingerprint"] = np.str_("|".join(parts.values()))
+    arrays["fingerprint_parts"] = np.str_(json.dumps(parts))
+    tmp = Path(f"{path}.tmp{os.getpid()}")
+    with open(tmp, "wb") as fh:
+        np.savez(fh, **arrays)
+    tmp.replace(path)
+    return True
+
+
 def _kind(arrays: dict | None) -> str | None:
     """"discovery" or "eea" for a checkpoint in their older formats, else None."""
     if arrays is None:
@@ -135,17 +206,19 @@ def _kind(arrays: dict | None) -> str | None:
 
 
 def plan(directory) -> list[tuple[Path, str]]:
-    """The checkpoints of ``directory`` in an older format, with their kind."""
+    """The checkpoints of ``directory`` to migrate, with their kind: in an older format
+    ("discovery", "eea"), or driver checkpoints without an identity ("driver")."""
     out = []
     for path in sorted(Path(directory).glob("checkpoint_*.npz")):
-        kind = _kind(checkpoint.legacy(path))
+        arrays = checkpoint.legacy(path)
+        kind = _kind(arrays) if arrays is not None else ("driver" if _driver_parts(path) is not None else None)
         if kind:
             out.append((path, kind))
     return out
 
 
 def migrate_run(directory, dry_run: bool = False) -> tuple[list[tuple[Path, str]], list[Path]]:
-    """Migrate the older-format checkpoints of the run in ``directory`` in place (module
+    """Migrate the older-format and identity-less checkpoints of the run in ``directory`` in place (module
     docstring): returns those migrated, with their kind, and those left as they are (not part of
     the published run: :data:`EEAS`). All or none: :class:`MigrationRefused` for a run not on the
     current model, without a summary.json, with an EEA checkpoint of an experiment not in
@@ -163,6 +236,9 @@ def migrate_run(directory, dry_run: bool = False) -> tuple[list[tuple[Path, str]
     if any(kind == "eea" for _, kind in todo) and summary["id"] not in EEAS:
         raise MigrationRefused(f"{directory}: EEA checkpoints of experiment {summary['id']}, whose EEA settings this "
                                f"migration does not know (fishjax.reproduce.migrate.EEAS: {', '.join(EEAS)})")
+    for p, kind in todo:
+        if kind == "driver":
+            _check_driver(summary, directory, p)
     eeas = {p: EEAS[summary["id"]](cfg, summary, directory, p.stem) for p, kind in todo if kind == "eea"}
     left = [p for p, got in eeas.items() if got is None]
     todo = [(p, kind) for p, kind in todo if p not in left]
@@ -173,6 +249,9 @@ def migrate_run(directory, dry_run: bool = False) -> tuple[list[tuple[Path, str]
         for p, kind in todo:
             if kind == "discovery":
                 discovery.migrate_legacy(p, ident)
+                continue
+            if kind == "driver":
+                stamp_driver(p, ident)
                 continue
             ee, check = eeas[p]
             ee.migrate_legacy(p, ident)

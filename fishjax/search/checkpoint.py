@@ -11,7 +11,8 @@ depends on (the experiments pass the model revision, readings and settings,
 fingerprint and keys; anything else raises :class:`CheckpointError` naming the file and what
 differs. The EEA's and mode discovery's checkpoints of an older fishjax (:func:`legacy`) record
 no identity: they are refused, and a run's that is on the current model is rewritten in this
-format once (``fishjax.reproduce.migrate``, ``python scripts/migrate_checkpoints.py``)."""
+format once (``fishjax.reproduce.migrate``, ``python scripts/migrate_checkpoints.py``), which
+also stamps the driver's checkpoints written before they recorded an identity."""
 from __future__ import annotations
 
 import dataclasses
@@ -180,12 +181,19 @@ def load_checkpoint(path: str | os.PathLike, like_state: Any) -> tuple[Any, int,
     return state, generation, z["keys"], {k[4:]: v for k, v in z.items() if k.startswith("rec_")}, fingerprint
 
 
+#: Why a checkpoint without an identity is refused by a run with one, and what to do.
+_UNSTAMPED = (" (written before checkpoints recorded one: stamp a run's that is on the current model with "
+              "python scripts/migrate_checkpoints.py DIR)")
+
+
 def _differences(z: dict, saved: str, parts: Mapping) -> list[str]:
     """What differs between the checkpoint's fingerprint and this run's ``parts``."""
     if "fingerprint_parts" not in z:  # written before the parts were stored: the whole string
         this = "|".join(_written(parts).values())
         if saved == this:
             return []
+        if this.startswith(saved + "|") and "identity" in parts:
+            return [f"it records no identity, this run {_written(parts)['identity']!r}{_UNSTAMPED}"]
         names = list(parts)
         what = names[0] if len(names) == 1 else f"{', '.join(names[:-1])} or {names[-1]}"
         return [f"its {what} differ: saved {saved!r}, this run {this!r}"]
@@ -200,7 +208,8 @@ def _differences(z: dict, saved: str, parts: Mapping) -> list[str]:
         ok = parts.get(name, ())
         ok = (ok,) if isinstance(ok, str) else tuple(ok)
         if old.get(name) not in ok:
-            out.append(f"{name}: saved {old.get(name, '(none)')!r}, this run {(ok or ('(none)',))[0]!r}")
+            hint = _UNSTAMPED if name == "identity" and name not in old else ""
+            out.append(f"{name}: saved {old.get(name, '(none)')!r}, this run {(ok or ('(none)',))[0]!r}{hint}")
     return out
 
 
