@@ -33,6 +33,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .genes import GeneSpace
+from .loops.clock import record_steps
 from .loops.swim import evaluate
 from .metrics import METRICS
 from .physics import DEFAULT_DT
@@ -124,12 +125,9 @@ def _as_list(x) -> list:
 
 
 def _check_swim(duration, window_start, max_dt, dt, record_dt):
-    """The swim settings (s), checked when the problem is made rather than at its first swim."""
-    for name, value in (("duration", duration), ("max_dt", max_dt), ("record_dt", record_dt)) + \
-            ((("dt", dt),) if dt is not None else ()):
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.number)) or not np.isfinite(value) \
-                or value <= 0:
-            raise ValueError(f"{name} must be a positive finite number of seconds, got {value!r}")
+    """The swim settings (s), checked when the problem is made rather than at its first swim
+    (by the loops' own rules: positive finite seconds, records of whole steps)."""
+    record_steps(duration, max_dt if dt is None else dt, record_dt)
     if window_start is not None and not (isinstance(window_start, (int, float, np.number))
                                          and 0.0 <= window_start < duration):
         raise ValueError(f"window_start must lie in [0, duration = {duration:g}) s, got {window_start!r}")

@@ -23,8 +23,10 @@ import functools
 from dataclasses import dataclass
 from typing import Any
 
+import jax.numpy as jnp
 import numpy as np
 
+from .nsga2 import constrained_dominance
 from .problem import Problem
 
 
@@ -51,18 +53,14 @@ class Designs:
 
 
 def first_front(fitness, cv) -> np.ndarray:
-    """Indices of the non-dominated members among the feasible ones (``cv <= 0``; the least
-    violating ones when none is feasible), in minimisation form ``fitness [P, M]``, NaN the
-    worst; duplicates of one objective vector kept once (the first)."""
-    f = np.where(np.isnan(fitness), np.inf, np.asarray(fitness, np.float64))
-    cv = np.asarray(cv, np.float64)
-    pool = np.flatnonzero(cv <= 0.0) if np.any(cv <= 0.0) else np.flatnonzero(cv == np.min(cv))
-    fp = f[pool]
-    le = np.all(fp[:, None, :] <= fp[None, :, :], axis=-1)
-    lt = np.any(fp[:, None, :] < fp[None, :, :], axis=-1)
-    dominated = np.any(le & lt, axis=0)
-    keep = pool[~dominated]
-    _, first = np.unique(f[keep], axis=0, return_index=True)
+    """Indices of the members no other constraint-dominates (NSGA-II's rule,
+    :func:`~fishjax.search.nsga2.constrained_dominance`: the non-dominated feasible ones, or
+    the least violating ones when none is feasible), in minimisation form ``fitness [P, M]``,
+    NaN the worst; duplicates of one objective vector kept once (the first)."""
+    f = np.asarray(fitness, np.float32)
+    dominated = np.any(np.asarray(constrained_dominance(jnp.asarray(f), jnp.asarray(cv, jnp.float32))), axis=0)
+    keep = np.flatnonzero(~dominated)
+    _, first = np.unique(np.where(np.isnan(f[keep]), np.inf, f[keep]), axis=0, return_index=True)
     return keep[np.sort(first)]
 
 
